@@ -1,0 +1,58 @@
+"""Entry point of the ``wheatnav`` command.
+
+Each command lives in its own module ``wheatnav.cli.<name>`` with a
+``register(subparsers)`` function that adds its parser and sets ``func``;
+``func(args)`` returns the exit status.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+
+from wheatnav import __version__
+
+COMMANDS = ("demo", "simulate", "render", "segment", "bench", "gps", "field", "motor")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="wheatnav",
+        description="Vision-based navigation for small wheat-harvesting robots.",
+    )
+    parser.add_argument("--version", action="version", version=f"wheatnav {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f"wheatnav.cli.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"wheatnav.cli.{name}":
+                raise
+            continue
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print("wheatnav: interrupted", file=sys.stderr)
+        return 130
+    except (ValueError, OSError) as exc:
+        # A user's mistake (bad file, bad value, unreachable device) gets one line.
+        if os.environ.get("WHEATNAV_DEBUG"):
+            raise
+        print(f"wheatnav {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
