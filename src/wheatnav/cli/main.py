@@ -14,7 +14,7 @@ import sys
 
 from wheatnav import __version__
 
-COMMANDS = ("demo", "simulate", "render", "segment", "bench", "gps", "field", "motor")
+COMMANDS = ("demo", "simulate", "matrix", "run", "render", "segment", "evaluate", "bench", "gps", "field", "motor")
 
 
 def build_parser() -> argparse.ArgumentParser:
