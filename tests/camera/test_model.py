@@ -28,7 +28,7 @@ def test_apparent_height_pitched_matches_projection(pitch):
 
 @pytest.mark.parametrize("pose", [None, Pose2D(3.0, -2.0, 0.7), Pose2D(-10, 5, -2.5)])
 def test_ground_pixel_ground_round_trip_within_1mm(pose):
-    cam = CameraModel(height_m=1.1, pitch_deg=25.0, yaw_deg=5.0, hfov_deg=70)
+    cam = CameraModel(height_m=1.1, pitch_deg=25.0, yaw_deg=5.0, hfov_deg=70, forward_m=0.4, left_m=-0.5)
     rows, cols = np.mgrid[cam.height // 2 : cam.height : 7, 0 : cam.width : 11].astype(float)
     x, y = cam.pixel_to_ground(rows, cols, pose)
     assert np.isfinite(x).all()
@@ -66,3 +66,10 @@ def test_bad_parameters_name_the_key():
         CameraModel(pitch_deg=120)
     with pytest.raises(ValueError, match="height_m"):
         CameraModel(height_m=-1)
+
+
+def test_mount_offset_moves_the_optical_centre():
+    cam = CameraModel(height_m=1.0, pitch_deg=45.0, width=641, height=481, forward_m=0.5, left_m=-0.3)
+    x, y = cam.pixel_to_ground(240.0, 320.0, Pose2D(10.0, 20.0, math.pi / 2))
+    # heading north: forward is +y, left is -x
+    assert abs(x - 10.3) < 1e-9 and abs(y - 21.5) < 1e-9

@@ -59,6 +59,8 @@ class CameraModel:
         OpenCV distortion coefficients (k1, k2, p1, p2[, k3...]).
     forward_m : float
         Mount position ahead of the vehicle reference point, metres.
+    left_m : float
+        Mount position left of the vehicle centreline, metres (negative = right).
     """
 
     height_m: float = 1.2
@@ -70,6 +72,7 @@ class CameraModel:
     camera_matrix: tuple[float, ...] | None = None
     dist_coeffs: tuple[float, ...] | None = None
     forward_m: float = 0.0
+    left_m: float = 0.0
     _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False, hash=False)
 
     def __post_init__(self) -> None:
@@ -136,9 +139,13 @@ class CameraModel:
     def position_world(self, pose: Pose2D | None = None) -> np.ndarray:
         """Optical centre in world (or vehicle) coordinates, shape (3,), metres."""
         if pose is None:
-            return np.array([self.forward_m, 0.0, self.height_m])
+            return np.array([self.forward_m, self.left_m, self.height_m])
         c, s = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
-        return np.array([pose.x_m + c * self.forward_m, pose.y_m + s * self.forward_m, self.height_m])
+        return np.array([
+            pose.x_m + c * self.forward_m - s * self.left_m,
+            pose.y_m + s * self.forward_m + c * self.left_m,
+            self.height_m,
+        ])
 
     # ------------------------------------------------------------------ rays
     def _normalised_coords(self, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -244,7 +251,8 @@ class CameraModel:
         object_height_m : float or ndarray
             Height of the object above the ground, metres.
         distance_m : float or ndarray
-            Horizontal distance from the camera's foot point along the viewing direction, metres.
+            Horizontal distance from the camera's foot point along the vehicle's heading, metres
+        (camera yaw taken as zero).
 
         Returns
         -------
@@ -253,7 +261,7 @@ class CameraModel:
             (equals ``f * h / d`` for a level camera).
         """
         h = np.asarray(object_height_m, dtype=np.float64)
-        d = np.asarray(distance_m, dtype=np.float64) + self.forward_m
+        d = np.asarray(distance_m, dtype=np.float64)
         th = math.radians(self.pitch_deg)
         fy = self.K[1, 1]
 
@@ -281,6 +289,7 @@ class CameraModel:
             "width": self.width,
             "height": self.height,
             "forward_m": self.forward_m,
+            "left_m": self.left_m,
             "camera_matrix": [float(v) for v in self.K.ravel()],
             "dist_coeffs": list(self.dist_coeffs) if self.dist_coeffs else None,
         }
