@@ -1,0 +1,310 @@
+"""Combine NMEA sentences of one receiver cycle (epoch) into one position state.
+
+An epoch is the run of sentences that share one UTC time of day (GGA, RMC, GLL, GNS,
+ZDA carry it; GSA and VTG do not and join the epoch they arrive in; GST joins the
+epoch of the same time). A sentence with a new time closes the epoch and the assembler
+emits one `Fix` or `NoFix` for it; `flush` closes the open epoch (end of a file, or
+an idle link).
+
+The fix mode follows gpsd's NMEA driver, applied sentence by sentence in arrival order
+within the epoch:
+
+* RMC/GLL status ``A`` raise the mode to at least 2D; status ``V`` (or FAA mode ``N``)
+  drops it to no fix;
+* GGA quality 0 means no fix; a GGA with quality > 0 raises the mode to 3D when it
+  has an altitude, or caps it at 2D without one; a GGA whose time equals the previous
+  GGA's is a receiver that lost lock but repeats itself: no fix, and the GSA that
+  follows it is not trusted (gpsd's "latch");
+* GSA sets the mode from its fix-type field.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+from dataclasses import dataclass, field
+
+from wheatnav.gps import nmea
+from wheatnav.gps.fix import Fix, NoFix, NoFixReason, PositionState
+
+_KNOTS_TO_MPS = 1852.0 / 3600.0
+# gpsd's range errors for its HDOP-based eph (metres, 1 sigma), so that our eph is
+# comparable with gpsd's TPV eph when no GST is given.
+_GPSD_H_UERE = {False: 15.0 / 1.5811, True: 3.75 / 1.5811}
+_RMC_FAA_QUALITY = {"A": 1, "D": 2, "P": 3, "R": 4, "F": 5, "E": 6, "M": 7, "S": 8}
+
+
+@dataclass
+class _Epoch:
+    time_text: str = ""
+    time_s: float | None = None
+    date: dt.date | None = None
+    lat: float | None = None
+    lon: float | None = None
+    alt: float | None = None
+    geoid_sep: float | None = None
+    mode: int = 1
+    quality: int | None = None
+    faa_quality: int | None = None
+    no_fix_reason: NoFixReason = NoFixReason.NO_FIX
+    satellites: int | None = None
+    gsa_prns: set = field(default_factory=set)
+    hdop: float | None = None
+    pdop: float | None = None
+    vdop: float | None = None
+    speed_knots: float | None = None
+    track: float | None = None
+    gst: nmea.GST | None = None
+    sentences: int = 0
+
+
+@dataclass
+class AssemblerStats:
+    """Counts over the life of an assembler."""
+
+    epochs: int = 0
+    fixes: int = 0
+    no_fixes: int = 0
+    time_jumps: int = 0
+    dateless_epochs: int = 0
+
+
+class EpochAssembler:
+    """Turns decoded NMEA records into one `Fix`/`NoFix` per receiver epoch.
+
+    Parameters
+    ----------
+    max_gap_s : float
+        A forward jump of the epoch time larger than this (seconds) is flagged as a time
+        jump on the fix (``time_jump_s``); any backward step is one too.
+    """
+
+    def __init__(self, max_gap_s: float = 30.0):
+        self.max_gap_s = float(max_gap_s)
+        self.stats = AssemblerStats()
+        self._epoch: _Epoch | None = None
+        self._date: dt.date | None = None
+        self._date_time_s: float | None = None  # time of day when _date was learnt
+        self._last_gga_time = ""
+        self._latch = False
+        self._last_time: dt.datetime | None = None
+        self._pending_gst: nmea.GST | None = None
+        # Like gpsd, the fix mode carries over from one cycle to the next: a GLL-only
+        # cycle after a 3D cycle stays 3D until something lowers it.
+        self._mode = 1
+
+    # ------------------------------------------------------------------ feeding
+
+    def feed(self, record: nmea.Record, talker: str = "GP") -> list[PositionState]:
+        """Add one decoded record; returns the states of the epochs it closed (0 or 1)."""
+        out: list[PositionState] = []
+        time_text = getattr(record, "time_text", "")
+        if isinstance(record, nmea.GST):
+            self._feed_gst(record)
+            return out
+        if time_text:
+            if self._epoch is not None and self._epoch.time_text and time_text != self._epoch.time_text:
+                out.extend(self.flush())
+            if self._epoch is None:
+                self._epoch = _Epoch(mode=self._mode)
+            if not self._epoch.time_text:
+                self._epoch.time_text = time_text
+                self._epoch.time_s = record.time_s
+        elif self._epoch is None:
+            self._epoch = _Epoch(mode=self._mode)
+        ep = self._epoch
+        ep.sentences += 1
+        if isinstance(record, nmea.GGA):
+            self._apply_gga(ep, record)
+        elif isinstance(record, nmea.RMC):
+            self._apply_rmc(ep, record)
+        elif isinstance(record, nmea.GSA):
+            self._apply_gsa(ep, record, talker)
+        elif isinstance(record, nmea.GLL):
+            self._apply_status_position(ep, record.status, record.faa_mode, record.lat_deg,
+                                        record.lon_deg)
+        elif isinstance(record, nmea.GNS):
+            self._apply_gns(ep, record)
+        elif isinstance(record, nmea.VTG):
+            if record.faa_mode != "N":
+                if record.speed_knots is not None:
+                    ep.speed_knots = record.speed_knots
+                elif record.speed_kmh is not None:
+                    ep.speed_knots = record.speed_kmh / 1.852
+                if record.track_true_deg is not None:
+                    ep.track = record.track_true_deg
+        elif isinstance(record, nmea.ZDA):
+            if record.date is not None:
+                self._set_date(record.date, record.time_s)
+                ep.date = record.date
+        return out
+
+    def _set_date(self, date: dt.date, time_s: float | None) -> None:
+        self._date = date
+        self._date_time_s = time_s
+
+    @staticmethod
+    def _set_position(ep: _Epoch, lat: float, lon: float) -> None:
+        # Last position of the epoch wins, as in gpsd (sentences of a sane receiver agree).
+        ep.lat, ep.lon = lat, lon
+
+    def _apply_status_position(self, ep, status, faa, lat, lon) -> None:
+        if status == "A" and faa != "N" and lat is not None:
+            self._set_position(ep, lat, lon)
+            ep.mode = max(ep.mode, 2)
+            if faa in _RMC_FAA_QUALITY:
+                ep.faa_quality = _RMC_FAA_QUALITY[faa]
+        elif status in ("V", "A"):
+            ep.mode = 1
+            ep.no_fix_reason = NoFixReason.NO_FIX
+
+    def _apply_rmc(self, ep: _Epoch, r: nmea.RMC) -> None:
+        if r.date is not None:
+            self._set_date(r.date, r.time_s)
+            ep.date = r.date
+        self._apply_status_position(ep, r.status, r.faa_mode, r.lat_deg, r.lon_deg)
+        if r.status == "A":
+            if r.speed_knots is not None:
+                ep.speed_knots = r.speed_knots
+            if r.track_deg is not None:
+                ep.track = r.track_deg
+
+    def _apply_gga(self, ep: _Epoch, g: nmea.GGA) -> None:
+        self._latch = bool(g.time_text) and g.time_text == self._last_gga_time
+        if not self._latch:
+            self._last_gga_time = g.time_text
+        if g.satellites is not None:
+            ep.satellites = g.satellites
+        if g.hdop is not None:
+            ep.hdop = g.hdop
+        if self._latch or g.quality == 0 or g.lat_deg is None:
+            ep.mode = 1
+            ep.quality = 0 if g.quality == 0 else ep.quality
+            ep.no_fix_reason = NoFixReason.QUALITY_ZERO if g.quality == 0 else NoFixReason.NO_FIX
+            return
+        ep.quality = g.quality
+        self._set_position(ep, g.lat_deg, g.lon_deg)
+        if g.alt_m is None:
+            ep.mode = min(max(ep.mode, 2), 2)
+        else:
+            ep.alt = g.alt_m
+            ep.mode = 3
+        if g.geoid_sep_m is not None:
+            ep.geoid_sep = g.geoid_sep_m
+
+    def _apply_gns(self, ep: _Epoch, g: nmea.GNS) -> None:
+        if g.lat_deg is None or not g.modes or set(g.modes) <= {"N"}:
+            ep.mode = 1
+            return
+        self._set_position(ep, g.lat_deg, g.lon_deg)
+        if g.satellites is not None:
+            ep.satellites = g.satellites
+        if g.hdop is not None:
+            ep.hdop = g.hdop
+        if g.alt_m is not None:
+            ep.alt = g.alt_m
+            ep.mode = 3
+        else:
+            ep.mode = max(ep.mode, 2)
+
+    def _apply_gsa(self, ep: _Epoch, g: nmea.GSA, talker: str) -> None:
+        ep.gsa_prns.update((talker, p) for p in g.prns)
+        if g.pdop is not None:
+            ep.pdop = g.pdop
+        if g.hdop is not None:
+            ep.hdop = ep.hdop if ep.hdop is not None else g.hdop
+        if g.vdop is not None:
+            ep.vdop = g.vdop
+        if self._latch or g.fix_type is None or not g.complete:
+            return
+        ep.mode = g.fix_type
+
+    def _feed_gst(self, g: nmea.GST) -> None:
+        ep = self._epoch
+        if ep is not None and (not ep.time_text or g.time_text == ep.time_text or not g.time_text):
+            ep.gst = g
+        else:
+            self._pending_gst = g
+
+    # ------------------------------------------------------------------ closing
+
+    def flush(self) -> list[PositionState]:
+        """Close the open epoch; returns its state (or nothing if none is open)."""
+        ep, self._epoch = self._epoch, None
+        if ep is None or ep.sentences == 0:
+            if ep is not None and ep.gst is not None:
+                self._pending_gst = ep.gst
+            return []
+        if ep.gst is None and self._pending_gst is not None:
+            if self._pending_gst.time_text == ep.time_text:
+                ep.gst = self._pending_gst
+            self._pending_gst = None
+        self.stats.epochs += 1
+        when = self._epoch_time(ep)
+        jump = 0.0
+        if when is not None and self._last_time is not None:
+            step = (when - self._last_time).total_seconds()
+            if step < 0 or step > self.max_gap_s:
+                jump = step
+                self.stats.time_jumps += 1
+        if when is not None:
+            self._last_time = when
+        if ep.mode == 2 and ep.alt is not None:
+            # gpsd reports 3D whenever the cycle gave an altitude, even after a GSA that
+            # says 2D (Garmin, SiRF and others send "GSA 2" with a GGA altitude).
+            ep.mode = 3
+        self._mode = ep.mode
+        sats = ep.satellites if ep.satellites is not None else (len(ep.gsa_prns) or None)
+        if ep.mode < 2 or ep.lat is None or ep.lon is None:
+            self.stats.no_fixes += 1
+            return [NoFix(ep.no_fix_reason if ep.mode < 2 else NoFixReason.NO_FIX, when, sats)]
+        quality = ep.quality if ep.quality is not None else ep.faa_quality
+        std_lat = std_lon = std_alt = eph = epv = None
+        if ep.gst is not None:
+            std_lat, std_lon, std_alt = ep.gst.lat_err_m, ep.gst.lon_err_m, ep.gst.alt_err_m
+            if std_lat is not None and std_lon is not None:
+                eph = 2.0 * (std_lat**2 + std_lon**2) ** 0.5
+            if std_alt is not None:
+                epv = 2.0 * std_alt
+        dgps = quality in (2, 4, 5)
+        if eph is None and ep.hdop is not None:
+            eph = 2.0 * ep.hdop * _GPSD_H_UERE[dgps]
+        if epv is None and ep.vdop is not None and ep.mode == 3:
+            epv = 2.0 * ep.vdop * _GPSD_H_UERE[dgps]
+        self.stats.fixes += 1
+        return [
+            Fix(
+                time=when,
+                lat_deg=ep.lat,
+                lon_deg=ep.lon,
+                alt_m=ep.alt if ep.mode == 3 else None,
+                mode=ep.mode,
+                quality=quality,
+                satellites=sats,
+                hdop=ep.hdop,
+                pdop=ep.pdop,
+                vdop=ep.vdop,
+                std_lat_m=std_lat,
+                std_lon_m=std_lon,
+                std_alt_m=std_alt,
+                eph_m=eph,
+                epv_m=epv,
+                speed_mps=None if ep.speed_knots is None else ep.speed_knots * _KNOTS_TO_MPS,
+                track_deg=ep.track,
+                geoid_sep_m=ep.geoid_sep,
+                time_jump_s=jump,
+            )
+        ]
+
+    def _epoch_time(self, ep: _Epoch) -> dt.datetime | None:
+        if ep.time_s is None:
+            return None
+        date = ep.date or self._date
+        if date is None:
+            self.stats.dateless_epochs += 1
+            return None
+        if ep.date is None and self._date_time_s is not None and ep.time_s < self._date_time_s - 43200:
+            # GGA past midnight before the next RMC/ZDA brings the new date.
+            date = date + dt.timedelta(days=1)
+        midnight = dt.datetime(date.year, date.month, date.day, tzinfo=dt.UTC)
+        # Keep milliseconds exact: NMEA times are decimal, floats are not.
+        return midnight + dt.timedelta(milliseconds=round(ep.time_s * 1000.0))
