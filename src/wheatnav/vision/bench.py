@@ -1,0 +1,141 @@
+"""Vision speed: per-stage and total ms per frame beside one cv2.cvtColor(BGR2HSV) of the same frame.
+
+``wheatnav bench vision [--frames N] [--json]``. One thread (``cv2.setNumThreads(1)``), medians
+over N frames (>= 200) of rendered scenes (``wheatnav.sim.render``; when the renderer is not
+installed, synthetic stand/soil frames, reported as ``"frames_source": "synthetic"``).
+The ratio ``pipeline_ms / cvtcolor_ms`` is the number to compare (target <= 4).
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import time
+
+import cv2
+import numpy as np
+
+from wheatnav.camera import CameraModel
+from wheatnav.vision import stages
+from wheatnav.vision.observe import observation_from_mask, observe
+from wheatnav.vision.profile import load_profile
+
+RESOLUTIONS = ((640, 480), (1280, 720))
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--frames", type=int, default=240, help="frames timed per resolution (>= 200)")
+    parser.add_argument("--scenes", type=int, default=8, help="distinct rendered scenes cycled through")
+    parser.add_argument("--profile", default=None, help="vision profile (file or embedded name)")
+    parser.add_argument("--json", action="store_true", help="one JSON object per resolution")
+
+
+def _synthetic_frames(width: int, height: int, n: int) -> list[np.ndarray]:
+    rng = np.random.default_rng(7)
+    out = []
+    for k in range(n):
+        img = np.empty((height, width, 3), np.uint8)
+        img[:] = (95 + 5 * k % 20, 125, 155)
+        img = cv2.add(img, rng.integers(0, 25, img.shape, dtype=np.uint8))
+        img[: height // 8] = (230, 205, 170)
+        x0 = int(width * (0.35 + 0.03 * k))
+        stripes = (np.arange(width - x0) % 4 < 3)[None, :, None]
+        img[height // 5 : height * 4 // 5, x0:] = np.where(stripes, (55, 175, 220), (40, 110, 150))
+        out.append(img)
+    return out
+
+
+def _rendered_frames(width: int, height: int, n: int):
+    try:
+        from wheatnav.camera import Pose2D
+        from wheatnav.sim.render import Renderer
+        from wheatnav.sim.scenario import load_scenario
+        from wheatnav.sim.world import World
+    except ImportError:
+        return None, None
+    frames, cam = [], None
+    times = ("09:00", "10:30", "12:00", "13:30", "15:00", "16:00")
+    for k in range(n):
+        scn = load_scenario(None, {"seed": 100 + k, "sun.time": times[k % len(times)],
+                                   "camera.width": width, "camera.height": height})
+        world = World.from_scenario(scn)
+        cam = scn.camera_model()
+        L = scn.field.length_m
+        pose = Pose2D(L - 1.0 - 3.0 * k, -0.3, np.pi)
+        frames.append(world_render(Renderer(world, scn), pose, cam))
+    return frames, cam
+
+
+def world_render(renderer, pose, cam) -> np.ndarray:
+    return renderer.render(pose, cam).image
+
+
+def _median_ms(fn, frames, n: int) -> float:
+    times = []
+    for i in range(n):
+        f = frames[i % len(frames)]
+        t0 = time.perf_counter()
+        fn(f)
+        times.append((time.perf_counter() - t0) * 1e3)
+    return statistics.median(times)
+
+
+def bench_resolution(width: int, height: int, n: int, scenes: int, profile) -> dict:
+    frames, cam = _rendered_frames(width, height, scenes)
+    source = "rendered"
+    if frames is None:
+        frames, cam, source = _synthetic_frames(width, height, scenes), None, "synthetic"
+    if cam is None:
+        cam = CameraModel(width=width, height=height)
+    prof = profile
+    work_w = prof.region.work_width_px
+    # warm caches (length limits, LUTs) so that the medians are steady-state frame costs
+    for f in frames:
+        observe(f, cam, prof)
+    res: dict = {"width": width, "height": height, "frames": n, "frames_source": source}
+    res["cvtcolor_ms"] = _median_ms(lambda f: cv2.cvtColor(f, cv2.COLOR_BGR2HSV), frames, n)
+    res["pipeline_ms"] = _median_ms(lambda f: observe(f, cam, prof), frames, n)
+    # per stage, on the stage's own input from the previous stage
+    works = [stages.bgr_to_work(f, work_w) for f in frames]
+    hsvs = [stages.bgr_to_hsv(w) for w in works]
+    cols = [stages.colour_mask(h, prof.colour)[0] for h in hsvs]
+    limits = stages.length_limits_px(cam, works[0].shape[0], works[0].shape[1], prof.lines)
+    stalks = [stages.banded_vertical_lines(c, limits, prof.lines.tilt_deg) for c in cols]
+    scale = works[0].shape[1] / width
+    regions = [stages.stand_region(s, prof.region, scale) for s in stalks]
+    masks = [stages.work_to_input(r, height, width) for r in regions]
+    idx = {id(f): i for i, f in enumerate(frames)}
+    st = {}
+    st["resample"] = _median_ms(lambda f: stages.bgr_to_work(f, work_w), frames, n)
+    st["hsv"] = _median_ms(lambda f: stages.bgr_to_hsv(works[idx[id(f)]]), frames, n)
+    st["colour"] = _median_ms(lambda f: stages.colour_mask(hsvs[idx[id(f)]], prof.colour), frames, n)
+    st["lines"] = _median_ms(
+        lambda f: stages.banded_vertical_lines(cols[idx[id(f)]], limits, prof.lines.tilt_deg), frames, n)
+    st["region"] = _median_ms(lambda f: stages.stand_region(stalks[idx[id(f)]], prof.region, scale), frames, n)
+    st["upscale"] = _median_ms(lambda f: stages.work_to_input(regions[idx[id(f)]], height, width), frames, n)
+    st["measure"] = _median_ms(lambda f: observation_from_mask(masks[idx[id(f)]], cam, prof), frames, n)
+    res["stages_ms"] = {k: round(v, 4) for k, v in st.items()}
+    res["ratio"] = res["pipeline_ms"] / res["cvtcolor_ms"]
+    res["fps"] = 1000.0 / res["pipeline_ms"]
+    for k in ("cvtcolor_ms", "pipeline_ms", "ratio", "fps"):
+        res[k] = round(res[k], 4)
+    return res
+
+
+def run(args) -> int:
+    if args.frames < 1:
+        raise ValueError(f"--frames={args.frames}: must be >= 1")
+    if args.scenes < 1:
+        raise ValueError(f"--scenes={args.scenes}: must be >= 1")
+    cv2.setNumThreads(1)
+    prof = load_profile(args.profile)
+    for w, h in RESOLUTIONS:
+        r = bench_resolution(w, h, args.frames, args.scenes, prof)
+        if args.json:
+            print(json.dumps(r), flush=True)
+        else:
+            stages_txt = "  ".join(f"{k} {v:.3f}" for k, v in r["stages_ms"].items())
+            print(f"{w}x{h} ({r['frames_source']}, median of {r['frames']}): pipeline {r['pipeline_ms']:.3f} ms "
+                  f"= {r['ratio']:.2f} x cvtColor(BGR2HSV) {r['cvtcolor_ms']:.3f} ms, {r['fps']:.0f} fps", flush=True)
+            print(f"    stages ms: {stages_txt}", flush=True)
+    return 0

@@ -1,0 +1,352 @@
+"""Per-frame crop observation: the standing-crop mask and what navigation needs from it."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from functools import lru_cache
+
+import cv2
+import numpy as np
+
+from wheatnav.camera import CameraModel
+from wheatnav.vision import stages
+from wheatnav.vision.profile import Profile, load_profile
+
+DebugHook = Callable[[str, np.ndarray], None]
+
+#: Names of the images a debug hook receives, in order.
+STAGE_NAMES = ("work_image", "hue_wedge", "colour_candidates", "colour_mask", "stalks", "region", "mask")
+
+
+@dataclass(frozen=True)
+class CropObservation:
+    """What one camera frame says about the standing crop.
+
+    Attributes
+    ----------
+    mask : ndarray, (rows, cols) uint8
+        255 where the line of sight meets the standing ripe crop (the stand as a region).
+    crop_fraction : float
+        Share of the image that is standing crop, [0, 1].
+    crop_seen : bool
+        ``crop_fraction >= geometry.min_crop_fraction``.
+    centroid_x : float or None
+        Mask centroid column, -1 (left image edge) .. +1 (right edge); None without crop.
+    steering_error : float
+        The paper's steering error in [-1, 1]: 0 when the centroid is at the image centre,
+        positive when it is right of it; 0.0 without crop.
+    top_rows, bottom_rows : ndarray, (cols,) int16
+        First and last crop row of each column, -1 where the column has none.
+    apparent_height_px : float or None
+        Median crop height (bottom - top + 1) over the straight-ahead columns, pixels.
+    crop_distance_m : float or None
+        Ground distance from the camera to the nearest standing crop straight ahead, metres
+        (the foot of the crop; when the crop reaches the image bottom, the distance of the
+        bottom row: the crop is at most that far).
+    edge_offset_m, edge_angle_deg : float or None
+        The cut/uncut edge (left boundary of the crop) as a ground line in the vehicle frame:
+        lateral offset at the camera's foot point (+ left, metres), angle against the heading
+        (+ counter-clockwise, degrees).
+    edge_end_m : float or None
+        Forward ground distance from the camera to the far end of the seen edge, metres.
+    end_of_field : bool
+        Single-frame cue: the standing crop ahead ends less than ``geometry.end_distance_m``
+        in front of the camera (only the gap, a farther field or nothing beyond).
+    soil_threshold : float
+        The crop-versus-soil threshold used on this frame (score units).
+    """
+
+    mask: np.ndarray
+    crop_fraction: float
+    crop_seen: bool
+    centroid_x: float | None
+    steering_error: float
+    top_rows: np.ndarray
+    bottom_rows: np.ndarray
+    apparent_height_px: float | None
+    crop_distance_m: float | None
+    edge_offset_m: float | None
+    edge_angle_deg: float | None
+    edge_end_m: float | None
+    end_of_field: bool
+    soil_threshold: float
+
+    def to_json(self) -> dict:
+        """The scalar fields as a JSON-ready dict."""
+        def r(v, n=4):
+            return None if v is None else round(float(v), n)
+        return {
+            "crop_fraction": r(self.crop_fraction, 5),
+            "crop_seen": bool(self.crop_seen),
+            "centroid_x": r(self.centroid_x),
+            "steering_error": r(self.steering_error),
+            "apparent_height_px": r(self.apparent_height_px, 2),
+            "crop_distance_m": r(self.crop_distance_m, 3),
+            "edge_offset_m": r(self.edge_offset_m, 3),
+            "edge_angle_deg": r(self.edge_angle_deg, 2),
+            "edge_end_m": r(self.edge_end_m, 3),
+            "end_of_field": bool(self.end_of_field),
+        }
+
+
+# ----------------------------------------------------------------------------- mask
+def _segment(image_bgr, camera, prof, debug, use_lines=True):
+    stages._check_bgr(image_bgr, min_px=2)
+    rows, cols = image_bgr.shape[:2]
+    cam = camera if (camera.width, camera.height) == (cols, rows) else camera.scaled(cols, rows)
+    work = stages.bgr_to_work(image_bgr, prof.region.work_width_px)
+    scale = work.shape[1] / cols
+    if debug is not None:
+        debug("work_image", work)
+    hsv = stages.bgr_to_hsv(work)
+    colour, thr = stages.colour_mask(hsv, prof.colour, debug)
+    if use_lines:
+        limits = stages.length_limits_px(cam, work.shape[0], work.shape[1], prof.lines)
+        stalks = stages.banded_vertical_lines(colour, limits, prof.lines.tilt_deg)
+    else:
+        stalks = colour
+    if debug is not None:
+        debug("stalks", stalks)
+    region = stages.stand_region(stalks, prof.region, scale)
+    if debug is not None:
+        debug("region", region)
+    mask = stages.work_to_input(region, rows, cols)
+    if debug is not None:
+        debug("mask", mask)
+    return mask, region, cam, thr
+
+
+def segment(image_bgr: np.ndarray, camera: CameraModel, profile: Profile | None = None,
+            debug: DebugHook | None = None, *, use_lines: bool = True) -> tuple[np.ndarray, float]:
+    """The standing-crop mask of one frame (all stages), input resolution.
+
+    Parameters
+    ----------
+    image_bgr : ndarray, (rows, cols, 3) uint8
+    camera : CameraModel
+        Scaled to the image size when its size differs.
+    use_lines : bool
+        False skips the vertical-line stage (the colour mask is closed into regions
+        directly); for the evaluation baseline.
+
+    Returns
+    -------
+    mask : ndarray, (rows, cols) uint8 {0, 255}
+    soil_threshold : float
+    """
+    mask, _region, _cam, thr = _segment(image_bgr, camera, profile or load_profile(None), debug, use_lines)
+    return mask, thr
+
+
+# ----------------------------------------------------------------------------- geometry
+def column_extents(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """First and last nonzero row of each column of a mask.
+
+    Returns
+    -------
+    top_rows, bottom_rows : ndarray, (cols,) int16, -1 where the column is empty.
+    """
+    stages._check_mask(mask)
+    top = np.argmax(mask, axis=0)
+    any_ = mask[top, np.arange(mask.shape[1])] > 0
+    bot = mask.shape[0] - 1 - np.argmax(mask[::-1], axis=0)
+    top = np.where(any_, top, -1).astype(np.int16)
+    bot = np.where(any_, bot, -1).astype(np.int16)
+    return top, bot
+
+
+@lru_cache(maxsize=32)
+def _ahead_column(camera: CameraModel) -> float:
+    # Column where the ground line straight ahead of the camera foot projects (yaw aware).
+    _r, c = camera.ground_to_pixel(camera.forward_m + 4.0, camera.left_m)
+    c = float(c)
+    return c if math.isfinite(c) else (camera.width - 1) / 2.0
+
+
+def _ground_distance(camera: CameraModel, rows, cols):
+    x, y = camera.pixel_to_ground(np.asarray(rows, float), np.asarray(cols, float))
+    return x - camera.forward_m, y - camera.left_m
+
+
+def _fit_edge_points(dx, dy, max_angle_deg, inlier_m, min_points):
+    n = dx.size
+    if n < min_points:
+        return None
+    rng = np.random.default_rng(12345)
+    i, j = rng.integers(0, n, size=(2, 96))
+    ddx = dx[j] - dx[i]
+    good = np.abs(ddx) >= 0.2
+    i, j, ddx = i[good], j[good], ddx[good]
+    if i.size == 0:
+        return None
+    k = (dy[j] - dy[i]) / ddx
+    keep = np.abs(k) <= math.tan(math.radians(max_angle_deg))
+    i, k = i[keep], k[keep]
+    if i.size == 0:
+        return None
+    c0 = dy[i] - k * dx[i]
+    # residuals of every point to every hypothesis at once: (hypotheses, points)
+    res = np.abs(dy[None, :] - (c0[:, None] + k[:, None] * dx[None, :])) / np.sqrt(1 + k * k)[:, None]
+    inl = res < inlier_m * (1.0 + 0.1 * dx[None, :])
+    counts = inl.sum(axis=1)
+    best = int(np.argmax(counts))
+    if counts[best] < min_points:
+        return None
+    sel = inl[best]
+    xi, yi = dx[sel], dy[sel]
+    if np.ptp(xi) < 0.2:
+        return None
+    kk, cc = np.polyfit(xi, yi, 1)
+    xs = np.sort(xi)
+    # far end: walk outward from the nearest inlier while gaps stay small
+    gaps = np.flatnonzero(np.diff(xs) > 0.4 + 0.15 * xs[:-1])
+    far = float(xs[gaps[0]] if gaps.size else xs[-1])
+    return float(cc), float(math.degrees(math.atan(kk))), far
+
+
+def fit_edge(mask: np.ndarray, camera: CameraModel, max_angle_deg: float = 35.0,
+             inlier_m: float = 0.08, min_points: int = 8):
+    """The cut/uncut edge: a ground line through the feet of the crop's left boundary.
+
+    Per image row below the horizon, the leftmost crop pixel (not on the left image border)
+    is the foot of the crop's left face; its ground points are fitted with a deterministic
+    RANSAC line (angle within ``max_angle_deg`` of the heading) and refined by least squares.
+
+    Returns
+    -------
+    (offset_m, angle_deg, far_m) or None
+        Lateral offset at the camera foot (+ left), angle (+ CCW), forward distance of the
+        farthest inlier of the run that starts nearest the camera (metres).
+    """
+    stages._check_mask(mask)
+    if (camera.width, camera.height) != (mask.shape[1], mask.shape[0]):
+        camera = camera.scaled(mask.shape[1], mask.shape[0])
+    return _fit_edge_rows(mask, camera, np.arange(mask.shape[0], dtype=float),
+                          np.arange(mask.shape[1], dtype=float), max_angle_deg, inlier_m, min_points)
+
+
+def _fit_edge_rows(mask, camera, row_in, col_in, max_angle_deg=35.0, inlier_m=0.08, min_points=8):
+    # mask: (h, w) at any resolution; row_in/col_in map its pixels to input-image coordinates.
+    left = np.argmax(mask, axis=1)
+    has = mask[np.arange(mask.shape[0]), left] > 0
+    hz = camera.horizon_row()
+    r_idx = np.flatnonzero(has & (left > 0) & (row_in > hz + 2))
+    if r_idx.size < min_points:
+        return None
+    dx, dy = _ground_distance(camera, row_in[r_idx], col_in[left[r_idx]])
+    ok = np.isfinite(dx) & (dx > 0) & (dx < 30)
+    return _fit_edge_points(dx[ok], dy[ok], max_angle_deg, inlier_m, min_points)
+
+
+def observe(image_bgr: np.ndarray, camera: CameraModel, profile: Profile | None = None,
+            debug: DebugHook | None = None) -> CropObservation:
+    """Observe the standing crop in one BGR frame (pure; the input is not modified).
+
+    Parameters
+    ----------
+    image_bgr : ndarray, (rows, cols, 3) uint8
+        The frame, OpenCV BGR order.
+    camera : CameraModel
+        The camera that took it (scaled to the image size when its size differs).
+    profile : Profile, optional
+        Vision parameters; the embedded default when None.
+    debug : callable(name, image), optional
+        Receives each stage's intermediate image (names in `STAGE_NAMES`).
+
+    Returns
+    -------
+    CropObservation
+    """
+    prof = profile or load_profile(None)
+    mask, region, cam, thr = _segment(image_bgr, camera, prof, debug)
+    return _measure(mask, region, cam, prof, thr)
+
+
+def observation_from_mask(mask: np.ndarray, camera: CameraModel, profile: Profile | None = None,
+                          soil_threshold: float = float("nan")) -> CropObservation:
+    """Measurements (fraction, centroid, extents, distance, edge, end of field) of a crop mask."""
+    stages._check_mask(mask)
+    rows, cols = mask.shape
+    if (camera.width, camera.height) != (cols, rows):
+        camera = camera.scaled(cols, rows)
+    return _measure(mask, mask, camera, profile or load_profile(None), soil_threshold)
+
+
+def _measure(mask, region, camera, prof, thr) -> CropObservation:
+    """Measure on the working-resolution ``region``; ``mask`` is its nearest-neighbour upscale."""
+    g = prof.geometry
+    rows, cols = mask.shape
+    h, w = region.shape
+    ri = stages.source_index(h, rows)
+    ci = stages.source_index(w, cols)
+    # centre (input coordinates) of each working pixel's footprint
+    row_c = (np.searchsorted(ri, np.arange(h), "left") + np.searchsorted(ri, np.arange(h), "right") - 1) / 2.0
+    col_c = (np.searchsorted(ci, np.arange(w), "left") + np.searchsorted(ci, np.arange(w), "right") - 1) / 2.0
+    count = cv2.countNonZero(mask)
+    frac = count / float(mask.size)
+    seen = count > 0 and frac >= g.min_crop_fraction
+    top_w, bot_w = column_extents(region)
+    # exact extents of the upscaled mask: first/last input row copied from the work row
+    top = np.where(top_w >= 0, np.searchsorted(ri, top_w, "left"), -1)[ci].astype(np.int16)
+    bot = np.where(bot_w >= 0, np.searchsorted(ri, bot_w, "right") - 1, -1)[ci].astype(np.int16)
+    centroid, steer = None, 0.0
+    colsum = cv2.reduce(region, 0, cv2.REDUCE_SUM, dtype=cv2.CV_32S).ravel().astype(np.float64)
+    tot = colsum.sum()
+    if count > 0 and tot > 0:
+        cx = float(np.dot(colsum, col_c) / tot)
+        half = (cols - 1) / 2.0
+        centroid = float(np.clip((cx - half) / half, -1.0, 1.0))
+        if seen:
+            steer = centroid
+    ahead = _ahead_column(camera)
+    bw = max(1, int(round(g.centre_band_fraction * cols / 2)))
+    c0, c1 = max(0, int(round(ahead)) - bw), min(cols, int(round(ahead)) + bw + 1)
+    band_top, band_bot = top[c0:c1], bot[c0:c1]
+    have = band_bot >= 0
+    app_h = dist = None
+    if seen and have.any():
+        app_h = float(np.median((band_bot[have] - band_top[have] + 1).astype(float)))
+        r_near = float(np.median(band_bot[have]))
+        dx, dy = _ground_distance(camera, r_near, ahead)
+        d = float(np.hypot(dx, dy))
+        dist = d if math.isfinite(d) else None
+    eoff = eang = efar = None
+    if seen:
+        edge = _fit_edge_rows(region, camera, row_c, col_c)
+        if edge is not None:
+            eoff, eang, efar = edge
+    end = False
+    if seen:
+        if efar is not None:
+            end = efar < g.end_distance_m
+        elif have.any():
+            end = _crop_ends_ahead(camera, band_top[have], ahead, g)
+    return CropObservation(
+        mask=mask, crop_fraction=float(frac), crop_seen=bool(seen), centroid_x=centroid,
+        steering_error=float(steer), top_rows=top, bottom_rows=bot, apparent_height_px=app_h,
+        crop_distance_m=dist, edge_offset_m=eoff, edge_angle_deg=eang, edge_end_m=efar,
+        end_of_field=bool(end), soil_threshold=float(thr))
+
+
+def _crop_ends_ahead(camera: CameraModel, top, col: float, g) -> bool:
+    # Far end of the crop top straight ahead: the ray through the top row meets z = crop height.
+    r = float(np.median(top))
+    ray = camera.pixel_to_ray(r, col)
+    dz = float(ray[2])
+    if dz >= -1e-6:
+        return False
+    t = (g.crop_height_m - camera.height_m) / dz
+    if t <= 0:
+        return False
+    d = math.hypot(t * float(ray[0]), t * float(ray[1]))
+    return d < g.end_distance_m
+
+
+def with_profile_overrides(profile: Profile, **sections) -> Profile:
+    """A copy of ``profile`` with some section fields replaced: ``colour={"plane_b": 0.4}``."""
+    out = profile
+    for name, vals in sections.items():
+        out = replace(out, **{name: replace(getattr(out, name), **vals)})
+    return out

@@ -1,0 +1,280 @@
+"""Vision parameter profiles: one frozen dataclass per stage, loaded from TOML and validated.
+
+A profile is a TOML file with the sections ``[colour]``, ``[lines]``, ``[region]`` and
+``[geometry]``; every key, its unit and its allowed range are in the declarative table
+`SCHEMA` below (and documented in the embedded ``default.toml``). A key that is missing
+takes the default; an unknown key, a wrong type or a value out of range raises
+`ProfileError` with one line naming the key and the allowed range.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+
+class ProfileError(ValueError):
+    """A vision profile is unreadable or has a bad key/value (one line, names the key)."""
+
+
+@dataclass(frozen=True)
+class ColourParams:
+    """Cut-plane colour segmentation in the HSV cylinder (paper eqs. 1-4).
+
+    Attributes
+    ----------
+    hue_min_deg, hue_max_deg : float
+        Hue half-planes phi1 and phi2, degrees in [0, 360). The wedge runs
+        counter-clockwise from phi1 to phi2 and wraps through 0 when phi1 > phi2.
+    plane_a, plane_b : float
+        The shade plane ``a * S + V = b`` with S and V in [0, 1].
+    plane_side : str
+        ``"above"`` keeps ``a*S + V >= b``, ``"below"`` keeps ``a*S + V <= b``.
+    soil_weight_s : float
+        Crop-versus-soil score inside the wedge is ``V + soil_weight_s * S`` (both [0, 1]);
+        ripe stalks are brighter and more saturated than soil of the same hue.
+    soil_threshold : float
+        Default threshold on that score, [0, 2] (score units).
+    adaptive : bool
+        Re-estimate the threshold per frame (Otsu on the score histogram of the wedge pixels).
+    adaptive_range : float
+        The per-frame threshold stays within ``soil_threshold +- adaptive_range``.
+    exposure_percentile : float
+        Exposure normalisation: V is divided by this percentile of V over the frame
+        (0 switches normalisation off), so the thresholds hold from morning to afternoon.
+    """
+
+    hue_min_deg: float = 18.0
+    hue_max_deg: float = 68.0
+    plane_a: float = 1.0
+    plane_b: float = 0.45
+    plane_side: str = "above"
+    soil_weight_s: float = 0.5
+    soil_threshold: float = 0.75
+    adaptive: bool = True
+    adaptive_range: float = 0.2
+    exposure_percentile: float = 99.0
+
+
+@dataclass(frozen=True)
+class LineParams:
+    """Vertical line (stalk) detection and the length check.
+
+    Attributes
+    ----------
+    tilt_deg : float
+        Tilt tolerance +-x, degrees from the image vertical.
+    min_length_px : float
+        Shortest stalk segment kept, pixels of the *input* image.
+    min_height_m : float
+        Shortest stalk kept in metres: through the camera model the pixel minimum
+        grows where the ground is near (0 switches the metric check off).
+    max_length_px : float
+        Cap on the metric minimum, pixels of the input image (tall near stalks
+        leave the frame).
+    bands : int
+        Number of horizontal image bands, each with its own metric minimum.
+    """
+
+    tilt_deg: float = 5.0
+    min_length_px: float = 12.0
+    min_height_m: float = 0.25
+    max_length_px: float = 80.0
+    bands: int = 4
+
+
+@dataclass(frozen=True)
+class RegionParams:
+    """The stand as a region (gaps between stalks included).
+
+    Attributes
+    ----------
+    work_width_px : int
+        Width the pipeline works at (the image is area-resampled to it); the mask is
+        scaled back to the input size.
+    close_width_px, close_height_px : float
+        Closing that joins stalks into a stand, pixels of the input image.
+    min_area_fraction : float
+        Regions smaller than this fraction of the image are dropped.
+    """
+
+    work_width_px: int = 320
+    close_width_px: float = 9.0
+    close_height_px: float = 9.0
+    min_area_fraction: float = 0.002
+
+
+@dataclass(frozen=True)
+class GeometryParams:
+    """Turning the mask into steering, edge and end-of-field measurements.
+
+    Attributes
+    ----------
+    min_crop_fraction : float
+        ``crop_seen`` needs at least this fraction of the image.
+    crop_height_m : float
+        Expected height of the standing crop, metres.
+    end_distance_m : float
+        End-of-field cue: the crop ahead ends closer than this, metres.
+    centre_band_fraction : float
+        Width of the "straight ahead" column band, fraction of the image width.
+    """
+
+    min_crop_fraction: float = 0.005
+    crop_height_m: float = 0.9
+    end_distance_m: float = 1.5
+    centre_band_fraction: float = 0.1
+
+
+@dataclass(frozen=True)
+class Profile:
+    """All vision parameters (natural units); see the section dataclasses."""
+
+    name: str = "default"
+    colour: ColourParams = field(default_factory=ColourParams)
+    lines: LineParams = field(default_factory=LineParams)
+    region: RegionParams = field(default_factory=RegionParams)
+    geometry: GeometryParams = field(default_factory=GeometryParams)
+
+
+# section -> (dataclass, {key: (type, low, high, unit)}); ranges are inclusive.
+SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
+    "colour": (ColourParams, {
+        "hue_min_deg": (float, 0.0, 360.0, "deg"),
+        "hue_max_deg": (float, 0.0, 360.0, "deg"),
+        "plane_a": (float, -10.0, 10.0, ""),
+        "plane_b": (float, -10.0, 10.0, ""),
+        "plane_side": (str, ("above", "below"), None, ""),
+        "soil_weight_s": (float, 0.0, 4.0, ""),
+        "soil_threshold": (float, 0.0, 5.0, "score"),
+        "adaptive": (bool, None, None, ""),
+        "adaptive_range": (float, 0.0, 2.0, "score"),
+        "exposure_percentile": (float, 0.0, 100.0, "%"),
+    }),
+    "lines": (LineParams, {
+        "tilt_deg": (float, 0.0, 45.0, "deg"),
+        "min_length_px": (float, 1.0, 1000.0, "px"),
+        "min_height_m": (float, 0.0, 5.0, "m"),
+        "max_length_px": (float, 1.0, 2000.0, "px"),
+        "bands": (int, 1, 16, ""),
+    }),
+    "region": (RegionParams, {
+        "work_width_px": (int, 64, 4096, "px"),
+        "close_width_px": (float, 0.0, 200.0, "px"),
+        "close_height_px": (float, 0.0, 200.0, "px"),
+        "min_area_fraction": (float, 0.0, 0.5, ""),
+    }),
+    "geometry": (GeometryParams, {
+        "min_crop_fraction": (float, 0.0, 1.0, ""),
+        "crop_height_m": (float, 0.05, 5.0, "m"),
+        "end_distance_m": (float, 0.1, 50.0, "m"),
+        "centre_band_fraction": (float, 0.01, 1.0, ""),
+    }),
+}
+
+
+def _check(section: str, key: str, value, spec) -> object:
+    typ, lo, hi, unit = spec
+    name = f"{section}.{key}"
+    if typ is bool:
+        if not isinstance(value, bool):
+            raise ProfileError(f"{name}={value!r}: must be true or false")
+        return value
+    if typ is str:
+        if value not in lo:
+            raise ProfileError(f"{name}={value!r}: must be one of {', '.join(map(repr, lo))}")
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ProfileError(f"{name}={value!r}: must be a number in [{lo}, {hi}] {unit}".rstrip())
+    if typ is int and int(value) != value:
+        raise ProfileError(f"{name}={value!r}: must be an integer in [{lo}, {hi}]")
+    if not (math.isfinite(value) and lo <= value <= hi):
+        raise ProfileError(f"{name}={value!r}: must be in [{lo}, {hi}] {unit}".rstrip())
+    return typ(value)
+
+
+def profile_from_dict(data: dict, name: str = "custom") -> Profile:
+    """Build a validated `Profile` from a nested dict (as parsed from TOML)."""
+    if not isinstance(data, dict):
+        raise ProfileError("profile: must be a table of sections")
+    sections = {}
+    for key in data:
+        if key == "name":
+            continue
+        if key not in SCHEMA:
+            raise ProfileError(f"{key}: unknown section (allowed: name, {', '.join(SCHEMA)})")
+    for section, (cls, keys) in SCHEMA.items():
+        raw = data.get(section, {})
+        if not isinstance(raw, dict):
+            raise ProfileError(f"{section}: must be a table")
+        vals = {}
+        for key, value in raw.items():
+            if key not in keys:
+                raise ProfileError(f"{section}.{key}: unknown key (allowed: {', '.join(keys)})")
+            vals[key] = _check(section, key, value, keys[key])
+        sections[section] = cls(**vals)
+    lp = sections["lines"]
+    if lp.max_length_px < lp.min_length_px:
+        raise ProfileError(
+            f"lines.max_length_px={lp.max_length_px!r}: must be >= lines.min_length_px={lp.min_length_px!r}")
+    pname = data.get("name", name)
+    if not isinstance(pname, str):
+        raise ProfileError(f"name={pname!r}: must be a string")
+    return Profile(name=pname, **sections)
+
+
+def profile_to_dict(profile: Profile) -> dict:
+    """The profile as a nested dict (inverse of `profile_from_dict`)."""
+    out: dict = {"name": profile.name}
+    for section in SCHEMA:
+        out[section] = dataclasses.asdict(getattr(profile, section))
+    return out
+
+
+def _embedded(name: str):
+    return resources.files("wheatnav").joinpath("data", "profiles", f"{name}.toml")
+
+
+def load_profile(path_or_name: str | Path | None = None) -> Profile:
+    """Load a vision profile.
+
+    Parameters
+    ----------
+    path_or_name : str or Path, optional
+        A TOML file, or the name of an embedded profile (``"default"``); ``None`` is
+        the default profile.
+
+    Raises
+    ------
+    ProfileError
+        One line naming the file or the bad key and its allowed range.
+    """
+    if path_or_name is None or str(path_or_name) == "default":
+        text = _embedded("default").read_text("utf-8")
+        label, name = "default", "default"
+    else:
+        p = Path(path_or_name)
+        if not p.exists() and p.suffix == "" and not p.parent.parts:
+            emb = _embedded(p.name)
+            if emb.is_file():
+                text, label, name = emb.read_text("utf-8"), p.name, p.name
+            else:
+                raise ProfileError(f"{path_or_name}: no such profile file or embedded profile")
+        else:
+            try:
+                text = p.read_text("utf-8")
+            except (OSError, UnicodeDecodeError) as exc:
+                raise ProfileError(f"{p}: cannot read profile ({exc.__class__.__name__}: {exc})") from None
+            label, name = str(p), p.stem
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ProfileError(f"{label}: not valid TOML ({exc})") from None
+    try:
+        return profile_from_dict(data, name=name)
+    except ProfileError as exc:
+        raise ProfileError(f"{label}: {exc}") from None

@@ -1,0 +1,435 @@
+"""Pipeline stages as pure functions: ``stage(image, params) -> array``; inputs are never mutated.
+
+Images are OpenCV arrays: colour images (rows, cols, 3) uint8 BGR, masks (rows, cols) uint8
+with values {0, 255}. HSV images use OpenCV's ``COLOR_BGR2HSV_FULL`` coding (hue 0-255 for
+0-360 deg, S and V 0-255 for [0, 1]); parameters are in natural units (degrees, [0, 1]) and
+converted here.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import cv2
+import numpy as np
+
+from wheatnav.camera import CameraModel
+from wheatnav.vision.profile import ColourParams, LineParams, RegionParams
+
+__all__ = [
+    "bgr_to_work", "bgr_to_hsv", "hue_wedge_lut", "hue_wedge_mask", "exposure_scale",
+    "shade_plane_mask", "soil_score", "otsu_threshold", "soil_threshold", "colour_mask",
+    "vertical_lines", "line_segments", "length_limits_px", "stand_region", "work_to_input",
+    "hue_in_wedge",
+]
+
+
+def _check_bgr(image: np.ndarray, name: str = "image_bgr", min_px: int = 1) -> None:
+    if not isinstance(image, np.ndarray):
+        raise ValueError(f"{name}: expected a numpy array, got {type(image).__name__}")
+    if image.ndim != 3 or image.shape[2] != 3:
+        raise ValueError(f"{name}: expected shape (rows, cols, 3), got {image.shape}")
+    if image.dtype != np.uint8:
+        raise ValueError(f"{name}: expected dtype uint8, got {image.dtype}")
+    if image.shape[0] < min_px or image.shape[1] < min_px:
+        raise ValueError(f"{name}: image of {image.shape[1]}x{image.shape[0]} px is too small")
+
+
+def _check_mask(mask: np.ndarray, name: str = "mask") -> None:
+    if not isinstance(mask, np.ndarray) or mask.ndim != 2 or mask.dtype != np.uint8:
+        got = getattr(mask, "shape", type(mask).__name__), getattr(mask, "dtype", None)
+        raise ValueError(f"{name}: expected a (rows, cols) uint8 mask, got {got}")
+
+
+# ----------------------------------------------------------------------------- resampling
+def bgr_to_work(image_bgr: np.ndarray, work_width_px: int) -> np.ndarray:
+    """Box-average a BGR image down to the working width (aspect kept); never upsamples.
+
+    Halves with exact 2x2 means while the width is at least twice the target, then
+    area-resamples the rest (INTER_AREA is slow for large factors; a 2x bilinear step on
+    pixel centres is exactly the 2x2 mean).
+
+    Returns
+    -------
+    ndarray, shape (h, w, 3), uint8
+        A new array (a copy when no resampling is needed).
+    """
+    _check_bgr(image_bgr, min_px=2)
+    rows, cols = image_bgr.shape[:2]
+    if cols <= work_width_px:
+        return image_bgr.copy()
+    w = int(work_width_px)
+    h = max(2, int(round(rows * w / cols)))
+    img = image_bgr
+    while img.shape[1] >= 2 * w and img.shape[0] >= 2 * h and img.shape[1] % 2 == 0 and img.shape[0] % 2 == 0:
+        img = cv2.resize(img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_LINEAR)
+    if img.shape[:2] != (h, w):
+        img = cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
+    return img
+
+
+@lru_cache(maxsize=64)
+def source_index(n_src: int, n_dst: int) -> np.ndarray:
+    """For each of ``n_dst`` output pixels, the source pixel that `work_to_input` copies.
+
+    Returns
+    -------
+    ndarray, (n_dst,) int32, nondecreasing.
+    """
+    idx = cv2.resize(np.arange(n_src, dtype=np.float32).reshape(1, n_src), (n_dst, 1),
+                     interpolation=cv2.INTER_NEAREST).ravel().astype(np.int32)
+    idx.setflags(write=False)
+    return idx
+
+
+def work_to_input(mask_work: np.ndarray, rows: int, cols: int) -> np.ndarray:
+    """Scale a working-resolution mask back to the input size (nearest neighbour, see `source_index`)."""
+    _check_mask(mask_work, "mask_work")
+    if mask_work.shape == (rows, cols):
+        return mask_work.copy()
+    return cv2.resize(mask_work, (cols, rows), interpolation=cv2.INTER_NEAREST)
+
+
+def bgr_to_hsv(image_bgr: np.ndarray) -> np.ndarray:
+    """BGR -> HSV with hue on the full 0-255 code (1.41 deg per step), S and V 0-255."""
+    _check_bgr(image_bgr)
+    return cv2.cvtColor(image_bgr, cv2.COLOR_BGR2HSV_FULL)
+
+
+# ----------------------------------------------------------------------------- colour
+def hue_in_wedge(hue_deg, hue_min_deg: float, hue_max_deg: float):
+    """Whether hues (degrees) lie in the wedge from phi1 counter-clockwise to phi2.
+
+    The wedge may wrap through 0 deg (phi1 > phi2); ``0, 360`` is the whole circle.
+    """
+    h = np.asarray(hue_deg, dtype=np.float64)
+    width = hue_max_deg - hue_min_deg
+    if width < 0:
+        width += 360.0
+    if width >= 360.0:
+        return np.ones(h.shape, dtype=bool)
+    return np.mod(h - hue_min_deg, 360.0) <= width + 1e-9
+
+
+@lru_cache(maxsize=64)
+def _hue_lut(hue_min_deg: float, hue_max_deg: float) -> np.ndarray:
+    codes = np.arange(256, dtype=np.float64) * (360.0 / 256.0)
+    lut = np.where(hue_in_wedge(codes, hue_min_deg, hue_max_deg), 255, 0).astype(np.uint8)
+    lut.setflags(write=False)
+    return lut
+
+
+def hue_wedge_lut(params: ColourParams) -> np.ndarray:
+    """256-entry lookup table: full-range hue code -> 255 inside the wedge phi1..phi2, else 0."""
+    return _hue_lut(float(params.hue_min_deg), float(params.hue_max_deg))
+
+
+def hue_wedge_mask(hsv: np.ndarray, params: ColourParams) -> np.ndarray:
+    """Cut planes 1 and 2 (paper eqs. 1, 2, 4): pixels whose hue is inside the wedge.
+
+    Parameters
+    ----------
+    hsv : ndarray, (rows, cols, 3) uint8, ``COLOR_BGR2HSV_FULL`` coding.
+
+    Returns
+    -------
+    ndarray, (rows, cols) uint8, 255 inside the wedge.
+    """
+    _check_bgr(hsv, "hsv")
+    return cv2.LUT(cv2.extractChannel(hsv, 0), hue_wedge_lut(params))
+
+
+def exposure_scale(v: np.ndarray, params: ColourParams) -> float:
+    """Exposure normalisation factor for V: the ``exposure_percentile`` of V, in [0.25, 1].
+
+    Parameters
+    ----------
+    v : ndarray, (rows, cols) uint8
+        The V channel (0-255).
+
+    Returns
+    -------
+    float
+        1.0 when normalisation is off; never below 0.25 (a black frame is not stretched
+        into noise).
+    """
+    if params.exposure_percentile <= 0:
+        return 1.0
+    sub = np.ascontiguousarray(v[::2, ::2]) if v.size > 4096 else v
+    hist = cv2.calcHist([sub], [0], None, [256], [0, 256]).ravel()
+    cdf = np.cumsum(hist)
+    k = int(np.searchsorted(cdf, cdf[-1] * params.exposure_percentile / 100.0))
+    return max(0.25, min(1.0, (k + 0.5) / 255.0))
+
+
+def _plane(s: np.ndarray, v: np.ndarray, params: ColourParams, v_scale: float) -> np.ndarray:
+    a, b = float(params.plane_a), float(params.plane_b)
+    # 8-bit affine map centred on the plane: 128 + (a*S8 + V8/vs - 255 b), saturating, so one
+    # addWeighted and one threshold evaluate the plane for every pixel.
+    d = cv2.addWeighted(s, a, v, 1.0 / v_scale, 128.0 - 255.0 * b)
+    if params.plane_side == "above":
+        return cv2.threshold(d, 127, 255, cv2.THRESH_BINARY)[1]
+    return cv2.threshold(d, 128, 255, cv2.THRESH_BINARY_INV)[1]
+
+
+def shade_plane_mask(hsv: np.ndarray, params: ColourParams, v_scale: float = 1.0) -> np.ndarray:
+    """Cut plane 3 (paper eq. 3): the side of ``a*S + V/v_scale = b`` that is kept.
+
+    Parameters
+    ----------
+    v_scale : float
+        Exposure normalisation (V is divided by it), see `exposure_scale`.
+
+    Returns
+    -------
+    ndarray, (rows, cols) uint8, 255 on the kept side (points on the plane count as kept,
+    to within one 8-bit step).
+    """
+    _check_bgr(hsv, "hsv")
+    return _plane(cv2.extractChannel(hsv, 1), cv2.extractChannel(hsv, 2), params, v_scale)
+
+
+def _score(s: np.ndarray, v: np.ndarray, params: ColourParams, v_scale: float) -> np.ndarray:
+    w = float(params.soil_weight_s)
+    k = 1.0 / (1.0 + w)
+    return cv2.addWeighted(s, w * k, v, k / v_scale, 0.0)
+
+
+def soil_score(hsv: np.ndarray, params: ColourParams, v_scale: float = 1.0) -> np.ndarray:
+    """Crop-versus-soil score ``V/v_scale + w*S`` as 8-bit code ``255*score/(1+w)`` (saturating)."""
+    _check_bgr(hsv, "hsv")
+    return _score(cv2.extractChannel(hsv, 1), cv2.extractChannel(hsv, 2), params, v_scale)
+
+
+def otsu_threshold(hist: np.ndarray) -> tuple[int, float]:
+    """Otsu's threshold of a 256-bin histogram.
+
+    Returns
+    -------
+    (code, separability) : (int, float)
+        Pixels with code > ``code`` are the upper class; separability is the between-class
+        variance over the total variance, in [0, 1] (near 0 for one-peaked histograms).
+    """
+    h = np.asarray(hist, dtype=np.float64).ravel()
+    n = h.sum()
+    if n <= 0:
+        return 127, 0.0
+    p = h / n
+    x = np.arange(h.size, dtype=np.float64)
+    w0 = np.cumsum(p)
+    mu = np.cumsum(p * x)
+    mu_t = mu[-1]
+    var_t = float(np.dot(p, (x - mu_t) ** 2))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sb = (mu_t * w0 - mu) ** 2 / (w0 * (1.0 - w0))
+    sb = np.nan_to_num(sb, nan=0.0, posinf=0.0)
+    k = int(np.argmax(sb))
+    return k, (float(sb[k]) / var_t if var_t > 0 else 0.0)
+
+
+def soil_threshold(score: np.ndarray, candidate: np.ndarray, params: ColourParams) -> float:
+    """Per-frame crop-versus-soil threshold (score units) from the candidates' score histogram.
+
+    Otsu's threshold when adaptation is on and the histogram has two separable classes,
+    clamped to ``soil_threshold +- adaptive_range``; otherwise ``soil_threshold``.
+    """
+    t0 = float(params.soil_threshold)
+    if not params.adaptive or params.adaptive_range <= 0:
+        return t0
+    if score.size > 4096:
+        score = np.ascontiguousarray(score[::2, ::2])
+        candidate = np.ascontiguousarray(candidate[::2, ::2])
+    hist = cv2.calcHist([score], [0], candidate, [256], [0, 256]).ravel()
+    if hist.sum() < 64:
+        return t0
+    code, sep = otsu_threshold(hist)
+    if sep < 0.5:
+        return t0
+    t = (code + 0.5) * (1.0 + params.soil_weight_s) / 255.0
+    return float(min(max(t, t0 - params.adaptive_range), t0 + params.adaptive_range))
+
+
+def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None) -> tuple[np.ndarray, float]:
+    """The three cut planes and the crop-versus-soil threshold: 255 = ripe-crop coloured.
+
+    Returns
+    -------
+    mask : ndarray, (rows, cols) uint8
+    threshold : float
+        The threshold used, score units (see `soil_score`).
+    """
+    _check_bgr(hsv, "hsv")
+    h, s, v = cv2.split(hsv)
+    vs = exposure_scale(v, params)
+    wedge = cv2.LUT(h, hue_wedge_lut(params))
+    cand = cv2.bitwise_and(wedge, _plane(s, v, params, vs))
+    score = _score(s, v, params, vs)
+    t = soil_threshold(score, cand, params)
+    code = t * 255.0 / (1.0 + params.soil_weight_s)
+    # integer score codes above the threshold code
+    out = cv2.threshold(score, math.floor(code), 255, cv2.THRESH_BINARY)[1]
+    out = cv2.bitwise_and(out, cand)
+    if debug is not None:
+        debug("hue_wedge", wedge)
+        debug("colour_candidates", cand)
+        debug("colour_mask", out)
+    return out, t
+
+
+# ----------------------------------------------------------------------------- lines
+def _tilt_radius(length_px: int, tilt_deg: float) -> int:
+    # A straight 1-px line tilted by t drifts (L-1)*tan(t) columns over L rows; a horizontal
+    # dilation by r lets a vertical L-row run fit it when that drift is <= 2r.
+    return int(math.floor((length_px - 1) * math.tan(math.radians(tilt_deg)) / 2.0 + 0.5))
+
+
+def vertical_lines(binary: np.ndarray, length_px: int, tilt_deg: float) -> np.ndarray:
+    """Stalk pixels: pixels on near-vertical runs at least ``length_px`` rows long.
+
+    A 1-D vertical opening (``1 x length_px``) of the mask, after a horizontal dilation that
+    gives the tilt tolerance: a straight line tilted up to ``tilt_deg`` from vertical
+    (quantised to whole pixels of drift) survives, as does anything thicker; short runs
+    (stubble) and lying straw (near-horizontal) do not. The result is ANDed with the input.
+
+    Parameters
+    ----------
+    binary : ndarray, (rows, cols) uint8 {0, 255}
+    length_px : int
+        Minimum run length in rows (>= 1); an even length is rounded up to the next odd one
+        (OpenCV's opening with an even kernel is not anti-extensive).
+    tilt_deg : float
+        Tilt tolerance +-x, degrees.
+
+    Returns
+    -------
+    ndarray, (rows, cols) uint8 {0, 255}
+    """
+    _check_mask(binary, "binary")
+    length_px = int(length_px)
+    if length_px < 1:
+        raise ValueError(f"length_px={length_px!r}: must be >= 1")
+    if length_px == 1:
+        return binary.copy()
+    length_px |= 1
+    r = _tilt_radius(length_px, tilt_deg)
+    src = binary
+    if r > 0:
+        src = cv2.dilate(binary, cv2.getStructuringElement(cv2.MORPH_RECT, (2 * r + 1, 1)))
+    opened = cv2.morphologyEx(src, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_RECT, (1, length_px)),
+                              borderType=cv2.BORDER_REPLICATE)
+    if r > 0:
+        opened = cv2.bitwise_and(opened, binary)
+    return opened
+
+
+def banded_vertical_lines(binary: np.ndarray, limits_px: np.ndarray, tilt_deg: float) -> np.ndarray:
+    """`vertical_lines` with a per-row minimum length (one opening per band of equal limit).
+
+    Parameters
+    ----------
+    limits_px : ndarray, (rows,) int
+        Minimum run length for pixels of each row.
+    """
+    _check_mask(binary, "binary")
+    limits = np.asarray(limits_px)
+    if limits.shape != (binary.shape[0],):
+        raise ValueError(f"limits_px: expected shape ({binary.shape[0]},), got {limits.shape}")
+    out = np.zeros_like(binary)
+    rows = binary.shape[0]
+    starts = np.flatnonzero(np.r_[True, limits[1:] != limits[:-1]])
+    ends = np.r_[starts[1:], rows]
+    for r0, r1 in zip(starts, ends, strict=True):
+        L = int(limits[r0])
+        a, b = max(0, r0 - L), min(rows, r1 + L)
+        part = vertical_lines(binary[a:b], L, tilt_deg)
+        out[r0:r1] = part[r0 - a : r1 - a]
+    return out
+
+
+def line_segments(stalks: np.ndarray, min_length_px: int = 2) -> np.ndarray:
+    """Line segments of a stalk mask: one per connected stalk component, top to bottom.
+
+    Returns
+    -------
+    ndarray, (N, 4) float32
+        ``col_top, row_top, col_bottom, row_bottom`` of each segment, pixels; a segment
+        runs through the mean columns of the component's top and bottom rows.
+    """
+    _check_mask(stalks, "stalks")
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(stalks, connectivity=8)
+    segs = []
+    for i in range(1, n):
+        x, y, w, h, _area = stats[i]
+        if h < min_length_px:
+            continue
+        sub = lab[y : y + h, x : x + w] == i
+        top = np.flatnonzero(sub[0]).mean() + x
+        bot = np.flatnonzero(sub[-1]).mean() + x
+        segs.append((top, y, bot, y + h - 1))
+    return np.asarray(segs, dtype=np.float32).reshape(-1, 4)
+
+
+@lru_cache(maxsize=32)
+def _length_limits(camera: CameraModel, rows: int, cols: int, lp: LineParams) -> np.ndarray:
+    scale = cols / camera.width
+    base = max(1, int(round(lp.min_length_px * scale)))
+    limits = np.full(rows, base, dtype=np.int32)
+    if lp.min_height_m > 0:
+        # Row of each work row's centre in input pixels; metric minimum at the ground point
+        # seen there (the foot of a stalk standing at that row), on the optical-centre column.
+        r_in = (np.arange(rows) + 0.5) / scale - 0.5
+        c_in = np.full(rows, (camera.width - 1) / 2.0)
+        x, y = camera.pixel_to_ground(r_in, c_in)
+        d = np.hypot(x - camera.forward_m, y - camera.left_m)
+        ok = np.isfinite(d)
+        if ok.any():
+            h_px = camera.apparent_height_px(lp.min_height_m, np.where(ok, d, 1.0))
+            h_px = np.minimum(np.where(ok, h_px, 0.0), lp.max_length_px) * scale
+            # One band per equal share of rows below the horizon; the band's limit is its
+            # smallest (farthest) row so that no standing stalk in the band is cut.
+            first = int(np.argmax(ok))
+            edges = np.linspace(first, rows, lp.bands + 1).round().astype(int)
+            for r0, r1 in zip(edges[:-1], edges[1:], strict=True):
+                if r1 > r0:
+                    limits[r0:r1] = max(base, int(math.floor(float(h_px[r0:r1].min()))))
+    limits.setflags(write=False)
+    return limits
+
+
+def length_limits_px(camera: CameraModel, rows: int, cols: int, params: LineParams) -> np.ndarray:
+    """Minimum stalk length per row of a (rows, cols) working image, in working pixels.
+
+    ``max(min_length_px, apparent height of min_height_m at the ground distance of the row)``,
+    constant in ``bands`` bands below the horizon; ``min_length_px`` at and above it.
+    """
+    return _length_limits(camera, int(rows), int(cols), params)
+
+
+# ----------------------------------------------------------------------------- region
+def stand_region(stalks: np.ndarray, params: RegionParams, scale: float = 1.0) -> np.ndarray:
+    """The standing crop as a region: stalks closed across small gaps, small regions dropped.
+
+    Parameters
+    ----------
+    stalks : ndarray, (rows, cols) uint8 {0, 255}
+    scale : float
+        Working pixels per input pixel (kernel sizes are in input pixels).
+    """
+    _check_mask(stalks, "stalks")
+    kw = max(1, int(round(params.close_width_px * scale)) | 1)
+    kh = max(1, int(round(params.close_height_px * scale)) | 1)
+    region = stalks
+    if kw > 1 or kh > 1:
+        region = cv2.morphologyEx(stalks, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_RECT, (kw, kh)),
+                                  borderType=cv2.BORDER_REPLICATE)
+    else:
+        region = stalks.copy()
+    min_area = params.min_area_fraction * stalks.size
+    if min_area >= 1:
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(region, connectivity=4)
+        small = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] < min_area) + 1
+        if small.size:
+            region = region.copy()
+            region[np.isin(lab, small)] = 0
+    return region

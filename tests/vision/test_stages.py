@@ -1,0 +1,190 @@
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from wheatnav.camera import CameraModel
+from wheatnav.vision import stages
+from wheatnav.vision.profile import ColourParams, LineParams, RegionParams
+
+
+def hsv_of(bgr_list):
+    img = np.array([bgr_list], dtype=np.uint8)
+    return cv2.cvtColor(img, cv2.COLOR_BGR2HSV_FULL)
+
+
+@pytest.mark.parametrize("lo,hi,hue,inside", [
+    (350, 20, 355, True), (350, 20, 0, True), (350, 20, 19.9, True), (350, 20, 30, False),
+    (350, 20, 340, False), (20, 60, 40, True), (20, 60, 10, False), (20, 60, 61, False),
+    (0, 360, 123, True), (300, 300, 300, True), (300, 300, 301, False),
+])
+def test_hue_in_wedge_wraps_through_zero(lo, hi, hue, inside):
+    assert bool(stages.hue_in_wedge(hue, lo, hi)) is inside
+
+
+def test_hue_wedge_mask_on_pure_colours_with_wraparound():
+    # red 0 deg, orange ~30, yellow 60, green 120, magenta 300
+    px = [(0, 0, 255), (0, 128, 255), (0, 255, 255), (0, 255, 0), (255, 0, 255)]
+    hsv = hsv_of(px)
+    wrap = stages.hue_wedge_mask(hsv, ColourParams(hue_min_deg=330, hue_max_deg=40))
+    assert wrap[0].tolist() == [255, 255, 0, 0, 0]
+    plain = stages.hue_wedge_mask(hsv, ColourParams(hue_min_deg=20, hue_max_deg=70))
+    assert plain[0].tolist() == [0, 255, 255, 0, 0]
+    wide = stages.hue_wedge_mask(hsv, ColourParams(hue_min_deg=290, hue_max_deg=130))
+    assert wide[0].tolist() == [255, 255, 255, 255, 255]
+
+
+def test_shade_plane_side_exact():
+    # gray pixels: S = 0, V = 0.2, 0.5, 0.8 ; saturated yellow S = 1, V = 0.3
+    px = [(51, 51, 51), (128, 128, 128), (204, 204, 204), (0, 77, 77)]
+    hsv = hsv_of(px)
+    above = stages.shade_plane_mask(hsv, ColourParams(plane_a=0.5, plane_b=0.6, plane_side="above"))
+    below = stages.shade_plane_mask(hsv, ColourParams(plane_a=0.5, plane_b=0.6, plane_side="below"))
+    # a*S + V: 0.2, 0.5, 0.8, 0.8
+    assert above[0].tolist() == [0, 0, 255, 255]
+    assert below[0].tolist() == [255, 255, 0, 0]
+    neg = stages.shade_plane_mask(hsv, ColourParams(plane_a=-1.0, plane_b=0.1, plane_side="above"))
+    # -S + V: 0.2, 0.5, 0.8, -0.7
+    assert neg[0].tolist() == [255, 255, 255, 0]
+
+
+def test_otsu_threshold_splits_two_modes():
+    hist = np.zeros(256)
+    hist[60:70] = 100
+    hist[180:190] = 50
+    k, sep = stages.otsu_threshold(hist)
+    assert 69 <= k < 180
+    assert sep > 0.9
+    one = np.zeros(256)
+    one[100] = 10
+    assert stages.otsu_threshold(one)[1] == 0.0
+
+
+def test_soil_threshold_adapts_within_range_and_falls_back():
+    p = ColourParams(soil_weight_s=0.0, soil_threshold=0.5, adaptive=True, adaptive_range=0.2)
+    score = np.zeros((40, 40), np.uint8)
+    score[:, :20] = 100
+    score[:, 20:] = 170  # boundary between 100 and 170 -> ~0.39-0.67
+    cand = np.full_like(score, 255)
+    t = stages.soil_threshold(score, cand, p)
+    assert 100 / 255 <= t < 170 / 255
+    assert 0.3 <= t <= 0.7
+    flat = np.full_like(score, 120)
+    assert stages.soil_threshold(flat, cand, p) == 0.5
+    assert stages.soil_threshold(score, cand, ColourParams(soil_threshold=0.5, adaptive=False)) == 0.5
+    # far-off Otsu is clamped
+    score2 = np.where(np.arange(40)[None, :] < 20, 5, 20).astype(np.uint8).repeat(40, 0)
+    assert stages.soil_threshold(score2, cand, p) == pytest.approx(0.3)
+
+
+def _line(rows, cols, angle_deg, length, x0=None, y0=5):
+    m = np.zeros((rows, cols), np.uint8)
+    x0 = cols // 2 if x0 is None else x0
+    t = math.radians(angle_deg)
+    x1 = int(round(x0 + length * math.sin(t)))
+    y1 = int(round(y0 + length * math.cos(t)))
+    cv2.line(m, (x0, y0), (x1, y1), 255, 1)
+    return m
+
+
+@pytest.mark.parametrize("angle,kept", [(0, True), (3, True), (-4, True), (12, False), (-20, False),
+                                        (90, False), (45, False)])
+def test_vertical_lines_tilt_limits(angle, kept):
+    m = _line(100, 100, angle, 60, x0=30 if angle < 60 else 10)
+    out = stages.vertical_lines(m, 21, 5.0)
+    frac = (out > 0).sum() / (m > 0).sum()
+    if kept:
+        assert frac > 0.9
+    else:
+        assert frac == 0.0
+
+
+def test_vertical_lines_zero_tilt_keeps_only_vertical():
+    assert (stages.vertical_lines(_line(100, 100, 0, 60), 21, 0.0) > 0).sum() == 61
+    assert (stages.vertical_lines(_line(100, 100, 4, 60), 21, 0.0) > 0).sum() == 0
+
+
+@pytest.mark.parametrize("run,kept", [(20, 0), (21, 21), (40, 40)])
+def test_vertical_lines_length_limit_exact(run, kept):
+    m = np.zeros((60, 10), np.uint8)
+    m[5 : 5 + run, 4] = 255
+    assert (stages.vertical_lines(m, 21, 5.0) > 0).sum() == kept
+
+
+def test_vertical_lines_does_not_mutate_and_rejects_bad_length():
+    m = _line(50, 50, 0, 30)
+    before = m.copy()
+    stages.vertical_lines(m, 10, 5.0)
+    assert (m == before).all()
+    with pytest.raises(ValueError, match="length_px"):
+        stages.vertical_lines(m, 0, 5.0)
+    with pytest.raises(ValueError, match="binary"):
+        stages.vertical_lines(m.astype(np.float32), 10, 5.0)
+
+
+def test_banded_lengths_per_row():
+    m = np.zeros((60, 4), np.uint8)
+    m[0:15, 0] = 255   # 15-row run in the top band (limit 11) -> kept
+    m[35:50, 1] = 255  # 15-row run in the bottom band (limit 21) -> dropped
+    limits = np.r_[np.full(30, 11), np.full(30, 21)]
+    out = stages.banded_vertical_lines(m, limits, 0.0)
+    assert (out[:, 0] > 0).sum() == 15
+    assert (out[:, 1] > 0).sum() == 0
+
+
+def test_length_limits_grow_toward_the_camera():
+    cam = CameraModel(height_m=1.4, pitch_deg=30, hfov_deg=70, width=640, height=480)
+    lim = stages.length_limits_px(cam, 240, 320, LineParams(min_length_px=12, min_height_m=0.25,
+                                                            max_length_px=200, bands=4))
+    assert lim.shape == (240,)
+    assert (np.diff(lim) >= 0).all()          # nearer rows (lower in the image) need longer stalks
+    assert lim[0] == 6                         # pixel minimum (12 input px at half size)
+    # bottom band: 0.25 m at the band's farthest row, in working pixels
+    r = int(np.flatnonzero(lim == lim[-1])[0])
+    x, y = cam.pixel_to_ground((r + 0.5) * 2 - 0.5, 319.5)
+    expect = cam.apparent_height_px(0.25, float(np.hypot(x - cam.forward_m, y))) / 2
+    assert abs(lim[-1] - expect) <= 1.0
+    off = stages.length_limits_px(cam, 240, 320, LineParams(min_length_px=12, min_height_m=0.0))
+    assert (off == 6).all()
+
+
+def test_stand_region_closes_gaps_and_drops_small():
+    m = np.zeros((100, 100), np.uint8)
+    m[20:80, 20:80:4] = 255   # stalks 4 px apart
+    m[90:92, 5:7] = 255       # speck
+    out = stages.stand_region(m, RegionParams(close_width_px=5, close_height_px=5, min_area_fraction=0.01))
+    assert (out[20:80, 20:77] > 0).all()
+    assert (out[85:, :10] == 0).all()
+
+
+def test_bgr_to_work_box_average_and_no_upsample():
+    img = np.zeros((8, 16, 3), np.uint8)
+    img[:, ::2] = 200
+    w = stages.bgr_to_work(img, 4)
+    assert w.shape == (2, 4, 3)
+    assert (w == 100).all()
+    same = stages.bgr_to_work(img, 64)
+    assert same.shape == img.shape and same is not img
+
+
+def test_work_to_input_matches_source_index():
+    rng = np.random.default_rng(1)
+    m = (rng.random((30, 40)) > 0.5).astype(np.uint8) * 255
+    up = stages.work_to_input(m, 77, 101)
+    r, c = stages.source_index(30, 77), stages.source_index(40, 101)
+    assert (up == m[r][:, c]).all()
+
+
+def test_colour_mask_separates_wheat_from_soil_and_green():
+    img = np.zeros((40, 60, 3), np.uint8)
+    img[:, :20] = (60, 175, 220)    # ripe wheat
+    img[:, 20:40] = (95, 125, 160)  # soil
+    img[:, 40:] = (40, 160, 60)     # weed green
+    hsv = cv2.cvtColor(img, cv2.COLOR_BGR2HSV_FULL)
+    out, t = stages.colour_mask(hsv, ColourParams())
+    assert (out[:, :20] == 255).all()
+    assert (out[:, 20:] == 0).all()
+    seen = []
+    stages.colour_mask(hsv, ColourParams(), debug=lambda n, im: seen.append(n))
+    assert seen == ["hue_wedge", "colour_candidates", "colour_mask"]
