@@ -1,0 +1,115 @@
+"""Epoch assembly: fixes, modes, no-fix states, time jumps, stale fixes."""
+
+import datetime as dt
+
+import pytest
+
+from wheatnav.gps import nmea
+from wheatnav.gps.fix import Fix, FixMonitor, NoFix, NoFixReason
+from wheatnav.gps.reader import NmeaStream, read_nmea_bytes
+
+
+def gga(t, q=1, alt="545.4", lat="4807.038", lon="01131.000", talker="GP"):
+    return nmea.encode_sentence(talker, "GGA", [t, lat, "N", lon, "E", str(q), "08", "0.9", alt, "M", "46.9", "M", "", ""])
+
+
+def rmc(t, status="A", date="191194", lat="4807.038", lon="01131.000"):
+    return nmea.encode_sentence("GP", "RMC", [t, status, lat, "N", lon, "E", "010.0", "090.0", date, "", ""])
+
+
+def gsa(mode):
+    return nmea.encode_sentence("GP", "GSA", ["A", str(mode), "04", "05", "09", "", "", "", "", "", "", "", "", "", "2.5", "1.3", "2.1"])
+
+
+def gst(t):
+    return nmea.encode_sentence("GP", "GST", [t, "0.5", "1.2", "0.8", "30.0", "0.6", "0.4", "1.1"])
+
+
+def test_one_fix_per_epoch_with_time_and_mode():
+    data = rmc("123519") + gga("123519") + gsa(3) + rmc("123520") + gga("123520") + gsa(3)
+    states, stats = read_nmea_bytes(data)
+    assert [type(s) for s in states] == [Fix, Fix]
+    f = states[0]
+    assert f.time == dt.datetime(1994, 11, 19, 12, 35, 19, tzinfo=dt.UTC)
+    assert (f.mode, f.quality, f.satellites, f.hdop, f.alt_m) == (3, 1, 8, 0.9, 545.4)
+    assert f.speed_mps == pytest.approx(10.0 * 1852 / 3600)
+    assert stats.decoded == 6 and stats.rejected_total == 0
+
+
+def test_gga_without_altitude_is_2d_and_rmc_only_is_2d():
+    states, _ = read_nmea_bytes(rmc("000001") + gga("000001", alt="") + rmc("000002"))
+    assert [s.mode for s in states] == [2, 2]
+    assert states[0].alt_m is None
+
+
+def test_quality_zero_is_a_no_fix_state_not_an_exception():
+    states, _ = read_nmea_bytes(rmc("000001", status="V") + gga("000001", q=0) + gsa(1))
+    assert len(states) == 1 and isinstance(states[0], NoFix)
+    assert states[0].reason is NoFixReason.QUALITY_ZERO and states[0].mode == 1
+
+
+def test_gsa_2d_after_gga_altitude_reports_3d_like_gpsd():
+    states, _ = read_nmea_bytes(rmc("000001") + gga("000001") + gsa(2))
+    assert states[0].mode == 3
+
+
+def test_repeated_gga_time_latches_no_fix():
+    # Receivers that lost lock keep repeating the last GGA: gpsd says no fix.
+    states, _ = read_nmea_bytes(rmc("000001") + gga("000001") + rmc("000002") + gga("000001") + rmc("000003"))
+    assert isinstance(states[0], Fix)
+    assert any(isinstance(s, NoFix) for s in states[1:])
+
+
+def test_gga_only_stream_has_no_date_so_no_time():
+    states, _ = read_nmea_bytes(gga("000001") + gga("000002"))
+    assert all(isinstance(s, Fix) and s.time is None for s in states)
+
+
+def test_gst_error_estimates_attach_to_their_epoch():
+    states, _ = read_nmea_bytes(rmc("000001") + gga("000001") + gst("000001") + rmc("000002"))
+    f = states[0]
+    assert (f.std_lat_m, f.std_lon_m, f.std_alt_m) == (0.6, 0.4, 1.1)
+    assert f.eph_m == pytest.approx(2 * (0.6**2 + 0.4**2) ** 0.5)
+    assert f.horizontal_sigma_m() == pytest.approx((0.6**2 + 0.4**2) ** 0.5 / 2**0.5)
+    assert states[1].std_lat_m is None
+
+
+def test_time_jump_backwards_and_gap_are_flagged():
+    data = rmc("120000") + rmc("120001") + rmc("110000") + rmc("110100")
+    states, _ = read_nmea_bytes(data)
+    assert [s.time_jump_s for s in states] == [0.0, 0.0, -3601.0, 60.0]
+    mon = FixMonitor(max_age_s=3.0)
+    mon.update(states[2], now_s=10.0)
+    assert mon.state(10.5).reason is NoFixReason.TIME_JUMP
+
+
+def test_midnight_rollover_of_gga_after_rmc_date():
+    states, _ = read_nmea_bytes(rmc("235959", date="311299") + gga("235959") + gga("000000") + gga("000001"))
+    assert [s.time.isoformat() for s in states] == [
+        "1999-12-31T23:59:59+00:00", "2000-01-01T00:00:00+00:00", "2000-01-01T00:00:01+00:00"]
+
+
+def test_stale_fix_and_no_fix_yet():
+    mon = FixMonitor(max_age_s=2.0)
+    assert mon.state(0.0).reason is NoFixReason.NO_DATA
+    fix = Fix(time=None, lat_deg=1.0, lon_deg=2.0, mode=3)
+    mon.update(fix, now_s=100.0)
+    assert mon.state(101.9) is fix
+    s = mon.state(102.5)
+    assert s.reason is NoFixReason.STALE and s.age_s == pytest.approx(2.5)
+
+
+def test_stream_feed_split_anywhere_gives_the_same_fixes():
+    data = (rmc("123519") + gga("123519") + gsa(3) + gst("123519")) * 3 + rmc("123600")
+    whole, _ = read_nmea_bytes(data)
+    for cut in range(1, len(data), 7):
+        s = NmeaStream()
+        out = s.feed(data[:cut]) + s.feed(data[cut:]) + s.finish()
+        assert out == whole
+
+
+def test_fix_rejects_mode_1_and_bad_positions():
+    with pytest.raises(ValueError, match="mode"):
+        Fix(time=None, lat_deg=0.0, lon_deg=0.0, mode=1)
+    with pytest.raises(ValueError, match="out of range"):
+        Fix(time=None, lat_deg=91.0, lon_deg=0.0)
