@@ -212,10 +212,8 @@ static void set_pot_mv(int mv)
     avr_raise_irq(adc0_irq, (uint32_t)mv);
 }
 
-static avr_cycle_count_t sample_timer(avr_t *a, avr_cycle_count_t when, void *param)
+static void sample_and_record(void)
 {
-    (void)a;
-    (void)param;
     outputs_t o = sample();
     compare(EV_LDUTY, last_out.lduty, o.lduty);
     compare(EV_LDIR, last_out.ldir, o.ldir);
@@ -226,9 +224,16 @@ static avr_cycle_count_t sample_timer(avr_t *a, avr_cycle_count_t when, void *pa
     compare(EV_STEER_DIR, last_out.steer_dir, o.steer_dir);
     compare(EV_CUTTER, last_out.cutter, o.cutter);
     last_out = o;
+}
+
+static avr_cycle_count_t sample_timer(avr_t *a, avr_cycle_count_t when, void *param)
+{
+    (void)a;
+    (void)param;
+    sample_and_record();
     if (plant) {
         /* integrating steering actuator with stiction and end stops */
-        double u = o.steer_dir ? -o.steer_duty : o.steer_duty;
+        double u = last_out.steer_dir ? -last_out.steer_duty : last_out.steer_duty;
         if (u > -plant_stiction && u < plant_stiction)
             u = 0;
         plant_angle_deg += plant_rate_dps * u * SAMPLE_CYCLES / avr->frequency;
@@ -304,14 +309,15 @@ static void reset_hook(avr_t *a)
         core_reset(a);
     resets++;
     record(-1, resets);
+    sample_and_record(); /* the pins fall back to inputs right now */
 }
 
 static void print_status(void)
 {
     outputs_t o = sample();
     fprintf(ctl,
-            "status cycle=%llu freq=%u resets=%u crashed=%d lduty=%.5f ldir=%d rduty=%.5f rdir=%d "
-            "steer_duty=%.5f steer_us=%.2f steer_dir=%d cutter=%d led=%d estop=%d pot_mv=%d "
+            "status cycle=%llu freq=%u resets=%u crashed=%d lduty=%.6f ldir=%d rduty=%.6f rdir=%d "
+            "steer_duty=%.6f steer_us=%.3f steer_dir=%d cutter=%d led=%d estop=%d pot_mv=%d "
             "angle=%.3f rx_bytes=%llu rx_dropped=%llu last_rx_cycle=%llu tx_bytes=%llu plugged=%d "
             "pc=%u events_lost=%zu\n",
             (unsigned long long)avr->cycle, avr->frequency, resets, crashed, o.lduty, o.ldir, o.rduty,
@@ -351,7 +357,7 @@ static int handle_command(char *line)
         print_status();
     } else if (!strcmp(cmd, "events")) {
         for (size_t i = 0; i < n_events; i++)
-            fprintf(ctl, "ev %llu %s %.5f\n", (unsigned long long)events[i].cycle,
+            fprintf(ctl, "ev %llu %s %.6f\n", (unsigned long long)events[i].cycle,
                     events[i].name < 0 ? "reset" : ev_names[events[i].name], events[i].value);
         n_events = 0;
         fprintf(ctl, "end\n");
@@ -521,6 +527,9 @@ int main(int argc, char **argv)
         } else {
             usleep(1000);
         }
+        /* a reset clears simavr's cycle timers: re-arm sampling and UART feeding */
+        if (!crashed && !avr_cycle_timer_status(avr, sample_timer, NULL))
+            start_timers();
         /* host -> firmware; stop reading while our queue is full (back-pressure) */
         uint8_t buf[4096];
         while (rx_q.len + sizeof(buf) <= QUEUE_SIZE) {

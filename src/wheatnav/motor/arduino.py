@@ -98,7 +98,7 @@ class ArduinoActuator:
         self._pong: p.Pong | None = None
         self._pong_count = 0
         self._seq = 0
-        self._command: DriveCommand = STOP
+        self._command: DriveCommand | None = None  # None: nothing commanded yet (READY, motors off)
         self._command_dirty = False
         self._stop = threading.Event()
         self._wake = threading.Event()
@@ -122,6 +122,8 @@ class ArduinoActuator:
             t = self._telemetry
             fresh = self._connected and t is not None and time.monotonic() - self._telemetry_t < self.link_timeout_s
             cmd = self._command
+            if not fresh and self._connected and self.last_error is None:
+                self.last_error = f"{self.name}: no telemetry for {self.link_timeout_s:g} s"
         if not fresh:
             return ActuatorState.NOT_CONNECTED
         if t.state == p.ControllerState.ESTOP:
@@ -131,7 +133,7 @@ class ArduinoActuator:
         if t.state == p.ControllerState.RUNNING:
             return ActuatorState.READY
         # STOPPED: the firmware stopped on its own (timeout) or was told to
-        if t.flags & p.TelemetryFlag.TIMEOUT or cmd.stop:
+        if t.flags & p.TelemetryFlag.TIMEOUT or (cmd is not None and cmd.stop):
             return ActuatorState.STOPPED
         return ActuatorState.READY
 
@@ -201,7 +203,7 @@ class ArduinoActuator:
         """
         with self._lock:
             # the reset must not be followed by a stale drive heartbeat
-            self._command = STOP
+            self._command = None
             self._command_dirty = False
         return self._request(p.MsgType.ESTOP_RESET)
 
@@ -239,8 +241,8 @@ class ArduinoActuator:
             self._lock.wait_for(lambda: seq in self._replies or not self._connected, timeout=timeout_s)
             return self._replies.pop(seq, None)
 
-    def _drive_frame(self, cmd: DriveCommand) -> tuple[int, bytes]:
-        if cmd.stop:
+    def _drive_frame(self, cmd: DriveCommand | None) -> tuple[int, bytes]:
+        if cmd is None or cmd.stop:
             return p.MsgType.STOP, b""
         info = self.info
         vmax = info.max_speed_mps if info else 1.0
@@ -337,6 +339,8 @@ class ArduinoActuator:
                 self._telemetry = msg
                 self._telemetry_t = time.monotonic()
                 self._replies[msg.ack_seq] = msg
+                if self._connected:
+                    self._attempted = True  # the constructor may return: state() is meaningful
             elif isinstance(msg, p.Pong):
                 # PONG carries no ack field: ping() waits for the count to change
                 self._pong = msg
@@ -375,8 +379,8 @@ class ArduinoActuator:
                 self.connects += 1
                 self._command_dirty = True
                 self._lock.notify_all()
-            self._mark_attempted()
             self._link_loop(ser, reader)
+            self._mark_attempted()
         if self._serial is not None:
             self._fail("closed")
         with self._lock:
