@@ -39,7 +39,7 @@ from wheatnav.sim.world import BACKGROUND, CROP, NEIGHBOUR_CROP, SKY, World
 
 S_MAX_M = 90.0  # farthest sampled ground distance; beyond it the last cell repeats to the horizon
 STEP_NEAR_M = 0.02
-STEP_FRAC = 0.007  # far sample spacing as a fraction of the distance
+STEP_FRAC = 0.009  # far sample spacing as a fraction of the distance
 WALL_JUMP_M = 0.12  # height change that is refined to the exact cell boundary
 
 
@@ -79,9 +79,14 @@ class _CameraTables:
         phi = np.arctan2(d[..., 1], d[..., 0])
         te = d[..., 2] / hor
         e = np.arctan(te)
+        self.phi = phi.astype(np.float32)
         self.cos_phi = np.cos(phi).astype(np.float32)
         self.sin_phi = np.sin(phi).astype(np.float32)
         self.tan_e = te.astype(np.float32)
+        te_safe = np.where(np.abs(te) < 1e-7, -1e-7, te)
+        self.inv_tan_e = (1.0 / te_safe).astype(np.float32)
+        self.ground_s = np.where(te < 0, -cam.height_m / np.minimum(te, -1e-9), np.inf).astype(np.float32)
+        self.far_s = np.maximum(S_MAX_M, -cam.height_m / np.minimum(te, -1e-6)).astype(np.float32)
         H, W = cam.height, cam.width
         # angular grid: columns ~ one per image column, rows finer than the pixel spacing
         self.n_phi = n_phi = int(W * 1.1) + 2
@@ -91,7 +96,7 @@ class _CameraTables:
         de_px = np.abs(np.diff(e, axis=0)).min() if H > 1 else 1e-3
         self.e0 = float(e.min()) - 1e-6
         e1 = float(e.max()) + 1e-6
-        self.de = float(max(de_px * 0.6, 1e-5))
+        self.de = float(max(de_px * 0.75, 1e-5))
         self.n_e = int(math.ceil((e1 - self.e0) / self.de)) + 1
         jpix = np.clip(np.rint((phi - self.phi0) / self.dphi), 0, n_phi - 1).astype(np.int64)
         ipix = np.clip(np.floor((e - self.e0) / self.de).astype(np.int64), 0, self.n_e - 1)
@@ -138,12 +143,13 @@ class Renderer:
         self._tex_w = 1600
         stems_per_px = math.sqrt(stems) * self._tex_m * 1.4
         wall = stalk_wall_texture(rng, self._tex_w, 160, stems_per_px)
-        wall = np.clip(wall, 0, 2) ** 2.2  # display-space factors -> linear
-        self._wall = np.ascontiguousarray(wall, np.float32)
+        wall = np.clip(wall, 0, 2) ** 2.2 * 1.25  # display-space factors -> linear, brighter stems
         # pre-filtered level for distant walls (horizontal wrap: blur a tiled copy)
         tiled = np.concatenate([wall[:, -32:], wall, wall[:, :32]], axis=1)
-        self._wall_blur = np.ascontiguousarray(cv2.GaussianBlur(tiled, (0, 0), 4.0, 1.5)[:, 32:-32])
-        self._wall_mean = wall.reshape(-1, 3).mean(axis=0)
+        blur = cv2.GaussianBlur(tiled, (0, 0), 4.0, 1.5)[:, 32:-32]
+        self._tex_rows = wall.shape[0]
+        one = np.ones((6, wall.shape[1], 3), np.float32)
+        self._atlas = np.ascontiguousarray(np.concatenate([wall, blur, one], axis=0), np.float32)
         # distant tree line: elevation tangent per world azimuth bin (4096 bins)
         if scenario.field.treeline:
             n = 4096
@@ -267,14 +273,24 @@ class Renderer:
         tall = hgt >= hc
         t_top = (hgt - np.float32(hc)) / np.where(tall, S, S_end)
         e_top = np.arctan(t_top)
-        Rk = np.floor((e_top - np.float32(T.e0)) * np.float32(1.0 / T.de)).astype(np.int32) + 1
-        np.clip(Rk, 0, T.n_e, out=Rk)
+        rk = (e_top - np.float32(T.e0)) * np.float32(1.0 / T.de) + np.float32(1.0)
+        np.clip(rk, 0, T.n_e, out=rk)
+        # bare ground (height 0) is intersected analytically per pixel; only volumes cover rows
+        rk *= hgt > 0
+        Rk = rk.astype(np.int16)
         np.maximum.accumulate(Rk, axis=0, out=Rk)
-        flat = Rk + (np.arange(NP, dtype=np.int32) * (T.n_e + 1))[None, :]
-        cnt = np.bincount(flat.ravel(), minlength=NP * (T.n_e + 1)).reshape(NP, T.n_e + 1)
-        first = np.cumsum(cnt[:, :-1], axis=1, dtype=np.int32)  # (NP, n_e): first k covering row
-        kpix = first.ravel()[T.grid_index].reshape(T.tan_e.shape)
-        hit = kpix < K
+        # rows [Rk[k-1], Rk[k]) of a column are first met by sample k: write k at each row where
+        # coverage grows, then a running max along the rows fills the ranges
+        first = np.zeros((NP, T.n_e + 1), np.int16)
+        grow = np.empty_like(Rk, dtype=bool)
+        grow[0] = Rk[0] > 0
+        np.greater(Rk[1:], Rk[:-1], out=grow[1:])
+        gk, gj = np.nonzero(grow)
+        start = np.where(gk > 0, Rk[np.maximum(gk - 1, 0), gj], 0)
+        first[gj[::-1], start[::-1]] = gk[::-1]  # several k may start at one row: keep the smallest
+        first[np.arange(NP), Rk[-1]] = K  # rows never covered: no hit
+        np.maximum.accumulate(first, axis=1, out=first)
+        kpix = first[:, :-1].ravel()[T.grid_index].reshape(T.tan_e.shape).astype(np.int32)
         kc = np.minimum(kpix, K - 1)
         idx = kc * NP + T.jpix
         Sk = S.ravel()[idx]
@@ -282,13 +298,20 @@ class Renderer:
         te = T.tan_e
         zk = np.float32(hc) + Sk * te
         top = zk > hk
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s_top = (hk - np.float32(hc)) / te
+        s_top = (hk - np.float32(hc)) * T.inv_tan_e
         s_end = S_end.ravel()[idx]
-        s_top = np.clip(np.nan_to_num(s_top, nan=0.0, posinf=0.0, neginf=0.0), Sk, s_end)
+        np.maximum(s_top, Sk, out=s_top)
+        np.minimum(s_top, s_end, out=s_top)
         s_hit = np.where(top, s_top, Sk)
+        vol = kpix < K
+        # the ground plane where the line of sight meets it before any volume
+        s_g = T.ground_s
+        ground = (te < 0) & (s_g <= np.where(vol, Sk, np.float32(np.inf))) & (s_g < np.float32(S_MAX_M))
+        s_hit = np.where(ground, s_g, s_hit)
+        top |= ground
+        hit = vol | ground
         far = ~hit & (te < 0)
-        s_hit = np.where(far, np.maximum(np.float32(S_MAX_M), -np.float32(hc) / np.minimum(te, -1e-6)), s_hit)
+        s_hit = np.where(far, T.far_s, s_hit)
         hcos = T.cos_phi * np.float32(math.cos(head)) - T.sin_phi * np.float32(math.sin(head))
         hsin = T.sin_phi * np.float32(math.cos(head)) + T.cos_phi * np.float32(math.sin(head))
         x = np.float32(cx) + s_hit * hcos
@@ -339,17 +362,46 @@ class Renderer:
         lin = self._shade(cam, pose, T, tr, vehicle_shadow)
         image = self._camera_effects(lin, cam, T, speed_mps, frame_index)
         depth = np.where(tr["sky"], np.float32(np.inf), tr["s"]).astype(np.float32)
-        cls_out = np.where(tr["sky"] & (self._tree_mask(T, pose, tr)), np.uint8(BACKGROUND), cls)
+        cls_out = cls.copy()
+        cls_out[self._tree_mask(T, pose, tr)] = BACKGROUND
         labels = self.labels(pose, cam)
         return RenderResult(image=image, mask=mask, labels=labels, classes=cls_out, depth_m=depth)
 
     # ------------------------------------------------------------------ shading
     def _tree_mask(self, T, pose, tr):
+        """Sky pixels covered by the distant tree line (bool, (H, W))."""
+        out = np.zeros(T.tan_e.shape, bool)
         if self._trees is None:
-            return np.zeros(T.tan_e.shape, bool)
-        az = np.arctan2(tr["hsin"], tr["hcos"])
-        b = ((az + math.pi) * (len(self._trees) / (2 * math.pi))).astype(np.int32) % len(self._trees)
-        return T.tan_e < self._trees[b]
+            return out
+        idx = np.flatnonzero(tr["sky"].ravel() & (T.tan_e.ravel() < np.float32(self._trees.max())))
+        if idx.size:
+            n = len(self._trees)
+            az = T.phi.ravel()[idx] + np.float32(pose.heading_rad + math.pi)
+            b = (az * np.float32(n / (2 * math.pi))).astype(np.int64) % n
+            out.ravel()[idx] = T.tan_e.ravel()[idx] < self._trees[b]
+        return out
+
+    def _sky_image(self, T) -> np.ndarray:
+        """Sky gradient and tree colours for a camera (depends only on pixel elevation), cached."""
+        sky = getattr(T, "_sky", None)
+        if sky is not None:
+            return sky
+        sun = self.sun
+        haze = self.scn.sun.haze
+        hz_col = np.asarray([0.95, 0.93, 0.9], np.float32) * np.float32(0.6 * sun.direct + 0.8)
+        zen = np.asarray([0.85, 0.55, 0.35], np.float32) * np.float32(0.7 + 0.5 * sun.direct)
+        t = np.clip(T.tan_e * 2.5, 0, 1)[..., None] ** 0.6
+        t = t * (1 - 0.6 * haze)
+        sky = (hz_col * (1 - t) + zen * t).astype(np.float32)
+        h, w = T.tan_e.shape
+        tn = value_noise(np.random.default_rng([self.seed, 5]), (h, w), 2.5)
+        tree = np.asarray([0.16, 0.24, 0.20], np.float32) * np.float32(sun.direct * 0.6 + 0.4)
+        tree = tree * (0.7 + 0.6 * tn[..., None])
+        tree = tree * (1 - 0.5 * haze) + hz_col * 0.5 * haze
+        T._sky = sky
+        T._tree = tree.astype(np.float32)
+        T._hz = hz_col
+        return sky
 
     def _shade(self, cam, pose, T, tr, vehicle_shadow: bool) -> np.ndarray:
         w = self.world
@@ -357,60 +409,58 @@ class Renderer:
         sin_el = max(math.sin(math.radians(sun.elevation_deg)), 0.0)
         cos_el = math.cos(math.radians(max(sun.elevation_deg, 0.0)))
         mx, my = tr["mx"], tr["my"]
-        # cell colour at the hit (bilinear for smooth ground, the class remap already told what it is)
-        base = cv2.remap(w.colour, mx + np.float32(0.5), my + np.float32(0.5), cv2.INTER_LINEAR,
-                         borderMode=cv2.BORDER_REPLICATE)
+        half = np.float32(0.5)
+        mxh, myh = mx + half, my + half
+        base = cv2.remap(w.colour, mxh, myh, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         wall = tr["wall"]
-        # wall texture: u along the wall (world anchored), v = 1 - z / plant height (0 = ear tip)
+        # wall texture atlas rows: [0, n) fine, [n, 2n) pre-filtered, then a constant-1 block
+        # used by non-wall pixels (one remap for everything, no per-pixel select)
+        n = self._tex_rows
         u = (tr["x"] + tr["y"]) * np.float32(1.0 / self._tex_m)
-        u = np.mod(u, np.float32(self._tex_w - 1))
         hpl = np.maximum(tr["h"], np.float32(0.05))
-        v = np.clip(1.0 - tr["z"] / hpl, 0.0, 1.0) * np.float32(self._wall.shape[0] - 1)
-        tex_n = cv2.remap(self._wall, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
-        tex_f = cv2.remap(self._wall_blur, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
-        # texture level by footprint: a texel spans 2.5 mm, a pixel spans s / f metres
-        lod = np.clip((tr["s"] / np.float32(T.focal_px) / np.float32(self._tex_m) - 1.0) * 0.5, 0, 1)[..., None]
-        tex = tex_n + (tex_f - tex_n) * lod
-        tall = (tr["h"] > 0.25)[..., None]
-        wall3 = wall[..., None] & tall
-        col = np.where(wall3, base * tex * np.float32(1.25), base)
-        # light: top/ground faces see the sun at sin(el); walls facing the camera see cos(el)*facing
+        v = np.clip(np.float32(1.0) - tr["z"] / hpl, 0.0, 1.0) * np.float32(n - 1)
+        far_tex = tr["s"] > np.float32(T.focal_px * self._tex_m * 2.5)
+        v += far_tex * np.float32(n)
+        use_tex = wall & (tr["h"] > np.float32(0.25))
+        v = np.where(use_tex, v, np.float32(2 * n + 2))
+        tex = cv2.remap(self._atlas, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+        # light: tops/ground see the sun at sin(el); walls facing the camera see cos(el) * facing
         sdx, sdy = sun.direction[0], sun.direction[1]
         nrm = math.hypot(sdx, sdy) or 1.0
-        facing = np.clip(-(tr["hcos"] * np.float32(sdx / nrm) + tr["hsin"] * np.float32(sdy / nrm)), 0, 1)
-        shadow = cv2.remap(self._shadow, mx + np.float32(0.5), my + np.float32(0.5), cv2.INTER_LINEAR,
-                           borderMode=cv2.BORDER_REPLICATE)
+        facing = -(tr["hcos"] * np.float32(sdx / nrm) + tr["hsin"] * np.float32(sdy / nrm))
+        np.clip(facing, 0, 1, out=facing)
+        shadow = cv2.remap(self._shadow, mxh, myh, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         if vehicle_shadow:
             shadow = shadow * self._vehicle_shadow(cam, pose, T, tr)
         direct_top = np.float32(sun.direct * sin_el) * shadow
-        direct_wall = np.float32(sun.direct) * (np.float32(0.3 * sin_el) + np.float32(0.7 * cos_el) * facing)
-        direct = np.where(wall, direct_wall * np.clip(shadow + 0.6, 0, 1), direct_top)
-        amb = np.float32(sun.ambient)
+        direct_wall = (np.float32(sun.direct * 0.3 * sin_el) + np.float32(sun.direct * 0.7 * cos_el) * facing)
+        direct_wall *= np.minimum(shadow + np.float32(0.6), np.float32(1.0))
+        direct = np.where(wall, direct_wall, direct_top)
+        dist = np.minimum(tr["s"], np.float32(S_MAX_M * 3))
+        fog = np.float32(1.0) - np.exp(dist * np.float32(-(0.004 + 0.012 * self.scn.sun.haze)))
+        keep = np.float32(1.0) - fog
+        k1 = direct * keep
+        k2 = keep * np.float32(sun.ambient)
+        self._sky_image(T)
         sunc = np.asarray(sun.sun_bgr, np.float32)
         skyc = np.asarray(sun.sky_bgr, np.float32)
-        light = direct[..., None] * sunc + amb * skyc
-        out = col * light
-        # sky, tree line and aerial perspective
+        # per-channel scalar fields merged with cv2 (numpy broadcasting over a trailing 3 is slow)
+        light = cv2.merge([k1 * sunc[i] + k2 * skyc[i] for i in range(3)])
+        fogc = cv2.merge([fog * np.float32(T._hz[i]) for i in range(3)])
+        out = base
+        out *= tex
+        out *= light
+        out += fogc
         sky = tr["sky"]
-        te = T.tan_e
-        haze = self.scn.sun.haze
-        hz_col = np.asarray([0.95, 0.93, 0.9], np.float32) * np.float32(0.6 * sun.direct + 0.8)
-        zen = np.asarray([0.85, 0.55, 0.35], np.float32) * np.float32(0.7 + 0.5 * sun.direct)
-        t = np.clip(te * 2.5, 0, 1)[..., None] ** 0.6
-        t = t * (1 - 0.6 * haze)
-        sky_col = hz_col * (1 - t) + zen * t
-        trees = self._tree_mask(T, pose, tr) & sky
-        if self._trees is not None:
-            tn = value_noise(np.random.default_rng(self.seed + 5), (64, 64), 3)
-            tree_col = np.asarray([0.16, 0.24, 0.20], np.float32) * np.float32(sun.direct * 0.6 + 0.4)
-            tree_col = tree_col * (0.8 + 0.4 * cv2.resize(tn, (te.shape[1], te.shape[0]))[..., None])
-            tree_col = tree_col * (1 - 0.5 * haze) + hz_col * 0.5 * haze
-            sky_col = np.where(trees[..., None], tree_col, sky_col)
-        out = np.where(sky[..., None], sky_col, out)
-        dist = np.minimum(tr["s"], np.float32(S_MAX_M * 3))
-        fog = (1.0 - np.exp(-dist * np.float32(0.004 + 0.012 * haze)))[..., None]
-        out = np.where(sky[..., None], out, out * (1 - fog) + hz_col * fog)
-        return out.astype(np.float32)
+        idx = np.flatnonzero(sky.ravel())
+        if idx.size:
+            o = out.reshape(-1, 3)
+            o[idx] = T._sky.reshape(-1, 3)[idx]
+            trees = self._tree_mask(T, pose, tr).ravel()
+            ti = np.flatnonzero(trees)
+            if ti.size:
+                o[ti] = T._tree.reshape(-1, 3)[ti]
+        return out
 
     def _vehicle_shadow(self, cam, pose, T, tr) -> np.ndarray:
         """1 where lit, 0.15 inside the harvester's own shadow on the ground (image-space polygon)."""
@@ -459,33 +509,41 @@ class Renderer:
         e = self.scn.effects
         sun = self.sun
         sin_el = max(math.sin(math.radians(sun.elevation_deg)), 0.05)
-        rng = np.random.default_rng([self.seed, 0xF0, int(frame_index) & 0x7FFFFFFF])
-        wb = 1.0 + e.white_balance_error * np.random.default_rng([self.seed, 0xB]).uniform(-0.06, 0.06, 3)
-        scene = sun.direct * sin_el + sun.ambient
-        gain = 0.42 / max(scene, 0.05) if e.auto_exposure else 1.0
-        # phone meters the mean; a high sun's bright ground still clips: push gain up near noon
-        gain *= 1.0 + e.noon_overexposure * 0.6 * sin_el**3
-        gain *= 2.0 ** e.exposure_ev
-        img = lin * (T.vignette[..., None] ** (e.vignetting * 2.0))
-        img = img * wb.astype(np.float32)
-        img = L.tone_map(img, gain, shoulder=min(1.0, e.noon_overexposure * sin_el))
-        if e.exposure_time_ms > 0 and speed_mps > 0:
-            # forward motion: image flow of the ground at the image centre, pixels per exposure
-            d = max(cam.height_m / math.tan(math.radians(max(cam.pitch_deg, 5.0))), 0.5)
-            flow = speed_mps * e.exposure_time_ms * 1e-3 * T.focal_px * cam.height_m / (d * d)
-            img = L.motion_blur(img, flow)
+        fac = getattr(T, "_fac", None)
+        if fac is None:
+            wb = 1.0 + e.white_balance_error * np.random.default_rng([self.seed, 0xB]).uniform(-0.06, 0.06, 3)
+            scene = sun.direct * sin_el + sun.ambient
+            gain = 0.42 / max(scene, 0.05) if e.auto_exposure else 1.0
+            # the phone meters the mean; a high sun's bright ground still clips: more gain near noon
+            gain *= 1.0 + e.noon_overexposure * 0.6 * sin_el**3
+            gain *= 2.0 ** e.exposure_ev
+            vig = T.vignette[..., None] ** (e.vignetting * 2.0)
+            fac = np.ascontiguousarray(vig * (wb * gain).astype(np.float32), np.float32)
+            T._fac = fac
+        x = lin
+        x *= fac
+        # highlight shoulder (soft roll-off; harder clipping when the sun is high)
+        k = np.float32(0.25 * (1.0 - min(1.0, e.noon_overexposure * sin_el)) + 0.02)
+        x /= np.float32(1.0) + x * k
+        y = cv2.pow(x, 1.0 / 2.2)
         if e.noise > 0:
             H, W = T.tan_e.shape
             tile = self._noise_tiles.get((H, W))
             if tile is None:
                 trng = np.random.default_rng([self.seed, 0x0153])
-                tile = trng.standard_normal((H + 64, W + 64, 3)).astype(np.float32)
+                tile = trng.standard_normal((H + 64, W + 64, 3)).astype(np.float32) * np.float32(0.012)
                 self._noise_tiles = {(H, W): tile}
+            rng = np.random.default_rng([self.seed, 0xF0, int(frame_index) & 0x7FFFFFFF])
             oy, ox = (int(v) for v in rng.integers(0, 64, 2))
             nz = tile[oy:oy + H, ox:ox + W]
-            sigma = np.float32(e.noise) * (np.float32(0.006) + np.float32(0.02) * np.sqrt(img))
-            img = img + nz * sigma
-        out = np.clip(img * 255.0 + 0.5, 0, 255).astype(np.uint8)
+            # shot noise grows with the signal; read noise floor
+            y += nz * (np.float32(0.4 * e.noise) + np.float32(e.noise) * y)
+        out = cv2.convertScaleAbs(y, alpha=255.0)
+        if e.exposure_time_ms > 0 and speed_mps > 0:
+            # forward motion: image flow of the ground at the image centre, pixels per exposure
+            d = max(cam.height_m / math.tan(math.radians(max(cam.pitch_deg, 5.0))), 0.5)
+            flow = speed_mps * e.exposure_time_ms * 1e-3 * T.focal_px * cam.height_m / (d * d)
+            out = L.motion_blur(out, flow)
         return L.jpeg_round_trip(out, e.jpeg_quality)
 
     # ------------------------------------------------------------------ labels
