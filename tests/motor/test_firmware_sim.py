@@ -125,6 +125,7 @@ def test_silence_stops_motors_within_250ms(sim):
     stops = [e.t_s for e in events if e.name == "lduty" and e.value == 0]
     assert len(starts) == 1 and len(stops) == 1, events
     silence = stops[0] - last_frame_end
+    print(f"motors off {silence * 1000:.2f} ms after the end of the last DRIVE frame (simulated time)")
     assert 0.245 <= silence <= 0.250, f"motors stopped {silence * 1000:.2f} ms after the last frame"
     # all outputs stop at the same instant, steering servo pulses included
     for name in ("rduty", "steer_us", "cutter"):
@@ -206,6 +207,7 @@ def test_estop_latched_until_reset(sim):
         t_press = float(sim.cmd("estop 1").split("cycle=")[1]) / sim.freq
         st = sim.wait_for(lambda s: s["lduty"] == 0, what="e-stop")
         stops = [e.t_s for e in sim.poll_events() if e.name == "lduty" and e.value == 0]
+        print(f"e-stop: outputs off {(stops[-1] - t_press) * 1000:.2f} ms after the input went high")
         assert stops[-1] - t_press <= 0.0012  # next 1 ms tick
         assert st["cutter"] == 0 and st["steer_us"] == 0
         wait_until(lambda: act.state() == ActuatorState.ESTOP, what="ESTOP state")
@@ -286,6 +288,7 @@ def test_watchdog_resets_a_locked_up_loop_into_the_safe_state(sim):
     events = sim.poll_events()
     reset_t = [e.t_s for e in events if e.name == "reset"][0]
     off_t = [e.t_s for e in events if e.name == "lduty" and e.value == 0][0]
+    print(f"watchdog reset {(reset_t - t_hang) * 1000:.2f} ms after the lock-up")
     assert 0.060 <= reset_t - t_hang <= 0.070  # WDTO_60MS = 64 ms
     assert off_t - reset_t < 2e-4
     assert st["lduty"] == 0 and st["cutter"] == 0
