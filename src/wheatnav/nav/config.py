@@ -1,0 +1,187 @@
+"""Navigation configuration: one TOML file of gains and thresholds (natural units).
+
+The packaged default ``wheatnav/data/nav_default.toml`` is the ONE profile used for every
+scenario. A user file overrides any subset of its keys; unknown keys and wrong types are
+reported in one line naming the key.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, fields, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+
+class NavConfigError(ValueError):
+    """A navigation config key is unknown or has a bad value."""
+
+
+@dataclass(frozen=True)
+class DriveConfig:
+    speed_mps: float = 0.6
+    turn_speed_mps: float = 0.4
+    eof_speed_mps: float = 0.3
+    overlap_m: float = 0.10
+
+
+@dataclass(frozen=True)
+class SteeringConfig:
+    controller: str = "edge"
+
+
+@dataclass(frozen=True)
+class EdgeConfig:
+    lookahead_m: float = 1.6
+    k_i_deg_per_m_s: float = 6.0
+    i_limit_deg: float = 8.0
+    filter_alpha: float = 0.5
+    max_jump_m: float = 0.35
+    max_angle_deg: float = 25.0
+    max_angle_change_deg: float = 8.0
+    hold_s: float = 1.5
+
+
+@dataclass(frozen=True)
+class CentroidConfig:
+    k_deg: float = 25.0
+    setpoint: float = 0.0
+    filter_alpha: float = 0.5
+
+
+@dataclass(frozen=True)
+class EofConfig:
+    jump_m: float = 0.8
+    height_drop: float = 0.35
+    confirm_frames: int = 2
+    baseline_frames: int = 8
+    min_run_m: float = 1.5
+    plan_window_m: float = 1.0
+    plan_overrun_m: float = 1.0
+    plan_overrun_frac: float = 0.12
+    overrun_m: float = 0.25
+
+
+@dataclass(frozen=True)
+class TurnConfig:
+    margin_m: float = 0.15
+    clearance_m: float = 0.3
+    steer_tolerance_deg: float = 3.0
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    no_crop_timeout_s: float = 6.0
+    done_no_crop_s: float = 2.0
+    connect_timeout_s: float = 5.0
+    geofence_margin_m: float = 8.0
+    require_gps: bool = False
+    gps_timeout_s: float = 10.0
+
+
+_SECTIONS = {
+    "drive": DriveConfig, "steering": SteeringConfig, "edge": EdgeConfig,
+    "centroid": CentroidConfig, "eof": EofConfig, "turn": TurnConfig, "safety": SafetyConfig,
+}
+CONTROLLERS = ("edge", "centroid")
+
+
+@dataclass(frozen=True)
+class NavConfig:
+    """All navigation parameters; see ``nav_default.toml`` for units and meaning."""
+
+    drive: DriveConfig = DriveConfig()
+    steering: SteeringConfig = SteeringConfig()
+    edge: EdgeConfig = EdgeConfig()
+    centroid: CentroidConfig = CentroidConfig()
+    eof: EofConfig = EofConfig()
+    turn: TurnConfig = TurnConfig()
+    safety: SafetyConfig = SafetyConfig()
+
+    def __post_init__(self) -> None:
+        if self.steering.controller not in CONTROLLERS:
+            raise NavConfigError(
+                f"steering.controller = {self.steering.controller!r}: must be one of {', '.join(CONTROLLERS)}")
+        for name in ("speed_mps", "turn_speed_mps", "eof_speed_mps"):
+            v = getattr(self.drive, name)
+            if not (0.01 <= v <= 5.0):
+                raise NavConfigError(f"drive.{name} = {v!r}: must be in [0.01, 5] m/s")
+        if not (0.0 <= self.drive.overlap_m <= 0.5):
+            raise NavConfigError(f"drive.overlap_m = {self.drive.overlap_m!r}: must be in [0, 0.5] m")
+        for sec, name in (("edge", "filter_alpha"), ("centroid", "filter_alpha")):
+            v = getattr(getattr(self, sec), name)
+            if not (0.0 < v <= 1.0):
+                raise NavConfigError(f"{sec}.{name} = {v!r}: must be in (0, 1]")
+        if self.eof.confirm_frames < 1 or self.eof.baseline_frames < 2:
+            raise NavConfigError("eof.confirm_frames must be >= 1 and eof.baseline_frames >= 2")
+        if self.edge.lookahead_m <= 0.1:
+            raise NavConfigError(f"edge.lookahead_m = {self.edge.lookahead_m!r}: must be > 0.1 m")
+
+    def with_values(self, values: dict[str, Any]) -> NavConfig:
+        """A copy with dotted keys replaced, e.g. ``{"drive.speed_mps": 0.5}``."""
+        cfg = self
+        for path, v in values.items():
+            sec, _, name = path.partition(".")
+            cfg = _apply(cfg, sec, {name: v}, "override")
+        return cfg
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        return {s: {f.name: getattr(getattr(self, s), f.name) for f in fields(getattr(self, s))}
+                for s in _SECTIONS}
+
+
+def _apply(cfg: NavConfig, sec: str, values: dict[str, Any], source: str) -> NavConfig:
+    cls = _SECTIONS.get(sec)
+    if cls is None:
+        raise NavConfigError(f"{source}: unknown nav config section [{sec}]; sections: {', '.join(_SECTIONS)}")
+    current = getattr(cfg, sec)
+    known = {f.name: f for f in fields(cls)}
+    new = {}
+    for k, v in values.items():
+        if k not in known:
+            raise NavConfigError(f"{source}: unknown nav config key '{sec}.{k}'; known: {', '.join(known)}")
+        default = getattr(current, k)
+        if isinstance(default, bool):
+            ok = isinstance(v, bool)
+        elif isinstance(default, int):
+            ok = isinstance(v, int) and not isinstance(v, bool)
+        elif isinstance(default, float):
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool)
+            v = float(v) if ok else v
+        else:
+            ok = isinstance(v, str)
+        if not ok:
+            raise NavConfigError(f"{source}: nav config key '{sec}.{k}' = {v!r}: must be {type(default).__name__}")
+        new[k] = v
+    return replace(cfg, **{sec: replace(current, **new)})
+
+
+def _from_doc(cfg: NavConfig, doc: dict[str, Any], source: str) -> NavConfig:
+    for sec, values in doc.items():
+        if not isinstance(values, dict):
+            raise NavConfigError(f"{source}: top-level key {sec!r}: expected a [section]")
+        cfg = _apply(cfg, sec, values, source)
+    return cfg
+
+
+def load_nav_config(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> NavConfig:
+    """Packaged defaults <- optional user TOML file <- dotted overrides.
+
+    Raises
+    ------
+    NavConfigError
+        Unknown key, wrong type or out-of-range value (one line); OSError if unreadable.
+    """
+    text = resources.files("wheatnav").joinpath("data", "nav_default.toml").read_text("utf-8")
+    cfg = _from_doc(NavConfig(), tomllib.loads(text), "nav_default.toml")
+    if path is not None:
+        p = Path(path)
+        try:
+            doc = tomllib.loads(p.read_bytes().decode("utf-8"))
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise NavConfigError(f"{p}: not a valid TOML file: {exc}") from None
+        cfg = _from_doc(cfg, doc, str(p))
+    if overrides:
+        cfg = cfg.with_values(overrides)
+    return cfg

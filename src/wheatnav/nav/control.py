@@ -1,0 +1,178 @@
+"""Steering controllers: the paper's crop-centroid controller and cut-edge following.
+
+Both return a front-wheel steering angle in degrees (+ left). The edge follower works on an
+edge line kept in the odometry frame (so it survives missing frames and image latency) and
+steers the rear axle along the line parallel to it that puts the cutter bar's outer end
+``overlap_m`` beyond the edge (pure pursuit plus an integral term against side-slip bias).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from wheatnav.camera.model import Pose2D
+from wheatnav.nav.config import CentroidConfig, EdgeConfig
+from wheatnav.sim.vehicle import VehicleParams
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+@dataclass(frozen=True)
+class EdgeLine:
+    """A ground line in the odometry frame: a point on it and its direction (radians)."""
+
+    x_m: float
+    y_m: float
+    angle_rad: float
+
+
+def edge_to_odom(pose: Pose2D, offset_m: float, angle_deg: float, camera_forward_m: float) -> EdgeLine:
+    """Vision edge (vehicle frame, at the camera's foot point) to a line in the odometry frame.
+
+    Parameters
+    ----------
+    pose : Pose2D
+        Odometry pose of the rear axle when the frame was taken.
+    offset_m : float
+        Lateral offset of the edge at the camera's foot point, + left, metres.
+    angle_deg : float
+        Edge angle vs the heading, + CCW, degrees.
+    camera_forward_m : float
+        Camera mount ahead of the rear axle, metres.
+    """
+    c, s = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
+    x = pose.x_m + c * camera_forward_m - s * offset_m
+    y = pose.y_m + s * camera_forward_m + c * offset_m
+    return EdgeLine(x, y, _wrap(pose.heading_rad + math.radians(angle_deg)))
+
+
+def line_in_vehicle(line: EdgeLine, pose: Pose2D) -> tuple[float, float]:
+    """The line as (lateral offset at the rear axle, + left, metres; angle vs heading, rad)."""
+    rel = _wrap(line.angle_rad - pose.heading_rad)
+    c, s = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
+    dx, dy = line.x_m - pose.x_m, line.y_m - pose.y_m
+    fx, ly = c * dx + s * dy, -s * dx + c * dy
+    # Intersect with the vehicle's lateral axis x = 0 along the line direction.
+    if abs(math.cos(rel)) < 1e-6:
+        return ly, rel
+    return ly - fx * math.tan(rel), rel
+
+
+class EdgeFollower:
+    """Holds the bar's outer (left) end ``overlap_m`` beyond the cut/uncut edge.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+    config : EdgeConfig
+    overlap_m : float
+    camera_forward_m : float
+        Camera mount ahead of the rear axle (where vision reports the edge offset).
+    """
+
+    def __init__(self, vehicle: VehicleParams, config: EdgeConfig, overlap_m: float,
+                 camera_forward_m: float) -> None:
+        self.v = vehicle
+        self.c = config
+        self.overlap_m = overlap_m
+        self.camera_forward_m = camera_forward_m
+        self.reset()
+
+    @property
+    def target_offset_m(self) -> float:
+        """Wanted lateral edge position relative to the vehicle centreline, + left, metres."""
+        return self.v.cutter_left_m + self.v.cutter_width_m / 2.0 - self.overlap_m
+
+    def reset(self, line: EdgeLine | None = None) -> None:
+        """Forget the edge (new run); optionally seed it with the planned edge line."""
+        self.line = line
+        self.integral_deg = 0.0
+        self.last_seen_t: float | None = None
+        self.rejected = 0
+
+    def measure(self, pose: Pose2D, offset_m: float | None, angle_deg: float | None, t_s: float) -> bool:
+        """Fuse one vision measurement taken at odometry ``pose``; returns whether it was used."""
+        if offset_m is None or angle_deg is None or not math.isfinite(offset_m):
+            return False
+        if abs(angle_deg) > self.c.max_angle_deg:
+            self.rejected += 1
+            return False
+        meas = edge_to_odom(pose, offset_m, angle_deg, self.camera_forward_m)
+        if self.line is None:
+            self.line = meas
+            self.last_seen_t = t_s
+            return True
+        # Compare in the vehicle frame at the bar, where the error matters.
+        y_f, a_f = line_in_vehicle(self.line, pose)
+        y_m, a_m = line_in_vehicle(meas, pose)
+        xb = self.v.cutter_forward_m
+        yb_f = y_f + xb * math.tan(a_f)
+        yb_m = y_m + xb * math.tan(a_m)
+        stale = self.last_seen_t is None or t_s - self.last_seen_t > self.c.hold_s
+        if not stale and (abs(yb_m - yb_f) > self.c.max_jump_m
+                          or abs(math.degrees(_wrap(a_m - a_f))) > self.c.max_angle_change_deg):
+            self.rejected += 1
+            return False
+        k = self.c.filter_alpha
+        yb = yb_f + k * (yb_m - yb_f)
+        a = a_f + k * _wrap(a_m - a_f)
+        # Back to the odometry frame: the point at the bar, with the fused angle.
+        c, s = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
+        self.line = EdgeLine(pose.x_m + c * xb - s * yb, pose.y_m + s * xb + c * yb,
+                             _wrap(pose.heading_rad + a))
+        self.last_seen_t = t_s
+        return True
+
+    def lateral_error_m(self, pose: Pose2D) -> float | None:
+        """Estimated edge position at the bar minus its target, + = edge too far left."""
+        if self.line is None:
+            return None
+        y, a = line_in_vehicle(self.line, pose)
+        return y + self.v.cutter_forward_m * math.tan(a) - self.target_offset_m
+
+    def steer(self, pose: Pose2D, dt: float, t_s: float) -> float | None:
+        """Steering angle (deg, + left), or None when there is no usable edge."""
+        if self.line is None:
+            return None
+        if self.last_seen_t is not None and t_s - self.last_seen_t > self.c.hold_s:
+            return None
+        y, a = line_in_vehicle(self.line, pose)
+        ld = self.c.lookahead_m
+        # Path for the rear axle: parallel to the edge, target_offset to its right.
+        y_l = y + ld * math.tan(a) - self.target_offset_m / max(math.cos(a), 0.3)
+        curv = 2.0 * y_l / (ld * ld + y_l * y_l)
+        delta = math.degrees(math.atan(self.v.wheelbase_m * curv))
+        err = self.lateral_error_m(pose) or 0.0
+        self.integral_deg += self.c.k_i_deg_per_m_s * err * dt
+        lim = self.c.i_limit_deg
+        self.integral_deg = max(-lim, min(lim, self.integral_deg))
+        return delta + self.integral_deg
+
+
+class CentroidController:
+    """The paper's controller: steer to keep the crop centroid at the image centre.
+
+    ``steering_error`` is the centroid's horizontal position (-1 left .. +1 right); a crop
+    centroid right of the set point steers right.
+    """
+
+    def __init__(self, config: CentroidConfig) -> None:
+        self.c = config
+        self.reset()
+
+    def reset(self) -> None:
+        self.filtered: float | None = None
+
+    def measure(self, steering_error: float | None, crop_seen: bool) -> None:
+        if not crop_seen or steering_error is None:
+            return
+        e = float(steering_error)
+        self.filtered = e if self.filtered is None else self.filtered + self.c.filter_alpha * (e - self.filtered)
+
+    def steer(self) -> float | None:
+        if self.filtered is None:
+            return None
+        return -self.c.k_deg * (self.filtered - self.c.setpoint)

@@ -1,0 +1,409 @@
+"""The navigator: an explicit state machine that turns observations into drive commands.
+
+States and the events that move between them are ONE table, `TRANSITIONS`; anything not in
+the table is ignored. The same navigator drives the simulator and the real robot: it sees
+only vision observations (duck-typed `wheatnav.vision.CropObservation`), the actuator's
+state and odometry (`wheatnav.interfaces`) and, optionally, a GPS position in field metres.
+
+Localisation is deliberately modest: odometry dead reckoning in the field frame from the
+planned start pose. Lateral control comes from vision (the cut/uncut edge); the field end
+comes from vision (the paper's cue), gated by the planned run length; GPS, ~5 m on a phone,
+only serves the geofence.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any
+
+from shapely.geometry import Point
+
+from wheatnav.camera.model import Pose2D
+from wheatnav.interfaces import STOP, ActuatorState, DriveCommand, Odometry
+from wheatnav.nav.config import NavConfig
+from wheatnav.nav.control import CentroidController, EdgeFollower, line_in_vehicle
+from wheatnav.nav.eof import EndOfFieldDetector
+from wheatnav.nav.planner import Manoeuvre, RectSpiralPlanner
+from wheatnav.sim.vehicle import VehicleParams, arc_step
+
+
+class NavState(enum.Enum):
+    START = "start"  # waiting for the actuator and the first crop
+    FOLLOW = "follow"  # straight run along the cut/uncut edge
+    END_OF_FIELD = "end_of_field"  # field end seen: finishing the run
+    TURN_RIGHT = "turn_right"  # manoeuvre into the next run
+    DONE = "done"  # no standing crop left
+    STOPPED = "stopped"  # fault: motors stopped, cutter off
+
+
+class Event(enum.Enum):
+    READY = "ready"
+    END_DETECTED = "end_detected"
+    RUN_FINISHED = "run_finished"
+    FIELD_FINISHED = "field_finished"
+    TURN_DONE = "turn_done"
+    NO_CROP = "no_crop"
+    ACTUATOR_FAULT = "actuator_fault"
+    GEOFENCE = "geofence"
+    NO_GPS = "no_gps"
+    STOP_REQUEST = "stop_request"
+
+
+_FAULTS = (Event.ACTUATOR_FAULT, Event.GEOFENCE, Event.NO_GPS, Event.STOP_REQUEST)
+S, E = NavState, Event
+TRANSITIONS: dict[tuple[NavState, Event], NavState] = {
+    (S.START, E.READY): S.FOLLOW,
+    (S.FOLLOW, E.END_DETECTED): S.END_OF_FIELD,
+    (S.FOLLOW, E.FIELD_FINISHED): S.DONE,
+    (S.FOLLOW, E.NO_CROP): S.STOPPED,
+    (S.END_OF_FIELD, E.RUN_FINISHED): S.TURN_RIGHT,
+    (S.END_OF_FIELD, E.FIELD_FINISHED): S.DONE,
+    (S.TURN_RIGHT, E.TURN_DONE): S.FOLLOW,
+    **{(st, ev): S.STOPPED for st in (S.START, S.FOLLOW, S.END_OF_FIELD, S.TURN_RIGHT) for ev in _FAULTS},
+}
+del S, E
+
+
+@dataclass
+class _TurnExec:
+    manoeuvre: Manoeuvre
+    index: int = 0
+    phase: str = "steer"  # steer -> drive
+    start_odo_m: float = 0.0
+    phase_t_s: float = 0.0
+
+
+@dataclass
+class NavLog:
+    """What happened: transitions and end-of-field events (JSON-ready dicts)."""
+
+    transitions: list[dict[str, Any]] = field(default_factory=list)
+    eof_events: list[dict[str, Any]] = field(default_factory=list)
+    rejected_eof: list[dict[str, Any]] = field(default_factory=list)
+    turns: list[dict[str, Any]] = field(default_factory=list)
+
+
+class Navigator:
+    """Coverage navigation: FOLLOW -> END_OF_FIELD -> TURN_RIGHT -> FOLLOW ... -> DONE.
+
+    Parameters
+    ----------
+    planner : RectSpiralPlanner
+        Gives the runs, the start pose and the turns.
+    vehicle : VehicleParams
+        Geometry and limits of the platform.
+    config : NavConfig
+    camera_forward_m : float
+        Camera mount ahead of the rear axle (the edge offset is reported at its foot point).
+    """
+
+    def __init__(self, planner: RectSpiralPlanner, vehicle: VehicleParams, config: NavConfig,
+                 camera_forward_m: float) -> None:
+        self.planner = planner
+        self.vehicle = vehicle
+        self.config = config
+        self.runs = planner.runs()
+        if not self.runs:
+            raise ValueError("planner has no runs: the field is empty")
+        self.state = NavState.START
+        self.pose = planner.start_pose()
+        self.odo_m = 0.0
+        self.run_index = 0
+        self.run_start_odo_m = 0.0
+        self.log = NavLog()
+        self.eof = EndOfFieldDetector(config.eof)
+        self.edge = EdgeFollower(vehicle, config.edge, config.drive.overlap_m, camera_forward_m)
+        self.centroid = CentroidController(config.centroid)
+        self.stop_reason = ""
+        self._t: float | None = None
+        self._history: deque[tuple[float, Pose2D]] = deque(maxlen=200)
+        self._last_crop_t: float | None = None
+        self._run_t0: float = 0.0
+        self._not_ready_since: float | None = None
+        self._last_gps_t: float | None = None
+        self._start_t: float | None = None
+        self._eof_odo_m = 0.0
+        self._turn: _TurnExec | None = None
+        self._last_cmd = DriveCommand(0.0, 0.0, cutter_on=False)
+        self.steer_deg = 0.0
+        self._odo_steer: float | None = None
+
+    # ------------------------------------------------------------------ state machine
+    def fire(self, event: Event, t_s: float, **info: Any) -> bool:
+        """Apply an event through `TRANSITIONS`; returns whether the state changed."""
+        new = TRANSITIONS.get((self.state, event))
+        if new is None:
+            return False
+        self.log.transitions.append({"t_s": round(t_s, 3), "from": self.state.value, "event": event.value,
+                                     "to": new.value, "run": self.run_index, **info})
+        if new is NavState.STOPPED:
+            self.stop_reason = event.value
+        self.state = new
+        return True
+
+    def request_stop(self, t_s: float) -> None:
+        """Operator stop: STOPPED from any active state."""
+        self.fire(Event.STOP_REQUEST, t_s)
+
+    @property
+    def run(self):
+        return self.runs[self.run_index]
+
+    @property
+    def travelled_m(self) -> float:
+        """Distance driven since the current run started, metres (odometry)."""
+        return self.odo_m - self.run_start_odo_m
+
+    def expected_run_m(self) -> float:
+        """Planned distance from the run's start to its end line (bar travel)."""
+        r = self.run
+        return r.length_m + (self.config.turn.margin_m if r.index > 0 else 0.0)
+
+    # ------------------------------------------------------------------ odometry
+    def _integrate(self, t_s: float, odo: Odometry | None) -> None:
+        if self._t is None:
+            self._t = t_s
+            self._history.append((t_s, self.pose))
+            return
+        dt = t_s - self._t
+        if dt <= 0:
+            return
+        if odo is not None:
+            v, d = odo.speed_mps, odo.steering_deg
+        else:  # no encoders: assume the last command was executed
+            v = 0.0 if self._last_cmd.stop else self._last_cmd.speed_mps
+            d = self._last_cmd.steering_deg
+        ds = v * dt
+        self.pose = arc_step(self.pose, ds, math.tan(math.radians(d)) / self.vehicle.wheelbase_m)
+        self.odo_m += abs(ds) if self.state is NavState.TURN_RIGHT else ds
+        self._t = t_s
+        self._history.append((t_s, self.pose))
+
+    def pose_at(self, t_s: float) -> Pose2D:
+        """Odometry pose at an earlier time (frame capture), nearest stored sample."""
+        best = self.pose
+        for t, p in reversed(self._history):
+            best = p
+            if t <= t_s:
+                break
+        return best
+
+    # ------------------------------------------------------------------ main step
+    def step(self, t_s: float, obs: Any = None, frame_t_s: float | None = None,
+             odometry: Odometry | None = None, actuator: ActuatorState = ActuatorState.READY,
+             gps_xy: tuple[float, float] | None = None) -> DriveCommand:
+        """Advance the navigator to time ``t_s`` and return the command to send.
+
+        Parameters
+        ----------
+        t_s : float
+            Current time, seconds (same clock as the odometry and frames).
+        obs : CropObservation-like, optional
+            A new vision observation (None when no new frame).
+        frame_t_s : float, optional
+            Capture time of the frame behind ``obs`` (defaults to ``t_s``).
+        odometry : Odometry, optional
+        actuator : ActuatorState
+        gps_xy : (x, y), optional
+            GPS position in field metres (None: no fix this tick).
+        """
+        self._integrate(t_s, odometry)
+        self._odo_steer = None if odometry is None else odometry.steering_deg
+        if self._start_t is None:
+            self._start_t = t_s
+        if gps_xy is not None:
+            self._last_gps_t = t_s
+        if obs is not None and getattr(obs, "crop_seen", False):
+            self._last_crop_t = t_s
+        self._check_faults(t_s, actuator, gps_xy)
+        st = self.state
+        if st is NavState.START:
+            cmd = self._start(t_s, obs, actuator)
+        elif st is NavState.FOLLOW:
+            cmd = self._follow(t_s, obs, frame_t_s)
+        elif st is NavState.END_OF_FIELD:
+            cmd = self._end_of_field(t_s, obs, frame_t_s)
+        elif st is NavState.TURN_RIGHT:
+            cmd = self._turning(t_s)
+        else:
+            cmd = STOP
+        if self.state in (NavState.DONE, NavState.STOPPED):
+            cmd = STOP
+        self._last_cmd = cmd
+        self.steer_deg = cmd.steering_deg
+        return cmd
+
+    def _check_faults(self, t_s: float, actuator: ActuatorState, gps_xy) -> None:
+        sc = self.config.safety
+        if self.state in (NavState.DONE, NavState.STOPPED):
+            return
+        if actuator in (ActuatorState.ESTOP, ActuatorState.FAULT):
+            self.fire(Event.ACTUATOR_FAULT, t_s, actuator=actuator.value)
+            return
+        if actuator is ActuatorState.READY:
+            self._not_ready_since = None
+        else:
+            if self._not_ready_since is None:
+                self._not_ready_since = t_s
+            if t_s - self._not_ready_since >= sc.connect_timeout_s:
+                self.fire(Event.ACTUATOR_FAULT, t_s, actuator=actuator.value)
+                return
+        if gps_xy is not None:
+            fence = self.planner.allowed.buffer(sc.geofence_margin_m)
+            if not fence.contains(Point(gps_xy)):
+                self.fire(Event.GEOFENCE, t_s, gps_xy=[round(float(v), 2) for v in gps_xy])
+                return
+        if sc.require_gps:
+            since = self._last_gps_t if self._last_gps_t is not None else self._start_t
+            if since is not None and t_s - since >= sc.gps_timeout_s:
+                self.fire(Event.NO_GPS, t_s)
+
+    def _start(self, t_s: float, obs, actuator: ActuatorState) -> DriveCommand:
+        if actuator is ActuatorState.READY and (obs is None or getattr(obs, "crop_seen", True)):
+            if self._last_crop_t is not None or obs is None:
+                self._begin_run(t_s)
+                self.fire(Event.READY, t_s)
+        return DriveCommand(0.0, 0.0, cutter_on=False)
+
+    def _begin_run(self, t_s: float) -> None:
+        self.run_start_odo_m = self.odo_m
+        self._run_t0 = t_s
+        self._last_crop_t = None
+        self.eof.reset()
+        self.edge.reset()
+        self.centroid.reset()
+
+    # ------------------------------------------------------------------ FOLLOW
+    def _steering(self, t_s: float, obs, frame_t_s: float | None) -> float:
+        dt = 0.0 if self._history is None or len(self._history) < 2 else (
+            self._history[-1][0] - self._history[-2][0])
+        if self.config.steering.controller == "edge":
+            if obs is not None:
+                pose = self.pose_at(frame_t_s if frame_t_s is not None else t_s)
+                self.edge.measure(pose, getattr(obs, "edge_offset_m", None),
+                                  getattr(obs, "edge_angle_deg", None), t_s)
+            d = self.edge.steer(self.pose, dt, t_s)
+        else:
+            if obs is not None:
+                self.centroid.measure(getattr(obs, "steering_error", None), getattr(obs, "crop_seen", False))
+            d = self.centroid.steer()
+        lim = self.vehicle.max_steer_deg
+        return 0.0 if d is None else max(-lim, min(lim, d))
+
+    def _follow(self, t_s: float, obs, frame_t_s: float | None) -> DriveCommand:
+        cfg = self.config
+        steer = self._steering(t_s, obs, frame_t_s)
+        travelled = self.travelled_m
+        expected = self.expected_run_m()
+        if obs is not None:
+            ev = self.eof.update(getattr(obs, "crop_distance_m", None),
+                                 getattr(obs, "apparent_height_px", None), travelled)
+            if ev is not None:
+                early = cfg.eof.plan_window_m > 0 and travelled < expected - cfg.eof.plan_window_m
+                if early:
+                    self.log.rejected_eof.append({"t_s": round(t_s, 3), "run": self.run_index,
+                                                  "travelled_m": round(travelled, 3), "reason": ev.reason})
+                    self.eof.rearm()
+                else:
+                    return self._end_detected(t_s, travelled, ev.reason, "vision")
+        late = expected * (1.0 + cfg.eof.plan_overrun_frac) + cfg.eof.plan_overrun_m
+        if cfg.eof.plan_window_m > 0 and travelled > late:
+            return self._end_detected(t_s, travelled, "planned_length", "odometry")
+        # No crop: the field is finished, or something is wrong.
+        since = self._last_crop_t if self._last_crop_t is not None else self._run_t0
+        if t_s - since >= cfg.safety.done_no_crop_s and self._plan_nearly_done():
+            self.fire(Event.FIELD_FINISHED, t_s, reason="no crop after the last turn")
+            return STOP
+        if t_s - since >= cfg.safety.no_crop_timeout_s:
+            self.fire(Event.NO_CROP, t_s)
+            return STOP
+        return DriveCommand(steer, cfg.drive.speed_mps, cutter_on=True)
+
+    def _plan_nearly_done(self) -> bool:
+        if self.run_index == 0:
+            return False
+        swath = self.vehicle.cutter_width_m - self.config.drive.overlap_m
+        left = self.planner.remaining_area_m2(self.run_index - 1)
+        return left <= 2.0 * swath * max(self.run.length_m, 1.0)
+
+    def _end_detected(self, t_s: float, travelled: float, reason: str, source: str) -> DriveCommand:
+        self._eof_odo_m = self.odo_m
+        self.log.eof_events.append({"t_s": round(t_s, 3), "run": self.run_index, "lap": self.run.lap,
+                                    "travelled_m": round(travelled, 3),
+                                    "expected_m": round(self.expected_run_m(), 3),
+                                    "reason": reason, "source": source,
+                                    "pose": [round(self.pose.x_m, 3), round(self.pose.y_m, 3)]})
+        self.fire(Event.END_DETECTED, t_s, reason=reason, source=source)
+        return DriveCommand(self.steer_deg, self.config.drive.eof_speed_mps, cutter_on=True)
+
+    # ------------------------------------------------------------------ END_OF_FIELD
+    def _end_of_field(self, t_s: float, obs, frame_t_s: float | None) -> DriveCommand:
+        cfg = self.config
+        done_m = self.odo_m - self._eof_odo_m
+        if done_m < cfg.eof.overrun_m:
+            steer = self._steering(t_s, obs, frame_t_s)
+            return DriveCommand(steer, cfg.drive.eof_speed_mps, cutter_on=True)
+        if self.run_index + 1 >= len(self.runs):
+            self.fire(Event.FIELD_FINISHED, t_s, reason="last run finished")
+            return STOP
+        # When the cue fired the bar had just cleared the end line.
+        end_ahead = self.vehicle.cutter_forward_m - done_m
+        m = self.planner.turn(self.run, self.runs[self.run_index + 1], end_ahead, self.heading_offset_rad())
+        self._turn = _TurnExec(m, start_odo_m=self.odo_m, phase_t_s=t_s)
+        self.log.turns.append({"t_s": round(t_s, 3), "run": self.run_index, "name": m.name,
+                               "inside": m.inside, "segments": [[round(s.steer_deg, 1), round(s.distance_m, 3)]
+                                                                for s in m.segments]})
+        self.fire(Event.RUN_FINISHED, t_s, turn=m.name)
+        return DriveCommand(0.0, 0.0, cutter_on=False)
+
+    def heading_offset_rad(self) -> float:
+        """Vehicle heading minus the run direction (+ CCW): from the edge line when it is known
+        (the edge is parallel to the run), else from odometry."""
+        if self.config.steering.controller == "edge" and self.edge.line is not None:
+            _, rel = line_in_vehicle(self.edge.line, self.pose)
+            return -rel
+        d = self.pose.heading_rad - self.run.heading_rad
+        return (d + math.pi) % (2 * math.pi) - math.pi
+
+    # ------------------------------------------------------------------ TURN_RIGHT
+    def _turning(self, t_s: float) -> DriveCommand:
+        tx = self._turn
+        assert tx is not None
+        segs = tx.manoeuvre.segments
+        while tx.index < len(segs):
+            seg = segs[tx.index]
+            if tx.phase == "steer":
+                measured = self._last_odo_steer()
+                tol = self.config.turn.steer_tolerance_deg
+                if measured is None or abs(measured - seg.steer_deg) <= tol or t_s - tx.phase_t_s > 3.0:
+                    tx.phase = "drive"
+                    tx.start_odo_m = self.odo_m
+                    tx.phase_t_s = t_s
+                else:
+                    return DriveCommand(seg.steer_deg, 0.0, cutter_on=False)
+            remaining = abs(seg.distance_m) - (self.odo_m - tx.start_odo_m)
+            v_max = self.config.drive.turn_speed_mps
+            a = self.vehicle.max_accel_mps2
+            # Stop on the mark: a stop command acts after the actuator delay, so send it
+            # that much early, and slow down on the way so braking adds little.
+            v_now = abs(self._last_cmd.speed_mps)
+            if remaining <= max(0.003, v_now * self.vehicle.delay_s):
+                tx.index += 1
+                tx.phase = "steer"
+                tx.phase_t_s = t_s
+                continue
+            v = min(v_max, max(0.05, 0.7 * math.sqrt(2.0 * a * remaining)))
+            sign = 1.0 if seg.distance_m > 0 else -1.0
+            return DriveCommand(seg.steer_deg, sign * v, cutter_on=seg.cutter_on)
+        self._turn = None
+        self.run_index += 1
+        self._begin_run(t_s)
+        # The run starts ``margin`` behind the crop edge: count that as travelled already 0.
+        self.fire(Event.TURN_DONE, t_s)
+        return DriveCommand(0.0, 0.0, cutter_on=True)
+
+    def _last_odo_steer(self) -> float | None:
+        return self._odo_steer
