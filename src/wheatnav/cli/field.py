@@ -74,8 +74,11 @@ def _record(args) -> int:
                 if done.is_set():
                     break
                 if isinstance(state, Fix):
+                    # Interactive marks use the wall clock of the key press; recorded logs
+                    # replay instantly, so stops are measured in receiver time.
+                    t = time.monotonic() if interactive or state.time is None else state.time.timestamp()
                     with lock:
-                        rec.add_fix(state, time.monotonic())
+                        rec.add_fix(state, t)
                         fixes[0] += 1
         finally:
             done.set()
@@ -96,7 +99,7 @@ def _record(args) -> int:
                 print(f"  corner {len(rec.corners)}: E {c.x_m:.2f} N {c.y_m:.2f} m "
                       f"({c.n_fixes} fixes, spread {c.spread_m:.2f} m)", file=sys.stderr)
         done.set()
-        th.join(timeout=2.0)
+        th.join(timeout=5.0)
     else:
         th.join()
     source.close()

@@ -46,6 +46,7 @@ class TrackParams:
     min_moving_kmh: float = 1.0
     smooth_n: int = 15
     cluster_m: float = 6.0
+    swath_m: float = 2.5
     min_field_points: int = 60
     min_field_area_m2: float = 800.0
     wheelbase_m: float = 3.0
@@ -174,7 +175,10 @@ def infer_fields(xy: np.ndarray, in_field: np.ndarray, params: TrackParams = Tra
     out = []
     tree_pts = shapely.points(pts)
     for g in geoms:
-        closed = g.buffer(params.cluster_m, quad_segs=4).buffer(-params.cluster_m, quad_segs=4)
+        # Closing fills the gaps between swaths; the final erosion leaves half a cut width
+        # around the outermost track lines (the area the cutter actually covered).
+        closed = g.buffer(params.cluster_m, quad_segs=4).buffer(
+            -params.cluster_m - max(0.0, params.cluster_m / 2 - params.swath_m / 2), quad_segs=4)
         if closed.is_empty:
             continue
         n = int(shapely.contains_xy(g, pts[:, 0], pts[:, 1]).sum())
