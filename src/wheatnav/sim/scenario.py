@@ -113,10 +113,27 @@ SCHEMA: tuple[Key, ...] = (
     Key("vehicle", "length_m", "float", 1.6, (0.3, 6.0), "m", "Harvester body length (for its own shadow)."),
     Key("vehicle", "width_m", "float", 1.0, (0.3, 4.0), "m", "Harvester body width (for its own shadow)."),
     Key("vehicle", "body_height_m", "float", 1.5, (0.2, 3.0), "m", "Height of the body and camera mast casting the shadow."),
-    Key("vehicle", "rear_m", "float", 1.1, (0.0, 6.0), "m", "Distance from the vehicle reference point back to the rear of the body."),
+    Key("vehicle", "rear_m", "float", 0.3, (0.0, 6.0), "m", "Distance from the vehicle reference point (rear axle centre) back to the rear of the body."),
+    Key("vehicle", "wheelbase_m", "float", 0.9, (0.2, 5.0), "m", "Rear (drive) axle to front (steered) axle."),
+    Key("vehicle", "max_steer_deg", "float", 40.0, (5.0, 60.0), "deg", "Front-wheel steering limit, both sides."),
+    Key("vehicle", "max_steer_rate_dps", "float", 90.0, (5.0, 720.0), "deg/s", "Steering motor slew rate."),
+    Key("vehicle", "max_speed_mps", "float", 1.0, (0.1, 5.0), "m/s", "Drive speed limit."),
+    Key("vehicle", "max_accel_mps2", "float", 1.0, (0.05, 10.0), "m/s^2", "Drive acceleration limit."),
+    Key("vehicle", "delay_s", "float", 0.1, (0.0, 1.0), "s", "Actuator delay between a command and its effect."),
+    Key("vehicle", "slip", "float", 0.0, (0.0, 0.1), "", "Wheel slip / side slip magnitude (fraction, seeded slowly varying): ground speed up to this much below wheel speed, lateral drift up to this times speed."),
+    Key("vehicle", "cutter_width_m", "float", 1.2, (0.3, 6.0), "m", "Cutter bar width."),
+    Key("vehicle", "cutter_forward_m", "float", 1.4, (0.0, 6.0), "m", "Cutter bar ahead of the rear axle."),
+    Key("vehicle", "cutter_left_m", "float", 0.0, (-2.0, 2.0), "m", "Lateral offset of the cutter bar's centre, + left."),
     # nav and gps (navigation helper extends)
     Key("nav", "enabled", "bool", True, None, "", "Placeholder; the navigation helper adds its keys here."),
+    Key("nav", "config", "str", "", None, "", "Navigation config TOML (gains, thresholds); empty = the packaged nav_default.toml."),
+    Key("nav", "controller", "choice", "edge", ("edge", "centroid"), "", "Steering: cut-edge following, or the paper's crop-centroid controller."),
+    Key("nav", "fps", "float", 5.0, (0.5, 60.0), "1/s", "Camera frames per second fed to vision in the closed loop."),
+    Key("nav", "control_hz", "float", 20.0, (2.0, 200.0), "1/s", "Navigator and vehicle-model update rate."),
+    Key("nav", "max_sim_s", "float", 3600.0, (1.0, 86400.0), "s", "Simulated time limit of one harvest."),
     Key("gps", "enabled", "bool", True, None, "", "Placeholder; the GPS/navigation helpers add their keys here."),
+    Key("gps", "error_m", "float", 3.0, (0.1, 20.0), "m", "Simulated GPS 95 % horizontal error (phone: ~5 m)."),
+    Key("gps", "rate_hz", "float", 1.0, (0.1, 20.0), "1/s", "Simulated GPS fix rate."),
 )
 # fmt: on
 
