@@ -62,7 +62,8 @@ def test_otsu_threshold_splits_two_modes():
 
 
 def test_soil_threshold_adapts_within_range_and_falls_back():
-    p = ColourParams(soil_weight_s=0.0, soil_threshold=0.5, adaptive=True, adaptive_range=0.2)
+    p = ColourParams(score_weight_s=0.0, score_weight_v=1.0, soil_threshold=0.5, adaptive=True,
+                     adaptive_range=0.2)
     score = np.zeros((40, 40), np.uint8)
     score[:, :20] = 100
     score[:, 20:] = 170  # boundary between 100 and 170 -> ~0.39-0.67
@@ -73,6 +74,8 @@ def test_soil_threshold_adapts_within_range_and_falls_back():
     flat = np.full_like(score, 120)
     assert stages.soil_threshold(flat, cand, p) == 0.5
     assert stages.soil_threshold(score, cand, ColourParams(soil_threshold=0.5, adaptive=False)) == 0.5
+    # scores are mapped over their range: ws*S + wv*V with wv < 0 spans [-1, 1]
+    assert stages.score_range(ColourParams(score_weight_s=1.0, score_weight_v=-1.0)) == (-1.0, 1.0)
     # far-off Otsu is clamped
     score2 = np.where(np.arange(40)[None, :] < 20, 5, 20).astype(np.uint8).repeat(40, 0)
     assert stages.soil_threshold(score2, cand, p) == pytest.approx(0.3)
@@ -149,13 +152,21 @@ def test_length_limits_grow_toward_the_camera():
     assert (off == 6).all()
 
 
-def test_stand_region_closes_gaps_and_drops_small():
-    m = np.zeros((100, 100), np.uint8)
-    m[20:80, 20:80:4] = 255   # stalks 4 px apart
-    m[90:92, 5:7] = 255       # speck
-    out = stages.stand_region(m, RegionParams(close_width_px=5, close_height_px=5, min_area_fraction=0.01))
+def test_stand_region_keeps_stalk_anchored_regions_and_closes_gaps():
+    colour = np.zeros((100, 100), np.uint8)
+    colour[20:80, 20:80:4] = 255   # stand: stalks 4 px apart
+    colour[5:15, 20:80] = 255      # its canopy, touching the stalks' tops through the join
+    colour[90:98, 5:40] = 255      # a straw patch: crop-coloured but no stalks
+    stalks = np.zeros_like(colour)
+    stalks[20:80, 20:80:4] = 255
+    p = RegionParams(join_width_px=7, join_height_px=7, min_seed_fraction=0.05, close_width_px=5,
+                     close_height_px=5, min_area_fraction=0.01)
+    out = stages.stand_region(colour, stalks, p)
     assert (out[20:80, 20:77] > 0).all()
-    assert (out[85:, :10] == 0).all()
+    assert (out[5:15, 20:80] > 0).all()
+    assert (out[88:, :] == 0).all()
+    # without stalk evidence nothing is standing crop
+    assert (stages.stand_region(colour, np.zeros_like(colour), p) == 0).all()
 
 
 def test_bgr_to_work_box_average_and_no_upsample():

@@ -102,7 +102,7 @@ def bench_resolution(width: int, height: int, n: int, scenes: int, profile) -> d
     limits = stages.length_limits_px(cam, works[0].shape[0], works[0].shape[1], prof.lines)
     stalks = [stages.banded_vertical_lines(c, limits, prof.lines.tilt_deg) for c in cols]
     scale = works[0].shape[1] / width
-    regions = [stages.stand_region(s, prof.region, scale) for s in stalks]
+    regions = [stages.stand_region(c, s, prof.region, scale) for c, s in zip(cols, stalks, strict=True)]
     masks = [stages.work_to_input(r, height, width) for r in regions]
     idx = {id(f): i for i, f in enumerate(frames)}
     st = {}
@@ -111,7 +111,7 @@ def bench_resolution(width: int, height: int, n: int, scenes: int, profile) -> d
     st["colour"] = _median_ms(lambda f: stages.colour_mask(hsvs[idx[id(f)]], prof.colour), frames, n)
     st["lines"] = _median_ms(
         lambda f: stages.banded_vertical_lines(cols[idx[id(f)]], limits, prof.lines.tilt_deg), frames, n)
-    st["region"] = _median_ms(lambda f: stages.stand_region(stalks[idx[id(f)]], prof.region, scale), frames, n)
+    st["region"] = _median_ms(lambda f: stages.stand_region(cols[idx[id(f)]], stalks[idx[id(f)]], prof.region, scale), frames, n)
     st["upscale"] = _median_ms(lambda f: stages.work_to_input(regions[idx[id(f)]], height, width), frames, n)
     st["measure"] = _median_ms(lambda f: observation_from_mask(masks[idx[id(f)]], cam, prof), frames, n)
     res["stages_ms"] = {k: round(v, 4) for k, v in st.items()}

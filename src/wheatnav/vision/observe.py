@@ -109,7 +109,7 @@ def _segment(image_bgr, camera, prof, debug, use_lines=True):
         stalks = colour
     if debug is not None:
         debug("stalks", stalks)
-    region = stages.stand_region(stalks, prof.region, scale)
+    region = stages.stand_region(colour, stalks, prof.region, scale)
     if debug is not None:
         debug("region", region)
     mask = stages.work_to_input(region, rows, cols)
@@ -171,13 +171,19 @@ def _ground_distance(camera: CameraModel, rows, cols):
 
 
 def _fit_edge_points(dx, dy, max_angle_deg, inlier_m, min_points):
+    """RANSAC line through ground points; returns (offset, angle_deg, far_m, is_corner) or None.
+
+    The left silhouette of a crop block whose end is near shows its vertical corner edge,
+    which projects onto the ground as a ray from the camera foot point (offset ~ 0, steep):
+    that is reported as a corner (no edge line) whose nearest point is the crop's end.
+    """
     n = dx.size
     if n < min_points:
         return None
     rng = np.random.default_rng(12345)
-    i, j = rng.integers(0, n, size=(2, 96))
+    i, j = rng.integers(0, n, size=(2, 128))
     ddx = dx[j] - dx[i]
-    good = np.abs(ddx) >= 0.2
+    good = np.abs(ddx) >= 0.1
     i, j, ddx = i[good], j[good], ddx[good]
     if i.size == 0:
         return None
@@ -189,25 +195,35 @@ def _fit_edge_points(dx, dy, max_angle_deg, inlier_m, min_points):
     c0 = dy[i] - k * dx[i]
     # residuals of every point to every hypothesis at once: (hypotheses, points)
     res = np.abs(dy[None, :] - (c0[:, None] + k[:, None] * dx[None, :])) / np.sqrt(1 + k * k)[:, None]
-    inl = res < inlier_m * (1.0 + 0.1 * dx[None, :])
-    counts = inl.sum(axis=1)
-    best = int(np.argmax(counts))
-    if counts[best] < min_points:
+    thr = inlier_m + 0.01 * dx
+    # MSAC: truncated quadratic cost prefers the exact line over a slanted compromise
+    cost = np.minimum(res, thr[None, :]) ** 2 / (thr[None, :] ** 2)
+    best = int(np.argmin(cost.sum(axis=1)))
+    sel = res[best] < thr
+    if sel.sum() < min_points:
         return None
-    sel = inl[best]
+    for _ in range(2):
+        xi, yi = dx[sel], dy[sel]
+        if np.ptp(xi) < 0.1:
+            return None
+        kk, cc = np.polyfit(xi, yi, 1)
+        r2 = np.abs(dy - (cc + kk * dx)) / math.sqrt(1 + kk * kk)
+        sel2 = r2 < thr
+        if sel2.sum() < min_points:
+            break
+        sel = sel2
     xi, yi = dx[sel], dy[sel]
-    if np.ptp(xi) < 0.2:
+    if np.ptp(xi) < 0.1:
         return None
     kk, cc = np.polyfit(xi, yi, 1)
-    xs = np.sort(xi)
-    # far end: walk outward from the nearest inlier while gaps stay small
-    gaps = np.flatnonzero(np.diff(xs) > 0.4 + 0.15 * xs[:-1])
-    far = float(xs[gaps[0]] if gaps.size else xs[-1])
-    return float(cc), float(math.degrees(math.atan(kk))), far
+    ang = math.degrees(math.atan(kk))
+    if abs(cc) < 0.12 and abs(ang) > 8.0:
+        return float(cc), ang, float(xi.min()), True
+    return float(cc), ang, float(xi.max()), False
 
 
 def fit_edge(mask: np.ndarray, camera: CameraModel, max_angle_deg: float = 35.0,
-             inlier_m: float = 0.08, min_points: int = 8):
+             inlier_m: float = 0.03, min_points: int = 8):
     """The cut/uncut edge: a ground line through the feet of the crop's left boundary.
 
     Per image row below the horizon, the leftmost crop pixel (not on the left image border)
@@ -216,9 +232,11 @@ def fit_edge(mask: np.ndarray, camera: CameraModel, max_angle_deg: float = 35.0,
 
     Returns
     -------
-    (offset_m, angle_deg, far_m) or None
+    (offset_m, angle_deg, far_m, is_corner) or None
         Lateral offset at the camera foot (+ left), angle (+ CCW), forward distance of the
-        farthest inlier of the run that starts nearest the camera (metres).
+        farthest inlier of the run that starts nearest the camera (metres); ``is_corner``
+        when the silhouette is the vertical corner of a crop block ending in front (then
+        ``far_m`` is the distance of that corner and offset/angle describe its ground ray).
     """
     stages._check_mask(mask)
     if (camera.width, camera.height) != (mask.shape[1], mask.shape[0]):
@@ -227,7 +245,7 @@ def fit_edge(mask: np.ndarray, camera: CameraModel, max_angle_deg: float = 35.0,
                           np.arange(mask.shape[1], dtype=float), max_angle_deg, inlier_m, min_points)
 
 
-def _fit_edge_rows(mask, camera, row_in, col_in, max_angle_deg=35.0, inlier_m=0.08, min_points=8):
+def _fit_edge_rows(mask, camera, row_in, col_in, max_angle_deg=35.0, inlier_m=0.03, min_points=8):
     # mask: (h, w) at any resolution; row_in/col_in map its pixels to input-image coordinates.
     left = np.argmax(mask, axis=1)
     has = mask[np.arange(mask.shape[0]), left] > 0
@@ -235,9 +253,34 @@ def _fit_edge_rows(mask, camera, row_in, col_in, max_angle_deg=35.0, inlier_m=0.
     r_idx = np.flatnonzero(has & (left > 0) & (row_in > hz + 2))
     if r_idx.size < min_points:
         return None
-    dx, dy = _ground_distance(camera, row_in[r_idx], col_in[left[r_idx]])
+    rows_px, cols_px = row_in[r_idx], col_in[left[r_idx]]
+    dx, dy = _ground_distance(camera, rows_px, cols_px)
     ok = np.isfinite(dx) & (dx > 0) & (dx < 30)
-    return _fit_edge_points(dx[ok], dy[ok], max_angle_deg, inlier_m, min_points)
+    rows_px, cols_px, dx, dy = rows_px[ok], cols_px[ok], dx[ok], dy[ok]
+    fit = _fit_edge_points(dx, dy, max_angle_deg, inlier_m, min_points)
+    if fit is None or fit[3]:
+        return fit
+    cc, ang, _far, _ = fit
+    kk = math.tan(math.radians(ang))
+    # Far end in the image: walking up from the nearest row, the silhouette leaves the
+    # predicted foot line where the crop ends (its vertical corner rises steeply instead).
+    order = np.argsort(dx)
+    xs = dx[order]
+    pr, pc = camera.ground_to_pixel(xs + camera.forward_m, cc + kk * xs + camera.left_m)
+    dev = np.abs(cols_px[order] - pc)
+    tol = 1.5 * max(1.0, camera.width / max(1, mask.shape[1])) + 1.0
+    bad = dev > tol
+    on = np.flatnonzero(~bad)
+    if on.size < min_points:
+        return None
+    start = on[0]
+    # first run of 3 consecutive off-line rows after the line starts ends the edge
+    run = np.convolve(bad[start:].astype(int), np.ones(3, int), "valid")
+    stop = np.flatnonzero(run == 3)
+    last = start + (stop[0] - 1 if stop.size else bad[start:].size - 1)
+    last = max(start, last)
+    far = float(xs[last])
+    return cc, ang, far, False
 
 
 def observe(image_bgr: np.ndarray, camera: CameraModel, profile: Profile | None = None,
@@ -316,7 +359,9 @@ def _measure(mask, region, camera, prof, thr) -> CropObservation:
     if seen:
         edge = _fit_edge_rows(region, camera, row_c, col_c)
         if edge is not None:
-            eoff, eang, efar = edge
+            eoff, eang, efar, corner = edge
+            if corner:
+                eoff = eang = None
     end = False
     if seen:
         if efar is not None:

@@ -34,15 +34,19 @@ class ColourParams:
         The shade plane ``a * S + V = b`` with S and V in [0, 1].
     plane_side : str
         ``"above"`` keeps ``a*S + V >= b``, ``"below"`` keeps ``a*S + V <= b``.
-    soil_weight_s : float
-        Crop-versus-soil score inside the wedge is ``V + soil_weight_s * S`` (both [0, 1]);
-        ripe stalks are brighter and more saturated than soil of the same hue.
+    score_weight_s, score_weight_v : float
+        Crop-versus-soil score inside the wedge is ``ws*S + wv*V`` (S, V in [0, 1]; weights
+        in [-2, 2]): ripe wheat is a deeper, more saturated gold than soil, stubble and
+        straw of the same hue, which are paler.
     soil_threshold : float
-        Default threshold on that score, [0, 2] (score units).
+        Default threshold on that score (pixels above it are crop), [-4, 4].
     adaptive : bool
         Re-estimate the threshold per frame (Otsu on the score histogram of the wedge pixels).
     adaptive_range : float
         The per-frame threshold stays within ``soil_threshold +- adaptive_range``.
+    min_separability : float
+        Otsu's between-class over total variance needed to trust the per-frame threshold,
+        [0, 1] (a single Gaussian mode gives 0.64).
     exposure_percentile : float
         Exposure normalisation: V is divided by this percentile of V over the frame
         (0 switches normalisation off), so the thresholds hold from morning to afternoon.
@@ -51,13 +55,15 @@ class ColourParams:
     hue_min_deg: float = 18.0
     hue_max_deg: float = 68.0
     plane_a: float = 1.0
-    plane_b: float = 0.45
+    plane_b: float = 0.3
     plane_side: str = "above"
-    soil_weight_s: float = 0.5
-    soil_threshold: float = 0.75
+    score_weight_s: float = 1.0
+    score_weight_v: float = 0.0
+    soil_threshold: float = 0.36
     adaptive: bool = True
-    adaptive_range: float = 0.2
-    exposure_percentile: float = 99.0
+    adaptive_range: float = 0.1
+    min_separability: float = 0.75
+    exposure_percentile: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -96,13 +102,20 @@ class RegionParams:
     work_width_px : int
         Width the pipeline works at (the image is area-resampled to it); the mask is
         scaled back to the input size.
+    join_width_px, join_height_px : float
+        Closing of the crop-coloured mask into regions, pixels of the input image.
+    min_seed_fraction : float
+        A region is standing crop when this share of it is stalk pixels, [0, 1].
     close_width_px, close_height_px : float
-        Closing that joins stalks into a stand, pixels of the input image.
+        Final closing of the stand across the gaps between stalks, pixels of the input image.
     min_area_fraction : float
         Regions smaller than this fraction of the image are dropped.
     """
 
     work_width_px: int = 320
+    join_width_px: float = 5.0
+    join_height_px: float = 5.0
+    min_seed_fraction: float = 0.05
     close_width_px: float = 9.0
     close_height_px: float = 9.0
     min_area_fraction: float = 0.002
@@ -149,10 +162,12 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
         "plane_a": (float, -10.0, 10.0, ""),
         "plane_b": (float, -10.0, 10.0, ""),
         "plane_side": (str, ("above", "below"), None, ""),
-        "soil_weight_s": (float, 0.0, 4.0, ""),
-        "soil_threshold": (float, 0.0, 5.0, "score"),
+        "score_weight_s": (float, -2.0, 2.0, ""),
+        "score_weight_v": (float, -2.0, 2.0, ""),
+        "soil_threshold": (float, -4.0, 4.0, "score"),
         "adaptive": (bool, None, None, ""),
-        "adaptive_range": (float, 0.0, 2.0, "score"),
+        "adaptive_range": (float, 0.0, 4.0, "score"),
+        "min_separability": (float, 0.0, 1.0, ""),
         "exposure_percentile": (float, 0.0, 100.0, "%"),
     }),
     "lines": (LineParams, {
@@ -164,6 +179,9 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
     }),
     "region": (RegionParams, {
         "work_width_px": (int, 64, 4096, "px"),
+        "join_width_px": (float, 0.0, 200.0, "px"),
+        "join_height_px": (float, 0.0, 200.0, "px"),
+        "min_seed_fraction": (float, 0.0, 1.0, ""),
         "close_width_px": (float, 0.0, 200.0, "px"),
         "close_height_px": (float, 0.0, 200.0, "px"),
         "min_area_fraction": (float, 0.0, 0.5, ""),

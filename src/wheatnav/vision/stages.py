@@ -190,14 +190,23 @@ def shade_plane_mask(hsv: np.ndarray, params: ColourParams, v_scale: float = 1.0
     return _plane(cv2.extractChannel(hsv, 1), cv2.extractChannel(hsv, 2), params, v_scale)
 
 
+def score_range(params: ColourParams) -> tuple[float, float]:
+    """Lowest and highest crop-versus-soil score over S, V in [0, 1]."""
+    ws, wv = float(params.score_weight_s), float(params.score_weight_v)
+    lo = min(0.0, ws) + min(0.0, wv)
+    hi = max(0.0, ws) + max(0.0, wv)
+    return lo, (hi if hi > lo else lo + 1.0)
+
+
 def _score(s: np.ndarray, v: np.ndarray, params: ColourParams, v_scale: float) -> np.ndarray:
-    w = float(params.soil_weight_s)
-    k = 1.0 / (1.0 + w)
-    return cv2.addWeighted(s, w * k, v, k / v_scale, 0.0)
+    lo, hi = score_range(params)
+    k = 1.0 / (hi - lo)
+    return cv2.addWeighted(s, params.score_weight_s * k, v, params.score_weight_v * k / v_scale, -255.0 * lo * k)
 
 
 def soil_score(hsv: np.ndarray, params: ColourParams, v_scale: float = 1.0) -> np.ndarray:
-    """Crop-versus-soil score ``V/v_scale + w*S`` as 8-bit code ``255*score/(1+w)`` (saturating)."""
+    """Crop-versus-soil score ``ws*S + wv*V/v_scale`` as 8-bit code ``255*(score-lo)/(hi-lo)``
+    (see `score_range`)."""
     _check_bgr(hsv, "hsv")
     return _score(cv2.extractChannel(hsv, 1), cv2.extractChannel(hsv, 2), params, v_scale)
 
@@ -244,9 +253,11 @@ def soil_threshold(score: np.ndarray, candidate: np.ndarray, params: ColourParam
     if hist.sum() < 64:
         return t0
     code, sep = otsu_threshold(hist)
-    if sep < 0.5:
+    # one Gaussian mode already scores 2/pi = 0.64: demand two clearly separated classes
+    if sep < params.min_separability:
         return t0
-    t = (code + 0.5) * (1.0 + params.soil_weight_s) / 255.0
+    lo, hi = score_range(params)
+    t = lo + (code + 0.5) / 255.0 * (hi - lo)
     return float(min(max(t, t0 - params.adaptive_range), t0 + params.adaptive_range))
 
 
@@ -266,7 +277,8 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None) -> tuple[np.n
     cand = cv2.bitwise_and(wedge, _plane(s, v, params, vs))
     score = _score(s, v, params, vs)
     t = soil_threshold(score, cand, params)
-    code = t * 255.0 / (1.0 + params.soil_weight_s)
+    lo, hi = score_range(params)
+    code = (t - lo) / (hi - lo) * 255.0
     # integer score codes above the threshold code
     out = cv2.threshold(score, math.floor(code), 255, cv2.THRESH_BINARY)[1]
     out = cv2.bitwise_and(out, cand)
@@ -407,29 +419,45 @@ def length_limits_px(camera: CameraModel, rows: int, cols: int, params: LinePara
 
 
 # ----------------------------------------------------------------------------- region
-def stand_region(stalks: np.ndarray, params: RegionParams, scale: float = 1.0) -> np.ndarray:
-    """The standing crop as a region: stalks closed across small gaps, small regions dropped.
+def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, scale: float = 1.0,
+                 debug=None) -> np.ndarray:
+    """The standing crop as a region: colour regions anchored by stalks, gaps closed.
+
+    The crop-coloured mask is closed into regions (``join_*`` kernel); a region is standing
+    crop when it holds at least ``min_seed_fraction`` of stalk pixels (the vertical-line
+    stage's evidence): the flat-topped canopy and the dark gaps between stalks belong to
+    the stand they adjoin, while stubble, straw and weeds, which carry no long stalks, drop
+    out with their regions. The kept regions are closed once more (``close_*``) and regions
+    below ``min_area_fraction`` of the image are dropped.
 
     Parameters
     ----------
-    stalks : ndarray, (rows, cols) uint8 {0, 255}
+    colour, stalks : ndarray, (rows, cols) uint8 {0, 255}
+        Output of `colour_mask` and of the vertical-line stage.
     scale : float
         Working pixels per input pixel (kernel sizes are in input pixels).
     """
+    _check_mask(colour, "colour")
     _check_mask(stalks, "stalks")
-    kw = max(1, int(round(params.close_width_px * scale)) | 1)
-    kh = max(1, int(round(params.close_height_px * scale)) | 1)
-    region = stalks
-    if kw > 1 or kh > 1:
-        region = cv2.morphologyEx(stalks, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_RECT, (kw, kh)),
-                                  borderType=cv2.BORDER_REPLICATE)
-    else:
-        region = stalks.copy()
-    min_area = params.min_area_fraction * stalks.size
-    if min_area >= 1:
-        n, lab, stats, _ = cv2.connectedComponentsWithStats(region, connectivity=4)
-        small = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] < min_area) + 1
-        if small.size:
-            region = region.copy()
-            region[np.isin(lab, small)] = 0
+
+    def kernel(w, h):
+        kw = max(1, int(round(w * scale)) | 1)
+        kh = max(1, int(round(h * scale)) | 1)
+        return None if kw == 1 and kh == 1 else cv2.getStructuringElement(cv2.MORPH_RECT, (kw, kh))
+
+    kj = kernel(params.join_width_px, params.join_height_px)
+    joined = colour if kj is None else cv2.morphologyEx(colour, cv2.MORPH_CLOSE, kj, borderType=cv2.BORDER_REPLICATE)
+    joined = cv2.bitwise_or(joined, stalks)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(joined, connectivity=8)
+    seeds = np.bincount(lab[stalks > 0], minlength=n).astype(np.float64)
+    area = stats[:, cv2.CC_STAT_AREA].astype(np.float64)
+    keep = (seeds >= np.maximum(1.0, params.min_seed_fraction * area)) & (area >= params.min_area_fraction * colour.size)
+    keep[0] = False
+    lut = np.where(keep, 255, 0).astype(np.uint8)
+    region = lut[lab]
+    if debug is not None:
+        debug("joined", joined)
+    kc = kernel(params.close_width_px, params.close_height_px)
+    if kc is not None:
+        region = cv2.morphologyEx(region, cv2.MORPH_CLOSE, kc, borderType=cv2.BORDER_REPLICATE)
     return region

@@ -1,0 +1,42 @@
+"""``wheatnav evaluate``: mask quality (IoU per time/condition group, rejection of non-crop classes,
+end-of-field accuracy) on labelled datasets, beside two baselines."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from wheatnav.vision.evaluate import evaluate_dirs, markdown_table
+from wheatnav.vision.profile import load_profile
+
+
+def register(sub) -> None:
+    p = sub.add_parser("evaluate", help="score the vision pipeline on labelled datasets (wheatnav render output)",
+                       description=(__doc__ or "").strip())
+    p.add_argument("datasets", nargs="+", metavar="DATASET_DIR", help="folders of <stem>.png + <stem>_mask.png")
+    p.add_argument("--profile", default=None, help="vision profile TOML (default: embedded default)")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.add_argument("--frames", action="store_true", help="also print one line per frame (IoU per method)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    prof = load_profile(args.profile)
+
+    def err(path, exc):
+        msg = str(exc) if str(path) in str(exc) else f"{path}: {exc}"
+        print(f"wheatnav evaluate: error: {msg}", file=sys.stderr, flush=True)
+
+    summary, results, bad = evaluate_dirs(args.datasets, prof, on_error=err)
+    if args.frames:
+        for r in results:
+            print(json.dumps({"image": r.name, "groups": r.groups, "iou": {k: round(v, 4) for k, v in r.iou.items()},
+                              "end_label": r.end_label, "end_pred": r.end_pred}))
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(markdown_table(summary))
+    if not results:
+        print("wheatnav evaluate: error: no labelled frames found", file=sys.stderr)
+        return 1
+    return 1 if bad else 0

@@ -1,0 +1,245 @@
+"""Quality of the standing-crop mask on labelled datasets (``wheatnav render`` output).
+
+A dataset folder holds frames ``<stem>.png`` with ``<stem>_mask.png`` (255 = standing ripe
+wheat), optionally ``<stem>_classes.png`` (class code per pixel) and ``<stem>.json`` (camera,
+time, labels, ``class_codes``, ``end_of_field``, conditions). Three methods are scored:
+
+- ``pipeline``: `wheatnav.vision.observe` with the given profile;
+- ``no_lines``: the same without the vertical-line stage (colour mask closed into regions);
+- ``inrange``: a fixed yellow ``cv2.inRange`` (OpenCV HSV 15-35, S and V 60-255), as is.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from wheatnav.camera import CameraModel
+from wheatnav.vision import io as vio
+from wheatnav.vision.observe import _measure, _segment, observation_from_mask
+from wheatnav.vision.profile import Profile, load_profile
+
+METHODS = ("pipeline", "no_lines", "inrange")
+REJECT_CLASSES = ("stubble", "straw", "weed", "unripe")
+DEFAULT_CLASS_CODES = {"sky": 0, "soil": 1, "crop": 2, "stubble": 3, "straw": 4, "weed": 5, "unripe": 6,
+                       "neighbour_crop": 8, "vehicle": 9}
+INRANGE_LO = (15, 60, 60)
+INRANGE_HI = (35, 255, 255)
+
+
+def inrange_baseline(image_bgr: np.ndarray) -> np.ndarray:
+    """The fixed yellow ``cv2.inRange`` baseline mask (OpenCV hue 15-35 = 30-70 deg)."""
+    hsv = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2HSV)
+    return cv2.inRange(hsv, INRANGE_LO, INRANGE_HI)
+
+
+def iou(pred: np.ndarray, truth: np.ndarray) -> float:
+    """Intersection over union of two masks (1.0 when both are empty)."""
+    p, t = pred > 0, truth > 0
+    u = int(np.count_nonzero(p | t))
+    return 1.0 if u == 0 else int(np.count_nonzero(p & t)) / u
+
+
+@dataclass
+class FrameResult:
+    name: str
+    groups: list
+    iou: dict
+    rejected: dict  # method -> class -> (rejected px, total px)
+    end_label: bool | None
+    end_pred: dict
+    centroid_err: dict = field(default_factory=dict)
+
+
+def _class_name_map(meta: dict) -> dict:
+    codes = meta.get("class_codes")
+    if isinstance(codes, dict) and codes:
+        return {str(k): int(v) for k, v in codes.items()}
+    return dict(DEFAULT_CLASS_CODES)
+
+
+def frame_groups(meta: dict) -> list[str]:
+    """Evaluation groups of a frame: ``time HH:00`` and its conditions (from the sidecar JSON)."""
+    groups = []
+    t = meta.get("time") or (meta.get("labels") or {}).get("time")
+    if isinstance(t, str) and ":" in t:
+        hh = int(t.split(":")[0])
+        groups.append(f"time {hh:02d}:00")
+    conds = meta.get("conditions") or meta.get("condition") or meta.get("preset") or []
+    if isinstance(conds, str):
+        conds = [conds]
+    for c in conds:
+        groups.append(f"cond {c}")
+    return groups
+
+
+def end_label(meta: dict):
+    """The single-frame end-of-field label of a frame, or None."""
+    for src in (meta, meta.get("labels") or {}):
+        if isinstance(src, dict) and isinstance(src.get("end_of_field"), bool):
+            return src["end_of_field"]
+    return None
+
+
+def evaluate_frame(image_path: Path, profile: Profile) -> FrameResult:
+    img = vio.read_image(image_path)
+    stem = image_path.with_suffix("")
+    gt_path = Path(f"{stem}_mask.png")
+    gt = cv2.imread(str(gt_path), cv2.IMREAD_GRAYSCALE)
+    if gt is None:
+        raise vio.InputError(f"{gt_path}: missing or unreadable ground-truth mask")
+    if gt.shape != img.shape[:2]:
+        raise vio.InputError(f"{gt_path}: size {gt.shape[::-1]} differs from the frame {img.shape[1::-1]}")
+    meta = {}
+    side = image_path.with_suffix(".json")
+    if side.is_file():
+        meta = json.loads(side.read_text("utf-8"))
+    cam = vio.sidecar_camera(image_path) or CameraModel(width=img.shape[1], height=img.shape[0])
+    if (cam.width, cam.height) != (img.shape[1], img.shape[0]):
+        cam = cam.scaled(img.shape[1], img.shape[0])
+    cls = cv2.imread(f"{stem}_classes.png", cv2.IMREAD_GRAYSCALE)
+    codes = _class_name_map(meta)
+    masks, ends = {}, {}
+    m, region, c2, thr = _segment(img, cam, profile, None, True)
+    obs = _measure(m, region, c2, profile, thr)
+    masks["pipeline"], ends["pipeline"] = m, obs.end_of_field
+    m2, region2, _c, thr2 = _segment(img, cam, profile, None, False)
+    masks["no_lines"], ends["no_lines"] = m2, _measure(m2, region2, c2, profile, thr2).end_of_field
+    m3 = inrange_baseline(img)
+    masks["inrange"], ends["inrange"] = m3, observation_from_mask(m3, cam, profile).end_of_field
+    ious = {k: iou(v, gt) for k, v in masks.items()}
+    rej: dict = {k: {} for k in masks}
+    if cls is not None and cls.shape == gt.shape:
+        for cname in REJECT_CLASSES:
+            code = codes.get(cname)
+            if code is None:
+                continue
+            sel = cls == code
+            n = int(np.count_nonzero(sel))
+            if n == 0:
+                continue
+            for k, v in masks.items():
+                rej[k][cname] = (int(np.count_nonzero(sel & (v == 0))), n)
+    cerr = {}
+    gt_obs_cx = _centroid(gt)
+    for k, v in masks.items():
+        c = _centroid(v)
+        if gt_obs_cx is not None and c is not None:
+            cerr[k] = abs(c - gt_obs_cx)
+    return FrameResult(str(image_path), frame_groups(meta), ious, rej, end_label(meta), ends, cerr)
+
+
+def _centroid(mask):
+    mom = cv2.moments(mask, binaryImage=True)
+    if mom["m00"] <= 0:
+        return None
+    half = (mask.shape[1] - 1) / 2.0
+    return (mom["m10"] / mom["m00"] - half) / half
+
+
+def dataset_frames(dirs: list[str]) -> list[Path]:
+    out = []
+    for d in dirs:
+        p = Path(d)
+        if not p.is_dir():
+            raise vio.InputError(f"{p}: not a folder")
+        for q in sorted(p.rglob("*.png")):
+            if not vio.is_companion(q):
+                out.append(q)
+    return out
+
+
+def summarise(results: list[FrameResult]) -> dict:
+    """Mean IoU per group and method, rejection per class, end-of-field accuracy."""
+    groups = defaultdict(list)
+    for r in results:
+        groups["overall"].append(r)
+        for g in r.groups:
+            groups[g].append(r)
+    out = {"groups": {}, "rejection": {}, "end_of_field": {}, "centroid_abs_err": {}}
+    for g, rs in sorted(groups.items(), key=lambda kv: (kv[0] != "overall", kv[0])):
+        out["groups"][g] = {"n": len(rs), **{m: float(np.mean([r.iou[m] for r in rs])) for m in METHODS},
+                            "pipeline_min": float(np.min([r.iou["pipeline"] for r in rs]))}
+    for m in METHODS:
+        per = {}
+        tot_r = tot_n = 0
+        for cname in REJECT_CLASSES:
+            a = sum(r.rejected[m].get(cname, (0, 0))[0] for r in results)
+            n = sum(r.rejected[m].get(cname, (0, 0))[1] for r in results)
+            if n:
+                per[cname] = a / n
+            tot_r += a
+            tot_n += n
+        if tot_n:
+            per["all"] = tot_r / tot_n
+        out["rejection"][m] = per
+        lab = [(r.end_label, r.end_pred[m]) for r in results if r.end_label is not None]
+        if lab:
+            acc = float(np.mean([a == b for a, b in lab]))
+            pos = [b for a, b in lab if a]
+            neg = [not b for a, b in lab if not a]
+            out["end_of_field"][m] = {"accuracy": acc, "n": len(lab),
+                                      "recall": float(np.mean(pos)) if pos else None,
+                                      "specificity": float(np.mean(neg)) if neg else None}
+        ce = [r.centroid_err[m] for r in results if m in r.centroid_err]
+        if ce:
+            out["centroid_abs_err"][m] = float(np.mean(ce))
+    return out
+
+
+def markdown_table(summary: dict) -> str:
+    lines = ["| group | frames | IoU pipeline | (worst frame) | IoU no vertical-line stage | IoU fixed inRange |",
+             "|---|---:|---:|---:|---:|---:|"]
+    for g, v in summary["groups"].items():
+        lines.append(f"| {g} | {v['n']} | {v['pipeline']:.3f} | {v['pipeline_min']:.3f} | {v['no_lines']:.3f} | "
+                     f"{v['inrange']:.3f} |")
+    lines.append("")
+    lines.append("| rejected share of pixels | " + " | ".join(METHODS) + " |")
+    lines.append("|---|" + "---:|" * len(METHODS))
+    for cname in (*REJECT_CLASSES, "all"):
+        vals = [summary["rejection"].get(m, {}).get(cname) for m in METHODS]
+        if all(v is None for v in vals):
+            continue
+        lines.append(f"| {cname} | " + " | ".join("-" if v is None else f"{v:.3f}" for v in vals) + " |")
+    if summary["end_of_field"]:
+        lines.append("")
+        lines.append("| single-frame end of field | " + " | ".join(METHODS) + " |")
+        lines.append("|---|" + "---:|" * len(METHODS))
+        for key in ("accuracy", "recall", "specificity"):
+            vals = [summary["end_of_field"].get(m, {}).get(key) for m in METHODS]
+            lines.append(f"| {key} | " + " | ".join("-" if v is None else f"{v:.3f}" for v in vals) + " |")
+        n = next(iter(summary["end_of_field"].values()))["n"]
+        lines.append(f"| labelled frames | {n} | {n} | {n} |")
+    if summary["centroid_abs_err"]:
+        vals = [summary["centroid_abs_err"].get(m) for m in METHODS]
+        lines.append("")
+        lines.append("| mean abs centroid error (image half-widths) | " + " | ".join(METHODS) + " |")
+        lines.append("|---|" + "---:|" * len(METHODS))
+        lines.append("| centroid_x | " + " | ".join("-" if v is None else f"{v:.4f}" for v in vals) + " |")
+    return "\n".join(lines)
+
+
+def evaluate_dirs(dirs: list[str], profile: Profile | None = None, on_error=None) -> tuple[dict, list, int]:
+    """Evaluate every frame of the folders. Returns (summary, per-frame results, bad frames)."""
+    prof = profile or load_profile(None)
+    results, bad = [], 0
+    for p in dataset_frames(dirs):
+        try:
+            results.append(evaluate_frame(p, prof))
+        except (ValueError, OSError) as exc:
+            bad += 1
+            if on_error:
+                on_error(p, exc)
+    if not results:
+        return {"groups": {}, "rejection": {}, "end_of_field": {}, "centroid_abs_err": {}}, [], bad
+    return summarise(results), results, bad
+
+
+def _finite(x):
+    return x if (x is None or math.isfinite(x)) else None
