@@ -27,6 +27,7 @@
 #include <avr/io.h>
 #include <avr/wdt.h>
 #include <stdint.h>
+#include <string.h>
 #include <util/atomic.h>
 #include <util/crc16.h>
 
@@ -514,68 +515,95 @@ static void handle_frame(uint8_t seq, uint8_t type, const uint8_t *payload, uint
     send_telemetry();
 }
 
-/* ---- frame parser: byte-wise state machine, drops and counts bad frames ---- */
+/* ---- frame parser: byte-wise state machine, drops and counts bad frames ----
+ * The bytes of the frame in progress are kept from its sync on; when the frame turns out
+ * bad, the bytes after its first sync byte are scanned again, so a good frame that began
+ * inside a corrupt one (noise that looked like a header) is not lost. */
 enum { P_SYNC0, P_SYNC1, P_LEN, P_SEQ, P_TYPE, P_PAYLOAD, P_CRC0, P_CRC1 };
+#define FRAME_MAX (PROTO_MAX_PAYLOAD + 7)
 static struct {
-    uint8_t st, len, seq, type, pos;
-    uint16_t crc, rx_crc;
-    uint8_t payload[PROTO_MAX_PAYLOAD];
+    uint8_t st, len;
+    uint16_t crc;
+    uint8_t raw[FRAME_MAX]; /* SYNC0 SYNC1 LEN SEQ TYPE PAYLOAD... CRC */
+    uint8_t raw_len;
     uint32_t last_byte_ms;
 } parser;
 
-static void parse_byte(uint8_t b, uint32_t now)
+/* Returns 1 when the frame in progress was rejected and its bytes need a rescan. */
+static uint8_t parse_byte(uint8_t b)
 {
-    parser.last_byte_ms = now;
-    switch (parser.st) {
-    case P_SYNC0:
-        if (b == PROTO_SYNC0)
+    if (parser.st == P_SYNC0) {
+        if (b == PROTO_SYNC0) {
+            parser.raw[0] = b;
+            parser.raw_len = 1;
             parser.st = P_SYNC1;
-        break;
-    case P_SYNC1:
-        if (b == PROTO_SYNC1)
+        }
+        return 0;
+    }
+    if (parser.st == P_SYNC1) {
+        if (b == PROTO_SYNC1) {
+            parser.raw[parser.raw_len++] = b;
             parser.st = P_LEN;
-        else if (b != PROTO_SYNC0)
+        } else if (b != PROTO_SYNC0) {
             parser.st = P_SYNC0;
-        break;
+        } /* else: A5 A5 - the second one may start the frame; raw[0] is already A5 */
+        return 0;
+    }
+    parser.raw[parser.raw_len++] = b;
+    switch (parser.st) {
     case P_LEN:
         if (b > PROTO_MAX_PAYLOAD) {
             counters.bad_frames++;
-            parser.st = (b == PROTO_SYNC0) ? P_SYNC1 : P_SYNC0;
-            break;
+            parser.st = P_SYNC0;
+            return 1;
         }
         parser.len = b;
         parser.crc = _crc_xmodem_update(0xFFFF, b);
         parser.st = P_SEQ;
         break;
     case P_SEQ:
-        parser.seq = b;
         parser.crc = _crc_xmodem_update(parser.crc, b);
         parser.st = P_TYPE;
         break;
     case P_TYPE:
-        parser.type = b;
         parser.crc = _crc_xmodem_update(parser.crc, b);
-        parser.pos = 0;
         parser.st = parser.len ? P_PAYLOAD : P_CRC0;
         break;
     case P_PAYLOAD:
-        parser.payload[parser.pos++] = b;
         parser.crc = _crc_xmodem_update(parser.crc, b);
-        if (parser.pos >= parser.len)
+        if (parser.raw_len >= 5 + parser.len)
             parser.st = P_CRC0;
         break;
     case P_CRC0:
-        parser.rx_crc = b;
         parser.st = P_CRC1;
         break;
     case P_CRC1:
-        parser.rx_crc |= (uint16_t)b << 8;
         parser.st = P_SYNC0;
-        if (parser.rx_crc == parser.crc)
-            handle_frame(parser.seq, parser.type, parser.payload, parser.len);
-        else
-            counters.crc_errors++;
-        break;
+        if ((parser.raw[parser.raw_len - 2] | ((uint16_t)b << 8)) == parser.crc) {
+            handle_frame(parser.raw[3], parser.raw[4], parser.raw + 5, parser.len);
+            return 0;
+        }
+        counters.crc_errors++;
+        return 1;
+    }
+    return 0;
+}
+
+/* Feed bytes (copied first: src may be parser.raw itself). */
+static void parse_input(const uint8_t *src, uint8_t count)
+{
+    /* live bytes never exceed one frame in progress + the new byte: each rescan drops one */
+    uint8_t work[FRAME_MAX + 1];
+    uint8_t n = count, i = 0;
+    memcpy(work, src, count);
+    while (i < n) {
+        if (parse_byte(work[i++])) {
+            uint8_t rest = n - i, m = parser.raw_len - 1;
+            memmove(work + m, work + i, rest);
+            memcpy(work, parser.raw + 1, m);
+            n = m + rest;
+            i = 0;
+        }
     }
 }
 
@@ -647,8 +675,11 @@ static void tick(uint32_t now)
         enter_stopped();
     }
     if (parser.st != P_SYNC0 && now - parser.last_byte_ms > PARSER_GAP_MS) {
+        /* a frame stalled half-way: drop it, but look for a frame start inside it */
         counters.bad_frames++;
         parser.st = P_SYNC0;
+        if (parser.raw_len > 1)
+            parse_input(parser.raw + 1, parser.raw_len - 1);
     }
 #if STEER_DC
     steering_control(now);
@@ -684,8 +715,10 @@ int main(void)
             rx_overruns_isr = 0;
         }
         counters.rx_overruns += ov;
-        while (rx_pop(&b))
-            parse_byte(b, now);
+        while (rx_pop(&b)) {
+            parser.last_byte_ms = now;
+            parse_input(&b, 1);
+        }
         if (now != last_tick) {
             last_tick = now;
             tick(now);

@@ -322,3 +322,22 @@ def test_dc_steering_follows_the_command_under_position_control(sim_dc):
         assert isinstance(reply, p.Telemetry) and reply.state == p.ControllerState.STOPPED
     finally:
         act.close()
+
+
+@pytest.mark.parametrize(
+    ("prefix", "crc_errors", "bad_frames"),
+    [
+        (b"\xa5\x5a\x03", 1, 0),  # fake header: the real frame's first bytes end a bogus frame
+        (b"\xa5\x5a\x20\x33", 0, 1),  # fake header wants 39 bytes: dropped after the 10 ms gap
+        (b"\xa5\x5a\x40", 0, 1),  # impossible length
+    ],
+)
+def test_frame_right_after_a_fake_header_is_still_obeyed(sim, prefix, crc_errors, bad_frames):
+    port = raw_port(sim)
+    reader = p.FrameReader()
+    port.write(prefix + p.encode_frame(1, p.MsgType.DRIVE, p.Drive(0, 1000, True).encode()))
+    sim.wait_for(lambda s: s["cutter"] == 1, timeout_s=5, what="the hidden DRIVE")
+    tel = request(port, reader, 2, p.MsgType.GET_STATUS)
+    assert (tel.frames_ok, tel.crc_errors, tel.bad_frames) == (2, crc_errors, bad_frames)
+    assert tel.state == p.ControllerState.RUNNING
+    port.close()
