@@ -8,7 +8,7 @@ import time
 import pytest
 import serial
 
-from wheatnav.interfaces import ActuatorState, DriveCommand
+from wheatnav.interfaces import Actuator, ActuatorState, DriveCommand
 from wheatnav.motor import protocol as p
 from wheatnav.motor.arduino import ArduinoActuator
 
@@ -62,6 +62,7 @@ def test_power_on_is_safe_and_driver_connects(sim):
     assert moved == []
     act = ArduinoActuator(sim.pty)
     try:
+        assert isinstance(act, Actuator)
         assert act.state() == ActuatorState.READY, act.last_error
         assert act.info.version == "1.0.0" and act.info.steering == "servo"
         t = act.telemetry()
@@ -298,6 +299,22 @@ def test_watchdog_resets_a_locked_up_loop_into_the_safe_state(sim):
     port.close()
 
 
+def test_driver_notices_a_controller_reboot(sim):
+    act = ArduinoActuator(sim.pty)
+    try:
+        act.send(DriveCommand(steering_deg=0.0, speed_mps=0.5))
+        sim.wait_for(lambda s: s["lduty"] > 0.45, what="driving")
+        sim.wait_sim(1.1)  # the reboot test needs uptime > 1 s before
+        sim.cmd(f"jump {sim.symbol('_exit')}")
+        wait_until(lambda: act.reboots == 1, what="reboot noticed")
+        assert act.telemetry().reset_cause & 0x08
+        # the link survives and the heartbeat drives again
+        sim.wait_for(lambda s: s["lduty"] > 0.45 and s["resets"] == 1, what="driving after the reboot")
+        assert act.state() == ActuatorState.READY
+    finally:
+        act.close()
+
+
 def test_dc_steering_follows_the_command_under_position_control(sim_dc):
     sim = sim_dc
     act = ArduinoActuator(sim.pty)
@@ -320,6 +337,14 @@ def test_dc_steering_follows_the_command_under_position_control(sim_dc):
         sim.cmd("plant 1 10")
         reply = act.estop_reset()
         assert isinstance(reply, p.Telemetry) and reply.state == p.ControllerState.STOPPED
+        # a jammed steering (the angle stays put): fault after 3 s of > 3 deg error
+        sim.cmd("pot 2500")
+        t0 = sim.now_s()
+        act.send(DriveCommand(steering_deg=12.0, speed_mps=0.3))
+        st = sim.wait_for(lambda s: s["lduty"] == 0 and s["cycle"] / sim.freq - t0 > 1, timeout_s=10, what="stall fault")
+        assert 3.0 <= st["cycle"] / sim.freq - t0 <= 3.3
+        wait_until(lambda: act.state() == ActuatorState.FAULT, what="FAULT")
+        assert act.telemetry().flags & p.TelemetryFlag.STALL_FAULT
     finally:
         act.close()
 

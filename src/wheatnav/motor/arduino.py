@@ -86,6 +86,7 @@ class ArduinoActuator:
         self.last_error: str | None = None
         self.info: FirmwareInfo | None = None
         self.connects = 0
+        self.reboots = 0  # controller reboots seen while connected
         self.reader_stats = p.StreamStats()
         self._lock = threading.Condition()
         self._write_lock = threading.Lock()
@@ -336,6 +337,11 @@ class ArduinoActuator:
             return
         with self._lock:
             if isinstance(msg, p.Telemetry):
+                prev = self._telemetry
+                if prev is not None and msg.uptime_ms < prev.uptime_ms and msg.uptime_ms < 1000:
+                    # the controller rebooted (watchdog, brown-out): it is back in its safe
+                    # state and obeys the next heartbeat again
+                    self.reboots += 1
                 self._telemetry = msg
                 self._telemetry_t = time.monotonic()
                 self._replies[msg.ack_seq] = msg
