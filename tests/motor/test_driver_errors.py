@@ -29,8 +29,15 @@ def test_missing_port():
     t0 = time.monotonic()
     act = open_actuator("arduino:/dev/does-not-exist-ttyUSB9")
     assert time.monotonic() - t0 < 1.0
-    assert_not_connected(act, "cannot open serial port /dev/does-not-exist-ttyUSB9", 3.0)
+    assert_not_connected(act, "cannot open serial port /dev/does-not-exist-ttyUSB9: no such device", 3.0)
     assert act.last_error.startswith("arduino:/dev/does-not-exist-ttyUSB9: ")
+
+
+def test_not_a_serial_device(tmp_path):
+    f = tmp_path / "notes.txt"
+    f.write_text("hello")
+    assert_not_connected(open_actuator(f"arduino:{f}"), "not a serial device", 3.0)
+    assert_not_connected(open_actuator(f"arduino:{tmp_path}"), "is a directory", 3.0)
 
 
 def test_busy_port(sim):

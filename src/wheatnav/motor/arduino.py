@@ -10,6 +10,7 @@ never raise out of :meth:`send` / :meth:`state`: the state becomes ``NOT_CONNECT
 
 from __future__ import annotations
 
+import errno
 import threading
 import time
 from dataclasses import dataclass
@@ -280,12 +281,8 @@ class ArduinoActuator:
 
         try:
             return serial.Serial(self.port, self.baud, timeout=0.02, write_timeout=0.5, exclusive=True)
-        except serial.SerialException as exc:
-            text = str(exc)
-            if "lock" in text.lower() or "busy" in text.lower():
-                raise OSError(f"serial port {self.port} is busy (another program has it open)") from exc
-            cause = exc.strerror if getattr(exc, "strerror", None) else text
-            raise OSError(f"cannot open serial port {self.port}: {_one_line(cause)}") from exc
+        except (serial.SerialException, OSError) as exc:
+            raise OSError(f"{_open_error(self.port, exc)}") from exc
 
     def _handshake(self, ser, reader: p.FrameReader) -> FirmwareInfo:
         """PING until a PONG arrives; raises OSError with the reason otherwise."""
@@ -424,6 +421,24 @@ class ArduinoActuator:
             if not data:
                 self._wake.wait(0.005)
                 self._wake.clear()
+
+
+def _open_error(port: str, exc: BaseException) -> str:
+    """One line saying why ``port`` could not be opened."""
+    text = str(exc)
+    low = text.lower()
+    code = getattr(exc, "errno", None)
+    if "lock" in low or code == errno.EBUSY or "busy" in low:
+        return f"serial port {port} is busy (another program has it open)"
+    if code == errno.ENOENT or "no such file" in low:
+        return f"cannot open serial port {port}: no such device (plugged in? see ls /dev/ttyUSB* /dev/ttyACM*)"
+    if code == errno.EACCES or "permission denied" in low:
+        return f"cannot open serial port {port}: permission denied (is your user in the 'dialout' group?)"
+    if code == errno.EISDIR or "is a directory" in low:
+        return f"cannot open serial port {port}: it is a directory"
+    if "inappropriate ioctl" in low or code == errno.ENOTTY:
+        return f"cannot open serial port {port}: not a serial device"
+    return f"cannot open serial port {port}: {_one_line(exc)}"
 
 
 def _one_line(exc: object) -> str:
