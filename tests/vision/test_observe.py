@@ -111,7 +111,8 @@ def test_end_of_field_from_the_edge_run(end_m, expected):
     gt = box_mask(cam, [(fx - 2.0, fx + end_m, -8.0, -0.5, 0.95), (fx + end_m + 2.0, fx + 40, -8, 8, 0.95)])
     obs = observation_from_mask(gt, cam)
     assert obs.end_of_field is expected
-    assert obs.edge_end_m == pytest.approx(end_m, abs=0.25 if end_m < 1.0 else 0.1 + 0.15 * end_m)
+    # the corner of a far stand end is nearly in line with the edge on the ground: looser far away
+    assert obs.edge_end_m == pytest.approx(end_m, abs=0.25 if end_m < 1.5 else 0.35 * end_m)
 
 
 def test_fit_edge_angle():

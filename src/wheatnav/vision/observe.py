@@ -195,7 +195,7 @@ def _fit_edge_points(dx, dy, max_angle_deg, inlier_m, min_points):
     c0 = dy[i] - k * dx[i]
     # residuals of every point to every hypothesis at once: (hypotheses, points)
     res = np.abs(dy[None, :] - (c0[:, None] + k[:, None] * dx[None, :])) / np.sqrt(1 + k * k)[:, None]
-    thr = inlier_m + 0.01 * dx
+    thr = inlier_m + 0.015 * dx
     # MSAC: truncated quadratic cost prefers the exact line over a slanted compromise
     cost = np.minimum(res, thr[None, :]) ** 2 / (thr[None, :] ** 2)
     best = int(np.argmin(cost.sum(axis=1)))
@@ -219,11 +219,16 @@ def _fit_edge_points(dx, dy, max_angle_deg, inlier_m, min_points):
     ang = math.degrees(math.atan(kk))
     if abs(cc) < 0.12 and abs(ang) > 8.0:
         return float(cc), ang, float(xi.min()), True
-    return float(cc), ang, float(xi.max()), False
+    # far end: walk outward from the nearest inlier while the gaps between inliers stay small
+    # (a ragged edge leaves short gaps; the end of the stand leaves the line for good)
+    xs = np.sort(xi)
+    gaps = np.flatnonzero(np.diff(xs) > 0.25 + 0.1 * xs[:-1])
+    far = float(xs[gaps[0]] if gaps.size else xs[-1])
+    return float(cc), ang, far, False
 
 
 def fit_edge(mask: np.ndarray, camera: CameraModel, max_angle_deg: float = 35.0,
-             inlier_m: float = 0.03, min_points: int = 8):
+             inlier_m: float = 0.04, min_points: int = 8):
     """The cut/uncut edge: a ground line through the feet of the crop's left boundary.
 
     Per image row below the horizon, the leftmost crop pixel (not on the left image border)
@@ -245,8 +250,12 @@ def fit_edge(mask: np.ndarray, camera: CameraModel, max_angle_deg: float = 35.0,
                           np.arange(mask.shape[1], dtype=float), max_angle_deg, inlier_m, min_points)
 
 
-def _fit_edge_rows(mask, camera, row_in, col_in, max_angle_deg=35.0, inlier_m=0.03, min_points=8):
+def _fit_edge_rows(mask, camera, row_in, col_in, max_angle_deg=35.0, inlier_m=0.04, min_points=8):
     # mask: (h, w) at any resolution; row_in/col_in map its pixels to input-image coordinates.
+    # A horizontal opening drops lone stalks standing out of a ragged edge: the edge is where
+    # the stand becomes solid.
+    k = max(3, int(round(mask.shape[1] / 64)) | 1)
+    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_RECT, (k, 1)))
     left = np.argmax(mask, axis=1)
     has = mask[np.arange(mask.shape[0]), left] > 0
     hz = camera.horizon_row()
@@ -260,27 +269,7 @@ def _fit_edge_rows(mask, camera, row_in, col_in, max_angle_deg=35.0, inlier_m=0.
     fit = _fit_edge_points(dx, dy, max_angle_deg, inlier_m, min_points)
     if fit is None or fit[3]:
         return fit
-    cc, ang, _far, _ = fit
-    kk = math.tan(math.radians(ang))
-    # Far end in the image: walking up from the nearest row, the silhouette leaves the
-    # predicted foot line where the crop ends (its vertical corner rises steeply instead).
-    order = np.argsort(dx)
-    xs = dx[order]
-    pr, pc = camera.ground_to_pixel(xs + camera.forward_m, cc + kk * xs + camera.left_m)
-    dev = np.abs(cols_px[order] - pc)
-    tol = 1.5 * max(1.0, camera.width / max(1, mask.shape[1])) + 1.0
-    bad = dev > tol
-    on = np.flatnonzero(~bad)
-    if on.size < min_points:
-        return None
-    start = on[0]
-    # first run of 3 consecutive off-line rows after the line starts ends the edge
-    run = np.convolve(bad[start:].astype(int), np.ones(3, int), "valid")
-    stop = np.flatnonzero(run == 3)
-    last = start + (stop[0] - 1 if stop.size else bad[start:].size - 1)
-    last = max(start, last)
-    far = float(xs[last])
-    return cc, ang, far, False
+    return fit
 
 
 def observe(image_bgr: np.ndarray, camera: CameraModel, profile: Profile | None = None,
