@@ -1,0 +1,6 @@
+"""Make the shared helpers of tests/nav importable (pytest runs with --import-mode=importlib)."""
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))

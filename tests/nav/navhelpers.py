@@ -1,0 +1,87 @@
+"""Shared helpers for navigator tests: synthetic observations and an ideal platform."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from wheatnav.interfaces import ActuatorState, Odometry
+from wheatnav.nav.config import load_nav_config
+from wheatnav.nav.navigator import Navigator, NavState
+from wheatnav.nav.planner import RectSpiralPlanner
+from wheatnav.sim.vehicle import VehicleParams
+
+
+@dataclass(frozen=True)
+class Obs:
+    """CropObservation-like test value (crop straight ahead, edge on target)."""
+
+    crop_seen: bool = True
+    crop_fraction: float = 0.5
+    steering_error: float = 0.0
+    centroid_x: float | None = 0.0
+    apparent_height_px: float | None = 300.0
+    crop_distance_m: float | None = 0.89
+    edge_offset_m: float | None = 0.5
+    edge_angle_deg: float | None = 0.0
+    end_of_field: bool = False
+
+
+NO_CROP = Obs(crop_seen=False, crop_fraction=0.0, centroid_x=None, apparent_height_px=None,
+              crop_distance_m=None, edge_offset_m=None, edge_angle_deg=None)
+FIELD_END = Obs(crop_distance_m=3.2, apparent_height_px=90.0)
+
+
+class Bench:
+    """Drives a navigator at 20 Hz with ideal odometry (the platform does what it is told)."""
+
+    def __init__(self, length_m=6.0, width_m=4.0, **overrides):
+        self.vp = VehicleParams()
+        self.cfg = load_nav_config(None, overrides)
+        self.planner = RectSpiralPlanner(length_m, width_m, 2.0, self.vp, self.cfg.drive.overlap_m,
+                                         self.cfg.turn.margin_m, self.cfg.turn.clearance_m)
+        self.nav = Navigator(self.planner, self.vp, self.cfg, camera_forward_m=0.5)
+        self.t = 0.0
+        self.cmd = None
+        self.frame = 0
+        self.gps = None  # GPS position sent on every step (field metres) or None
+
+    def step(self, obs=Obs(), actuator=ActuatorState.READY, gps_xy=None, frames_every=1):
+        odo = None
+        if self.cmd is not None:
+            odo = Odometry(self.t, 0.0 if self.cmd.stop else self.cmd.speed_mps, self.cmd.steering_deg)
+        send = obs if self.frame % frames_every == 0 else None
+        self.frame += 1
+        gps_xy = gps_xy if gps_xy is not None else self.gps
+        self.cmd = self.nav.step(self.t, send, self.t if send is not None else None, odo, actuator, gps_xy)
+        self.t += 0.05
+        return self.cmd
+
+    def until(self, state: NavState, obs=Obs(), max_steps=20000, **kw):
+        for _ in range(max_steps):
+            if self.nav.state is state:
+                return True
+            self.step(obs, **kw)
+        return self.nav.state is state
+
+    # Reach each state through the real events.
+    def to_follow(self):
+        self.step(Obs())
+        assert self.nav.state is NavState.FOLLOW
+        return self
+
+    def drive_to_end(self, obs=Obs()):
+        """Follow until just past the planned end of the current run."""
+        target = self.nav.expected_run_m()
+        while self.nav.travelled_m < target and self.nav.state is NavState.FOLLOW:
+            self.step(obs)
+        return self
+
+    def to_end_of_field(self):
+        self.to_follow().drive_to_end()
+        assert self.until(NavState.END_OF_FIELD, FIELD_END, max_steps=40)
+        return self
+
+    def to_turn(self):
+        self.to_end_of_field()
+        assert self.until(NavState.TURN_RIGHT, FIELD_END, max_steps=400)
+        return self

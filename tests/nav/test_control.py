@@ -1,0 +1,130 @@
+"""Steering controllers with numbers: pure pursuit values, convergence, slip bias, outliers."""
+
+import math
+
+import numpy as np
+import pytest
+
+from wheatnav.camera.model import Pose2D
+from wheatnav.interfaces import DriveCommand
+from wheatnav.nav.config import CentroidConfig, EdgeConfig
+from wheatnav.nav.control import CentroidController, EdgeFollower, EdgeLine, edge_to_odom, line_in_vehicle
+from wheatnav.sim.vehicle import Vehicle, VehicleParams, world_to_local
+
+VP = VehicleParams()
+
+
+def follower(**kw):
+    return EdgeFollower(VP, EdgeConfig(**kw), overlap_m=0.10, camera_forward_m=0.5)
+
+
+def test_line_round_trip_through_the_odometry_frame():
+    pose = Pose2D(4.0, -1.0, 2.0)
+    line = edge_to_odom(pose, 0.42, 3.0, camera_forward_m=0.5)
+    y0, rel = line_in_vehicle(line, pose)
+    assert math.degrees(rel) == pytest.approx(3.0)
+    # Offset at the rear axle = offset at the camera foot minus 0.5 m * tan(angle).
+    assert y0 == pytest.approx(0.42 - 0.5 * math.tan(math.radians(3.0)))
+
+
+def test_on_target_gives_zero_steering():
+    f = follower()
+    pose = Pose2D()
+    f.measure(pose, 0.5, 0.0, 0.0)  # edge exactly at bar left end - overlap
+    assert f.target_offset_m == pytest.approx(0.5)
+    assert f.lateral_error_m(pose) == pytest.approx(0.0)
+    assert f.steer(pose, 0.0, 0.0) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_pure_pursuit_value_for_a_10cm_offset():
+    f = follower(lookahead_m=1.6)
+    pose = Pose2D()
+    f.measure(pose, 0.6, 0.0, 0.0)  # vehicle 10 cm too far right
+    curv = 2 * 0.1 / (1.6**2 + 0.1**2)
+    expect = math.degrees(math.atan(VP.wheelbase_m * curv))
+    assert f.steer(pose, 0.0, 0.0) == pytest.approx(expect, abs=1e-6)  # about +4.0 deg (left)
+    assert expect == pytest.approx(4.0, abs=0.05)
+
+
+def test_edge_is_held_then_dropped():
+    f = follower(hold_s=1.0)
+    f.measure(Pose2D(), 0.5, 0.0, 0.0)
+    assert f.steer(Pose2D(), 0.05, 0.9) is not None
+    assert f.steer(Pose2D(), 0.05, 1.1) is None
+
+
+def test_outliers_are_rejected():
+    f = follower(max_jump_m=0.35, max_angle_change_deg=8.0)
+    pose = Pose2D()
+    assert f.measure(pose, 0.5, 0.0, 0.0)
+    assert not f.measure(pose, 1.0, 0.0, 0.1)  # 50 cm jump
+    assert not f.measure(pose, 0.5, 12.0, 0.2)  # 12 deg turn of the edge
+    assert not f.measure(pose, 0.5, 40.0, 0.3)  # beyond max_angle_deg
+    assert f.rejected == 3
+    assert f.lateral_error_m(pose) == pytest.approx(0.0)
+
+
+def _closed_loop(slip, start_offset_m, seed=1, distance_m=20.0, noise_m=0.0):
+    """Follow a straight edge along +x at y = 0 with the vehicle model; returns bar errors (m)."""
+    vp = VehicleParams(slip=slip)
+    v = Vehicle(vp, Pose2D(0.0, -0.5 - start_offset_m, 0.0), seed=seed)
+    f = EdgeFollower(vp, EdgeConfig(), 0.10, camera_forward_m=0.5)
+    rng = np.random.default_rng(seed)
+    t, dt = 0.0, 0.05
+    errs, xs = [], []
+    odo_pose = v.pose  # the follower may use the true pose as odometry here
+    k = 0
+    while v.pose.x_m < distance_m:
+        if k % 4 == 0:  # 5 frames/s
+            # Edge y = 0 seen from the camera: offset at the camera foot, angle vs heading.
+            cam_x = v.pose.x_m + math.cos(v.pose.heading_rad) * 0.5
+            cam_y = v.pose.y_m + math.sin(v.pose.heading_rad) * 0.5
+            _, lat = world_to_local(Pose2D(cam_x, cam_y, v.pose.heading_rad), cam_x, 0.0)
+            ang = -math.degrees(v.pose.heading_rad)
+            # Offset measured perpendicular-ish at the camera foot (small angles).
+            off = float(lat) / math.cos(v.pose.heading_rad) + rng.normal(0, noise_m)
+            f.measure(odo_pose, off, ang, t)
+        d = f.steer(v.pose, dt, t) or 0.0
+        v.command(DriveCommand(max(-40, min(40, d)), 0.6))
+        v.step(dt)
+        odo_pose = v.pose
+        t += dt
+        k += 1
+        bar_left_y = v.pose.y_m + math.sin(v.pose.heading_rad) * vp.cutter_forward_m + 0.6 * math.cos(
+            v.pose.heading_rad)
+        errs.append(0.0 - (bar_left_y - 0.10))  # edge position minus target (bar end - overlap)
+        xs.append(v.pose.x_m)
+    return np.array(xs), np.array(errs)
+
+
+def test_edge_following_converges_from_10cm():
+    xs, e = _closed_loop(0.0, 0.10)
+    assert abs(e[0]) == pytest.approx(0.10, abs=0.01)
+    settled = e[xs > 5.0]
+    assert np.sqrt(np.mean(settled**2)) < 0.01
+    assert np.abs(settled).max() < 0.02
+
+
+def test_edge_following_removes_side_slip_bias():
+    xs, e = _closed_loop(0.10, 0.0, seed=4, distance_m=30.0, noise_m=0.01)
+    settled = e[xs > 5.0]
+    assert np.sqrt(np.mean(settled**2)) < 0.03
+    assert abs(settled.mean()) < 0.015
+
+
+def test_centroid_controller_is_proportional():
+    c = CentroidController(CentroidConfig(k_deg=25.0, setpoint=0.0, filter_alpha=1.0))
+    assert c.steer() is None
+    c.measure(0.5, True)
+    assert c.steer() == pytest.approx(-12.5)  # crop right of centre: steer right
+    c.measure(None, False)  # no crop: keep the last value
+    assert c.steer() == pytest.approx(-12.5)
+    c2 = CentroidController(CentroidConfig(k_deg=20.0, filter_alpha=0.5))
+    c2.measure(0.4, True)
+    c2.measure(0.0, True)
+    assert c2.steer() == pytest.approx(-4.0)
+
+
+def test_edgeline_is_frozen():
+    with pytest.raises(AttributeError):
+        EdgeLine(0, 0, 0).x_m = 1.0

@@ -1,0 +1,83 @@
+"""Coverage planner: the clockwise spiral covers the field, turns stay inside and end on the next run."""
+
+import math
+
+import pytest
+from shapely.geometry import Polygon
+from shapely.ops import unary_union
+
+from wheatnav.camera.model import Pose2D
+from wheatnav.nav.planner import RectSpiralPlanner, run_corridor
+from wheatnav.sim.vehicle import VehicleParams, arc_step, cutter_segment
+
+VP = VehicleParams()
+
+
+def test_runs_follow_the_paper_pattern():
+    p = RectSpiralPlanner(20.0, 12.0, 2.0, VP, overlap_m=0.1)
+    runs = p.runs()
+    assert [r.side for r in runs[:5]] == ["south", "west", "north", "east", "south"]
+    assert runs[0].heading_rad == pytest.approx(math.pi)
+    assert runs[0].start_xy == pytest.approx((20.0, 0.5))  # lower right corner, bar overlapping 10 cm
+    assert runs[0].length_m == pytest.approx(20.0)
+    assert runs[1].length_m == pytest.approx(12.0 - 1.1)
+    # Each consecutive run is a right (clockwise) turn.
+    for a, b in zip(runs, runs[1:], strict=False):
+        d = (b.heading_rad - a.heading_rad + math.pi) % (2 * math.pi) - math.pi
+        assert d == pytest.approx(-math.pi / 2)
+    start = p.start_pose()
+    bar = cutter_segment(VP, start)
+    assert bar[:, 0] == pytest.approx([20.0, 20.0]) and sorted(bar[:, 1]) == pytest.approx([-0.1, 1.1])
+
+
+@pytest.mark.parametrize("size", [(20.0, 12.0), (9.0, 7.3), (5.0, 5.0)])
+def test_planned_strips_cover_the_whole_field(size):
+    p = RectSpiralPlanner(*size, 2.0, VP, overlap_m=0.1)
+    strips = unary_union([Polygon(run_corridor(r, VP)) for r in p.runs()])
+    assert p.field.difference(strips).area < 1e-6
+    # Double coverage of the plan is the 10 cm overlaps (and the last narrow strip).
+    total = sum(Polygon(run_corridor(r, VP)).intersection(p.field).area for r in p.runs())
+    assert (total - p.field.area) / p.field.area < 0.12
+    assert p.remaining_area_m2(len(p.runs()) - 1) == 0.0
+
+
+def _end_pose(m):
+    q = Pose2D(0.0, 0.0, 0.0)
+    for sg in m.segments:
+        q = arc_step(q, sg.distance_m, math.tan(math.radians(sg.steer_deg)) / VP.wheelbase_m)
+    return q
+
+
+@pytest.mark.parametrize("heading_offset_deg", [0.0, 4.0, -4.0])
+def test_turns_end_on_the_next_run_inside_field_and_gap(heading_offset_deg):
+    p = RectSpiralPlanner(20.0, 12.0, 2.0, VP, overlap_m=0.1, margin_m=0.15)
+    runs = p.runs()
+    for i in range(5):
+        m = p.turn(runs[i], runs[i + 1], end_ahead_m=VP.cutter_forward_m - 0.2,
+                   heading_offset_rad=math.radians(heading_offset_deg))
+        assert m.inside, (i, m.name, m.outside_area_m2)
+        q = _end_pose(m)
+        assert (q.x_m, q.y_m) == pytest.approx((m.end_local.x_m, m.end_local.y_m), abs=1e-6)
+        total = math.degrees(q.heading_rad) + heading_offset_deg
+        assert total == pytest.approx(-90.0, abs=1e-6)
+        # No uncut corner: the bar starts 15 cm back inside the strip just cut, its outer end
+        # 10 cm beyond the run's end line (run frame: f along the run, l to its left).
+        psi = math.radians(heading_offset_deg)
+        c, s = math.cos(psi), math.sin(psi)
+        fx, ly = c * q.x_m - s * q.y_m, s * q.x_m + c * q.y_m
+        bar_f = fx  # next heading is -90 deg in the run frame: the bar's centre has the same f
+        bar_l = ly - VP.cutter_forward_m
+        end_line_f = VP.cutter_forward_m - 0.2
+        assert bar_f + 0.6 == pytest.approx(end_line_f + 0.1, abs=1e-6)
+        assert bar_l == pytest.approx(-0.6 + 0.15, abs=1e-6)
+
+
+def test_narrow_gap_reports_outside():
+    p = RectSpiralPlanner(20.0, 12.0, 0.3, VP, clearance_m=0.0)
+    m = p.turn(p.runs()[0], p.runs()[1], VP.cutter_forward_m - 0.2)
+    assert not m.inside and m.outside_area_m2 > 0.01
+
+
+def test_bad_field_raises():
+    with pytest.raises(ValueError, match="field"):
+        RectSpiralPlanner(0.0, 5.0, 2.0, VP)
