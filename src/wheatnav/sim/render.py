@@ -38,8 +38,8 @@ from wheatnav.sim.textures import stalk_wall_texture, value_noise
 from wheatnav.sim.world import BACKGROUND, CROP, NEIGHBOUR_CROP, SKY, World
 
 S_MAX_M = 90.0  # farthest sampled ground distance; beyond it the last cell repeats to the horizon
-STEP_NEAR_M = 0.02
-STEP_FRAC = 0.009  # far sample spacing as a fraction of the distance
+STEP_NEAR_M = 0.025
+STEP_FRAC = 0.011  # far sample spacing as a fraction of the distance
 WALL_JUMP_M = 0.12  # height change that is refined to the exact cell boundary
 
 
@@ -111,6 +111,7 @@ class _CameraTables:
         while s[-1] < S_MAX_M:
             s.append(s[-1] + max(min(STEP_NEAR_M, cell_m), STEP_FRAC * s[-1]))
         self.s = np.asarray(s, np.float32)
+        self.s_cells = (self.s / np.float32(cell_m))[:, None].astype(np.float32)
         self.K = len(s)
         f = cam.K[0, 0]
         self.focal_px = float(f)
@@ -162,47 +163,50 @@ class Renderer:
         self._noise_tiles: dict = {}
         # shadow raster (1 = lit, 0 = in crop shadow), updated where the world changes
         self._shadow = np.ones(world.height.shape, np.float32)
+        self._hmax = float(world.height.max()) if world.height.size else 0.0
         self._seen_changes = 0
         self._shadow_update((0, world.geometry.rows, 0, world.geometry.cols))
         self._seen_changes = len(world.changes)
 
     # ------------------------------------------------------------------ shadows
     def _shadow_update(self, rect) -> None:
+        """Recompute the crop-cast shadow raster for cells whose sun-ward path crosses ``rect``."""
         sun = self.sun
         el = math.radians(max(sun.elevation_deg, 2.0))
-        hmax = float(self.world.height.max()) if self.world.height.size else 0.0
+        hmax = float(self._hmax)
         if hmax <= 0:
             return
         c = self.world.cell_m
         reach_m = min(hmax / math.tan(el), 6.0)
-        reach = int(math.ceil(reach_m / c)) + 2
         R, C = self.world.height.shape
-        r0, r1, c0, c1 = rect
-        # the shadow of a changed block falls away from the sun: grow the block by the reach
-        r0, r1 = max(0, r0 - reach), min(R, r1 + reach)
-        c0, c1 = max(0, c0 - reach), min(C, c1 + reach)
-        pr0, pr1 = max(0, r0 - reach), min(R, r1 + reach)
-        pc0, pc1 = max(0, c0 - reach), min(C, c1 + reach)
-        hblk = self.world.height[pr0:pr1, pc0:pc1]
-        # march from each ground cell toward the sun: blocked if the crop rises above the ray
         sx, sy = sun.direction[0], sun.direction[1]
         norm = math.hypot(sx, sy) or 1.0
         ux, uy = sx / norm, sy / norm
-        step = 1.5  # cells
-        n = int(reach_m / (c * step)) + 1
-        hh, ww = hblk.shape
-        base = hblk
-        lit = np.zeros((hh, ww), np.float32)
+        # cells shadowed by the changed block lie from it away from the sun, up to the reach
+        rr = reach_m / c
+        dr, dc = -uy * rr, -ux * rr
+        r0, r1, c0, c1 = rect
+        r0, r1 = max(0, int(r0 + min(0.0, dr)) - 2), min(R, int(math.ceil(r1 + max(0.0, dr))) + 2)
+        c0, c1 = max(0, int(c0 + min(0.0, dc)) - 2), min(C, int(math.ceil(c1 + max(0.0, dc))) + 2)
+        if r0 >= r1 or c0 >= c1:
+            return
+        pad = int(math.ceil(rr)) + 2
+        blk = np.pad(self.world.height[max(0, r0 - pad):min(R, r1 + pad), max(0, c0 - pad):min(C, c1 + pad)],
+                     ((max(0, pad - r0), max(0, r1 + pad - R)), (max(0, pad - c0), max(0, c1 + pad - C))),
+                     mode="edge")
+        hh, ww = r1 - r0, c1 - c0
+        base = blk[pad:pad + hh, pad:pad + ww]
+        over = np.full((hh, ww), -1.0, np.float32)
         tan_el = math.tan(el)
+        step = 2.0  # cells per march step toward the sun
+        n = int(rr / step) + 1
         for k in range(1, n + 1):
             t = k * step
-            M = np.float32([[1, 0, ux * t], [0, 1, uy * t]])
-            shifted = cv2.warpAffine(hblk, M, (ww, hh), flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
-            lit = np.maximum(lit, shifted - base - np.float32(t * c * tan_el))
-        shade = np.clip(lit / 0.05, 0.0, 1.0)
-        shade = cv2.GaussianBlur(shade, (0, 0), 1.2)
-        sub = 1.0 - shade
-        self._shadow[r0:r1, c0:c1] = sub[r0 - pr0:r1 - pr0, c0 - pc0:c1 - pc0]
+            oy, ox = int(round(uy * t)), int(round(ux * t))
+            sh = blk[pad + oy:pad + oy + hh, pad + ox:pad + ox + ww]
+            np.maximum(over, sh - np.float32(t * c * tan_el), out=over)
+        shade = np.clip((over - base) * np.float32(20.0), 0.0, 1.0)
+        self._shadow[r0:r1, c0:c1] = 1.0 - cv2.GaussianBlur(shade, (0, 0), 1.0)
 
     def _sync_world(self) -> None:
         ch = self.world.changes
@@ -230,15 +234,19 @@ class Renderer:
         w = self.world
         geo = w.geometry
         inv_c = np.float32(1.0 / geo.cell_m)
+        s_c = T.s_cells
         cpos = cam.position_world(pose)
         cx, cy, hc = float(cpos[0]), float(cpos[1]), float(cam.height_m)
         head = pose.heading_rad
         ang = T.phi_cols + np.float32(head)
         ca, sa = np.cos(ang).astype(np.float32), np.sin(ang).astype(np.float32)
         s = T.s[:, None]
-        gx = (np.float32(cx - geo.x0_m) + s * ca[None, :]) * inv_c - np.float32(0.5)
-        gy = (np.float32(cy - geo.y0_m) + s * sa[None, :]) * inv_c - np.float32(0.5)
+        gx = s_c * ca[None, :]
+        gx += np.float32((cx - geo.x0_m) / geo.cell_m - 0.5)
+        gy = s_c * sa[None, :]
+        gy += np.float32((cy - geo.y0_m) / geo.cell_m - 0.5)
         hgt = cv2.remap(w.height, gx, gy, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
+        cls_prof = cv2.remap(w.cls, gx, gy, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
         K, NP = hgt.shape
         S = np.broadcast_to(s, (K, NP)).copy()
         # refine walls: bisect the sample interval where the height jumps
@@ -325,7 +333,11 @@ class Renderer:
         far_y = np.float32(cy - geo.y0_m) * inv_c + np.float32(S_MAX_M) * hsin * inv_c
         mx = np.where(far, far_x, mx)
         my = np.where(far, far_y, my)
-        cls = cv2.remap(w.cls, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
+        # a volume hit takes the class of the profile sample that was hit (the same cell whose
+        # height placed the wall), so the mask follows the traced volume exactly; ground hits
+        # and far pixels read the cell under the hit point
+        cls_g = cv2.remap(w.cls, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
+        cls = np.where(ground | far, cls_g, cls_prof.ravel()[idx])
         sky = ~hit & ~far
         cls[sky] = SKY
         wall = hit & ~top
