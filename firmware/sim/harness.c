@@ -123,6 +123,49 @@ static outputs_t last_out;
 static double plant_angle_deg, plant_rate_dps = 60.0, plant_mv_per_deg = 50.0, plant_stiction = 0.1;
 static int pot_mv = 2500;
 
+/* Pin-level measurement of the PWM outputs, independent of the register decoding above:
+ * high time accumulated from the pin's level changes over 10 ms windows. */
+#define PIN_WINDOW_CYCLES 160000
+typedef struct {
+    int level;
+    avr_cycle_count_t since, high;
+    double duty; /* high fraction over the last complete window */
+} pin_meter_t;
+/* OC0A PD6 left, OC0B PD5 right. (simavr 1.6 does not drive OC1A in fast PWM mode 14, so
+ * the steering output is decoded from the timer-1 registers only.) */
+static pin_meter_t meters[2];
+static avr_cycle_count_t window_start;
+
+static void pin_hook(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq;
+    pin_meter_t *m = param;
+    int level = value ? 1 : 0;
+    if (level == m->level)
+        return;
+    if (m->level)
+        m->high += avr->cycle - m->since;
+    m->level = level;
+    m->since = avr->cycle;
+}
+
+static void pin_window(void)
+{
+    avr_cycle_count_t now = avr->cycle, span = now - window_start;
+    if (span < PIN_WINDOW_CYCLES)
+        return;
+    for (int i = 0; i < 2; i++) {
+        pin_meter_t *m = &meters[i];
+        if (m->level) {
+            m->high += now - m->since;
+            m->since = now;
+        }
+        m->duty = (double)m->high / span;
+        m->high = 0;
+    }
+    window_start = now;
+}
+
 static void record(int name, double value)
 {
     if (n_events >= MAX_EVENTS) {
@@ -231,6 +274,7 @@ static avr_cycle_count_t sample_timer(avr_t *a, avr_cycle_count_t when, void *pa
     (void)a;
     (void)param;
     sample_and_record();
+    pin_window();
     if (plant) {
         /* integrating steering actuator with stiction and end stops */
         double u = last_out.steer_dir ? -last_out.steer_duty : last_out.steer_duty;
@@ -319,11 +363,11 @@ static void print_status(void)
             "status cycle=%llu freq=%u resets=%u crashed=%d lduty=%.6f ldir=%d rduty=%.6f rdir=%d "
             "steer_duty=%.6f steer_us=%.3f steer_dir=%d cutter=%d led=%d estop=%d pot_mv=%d "
             "angle=%.3f rx_bytes=%llu rx_dropped=%llu last_rx_cycle=%llu tx_bytes=%llu plugged=%d "
-            "pc=%u events_lost=%zu\n",
+            "pc=%u events_lost=%zu lduty_pin=%.4f rduty_pin=%.4f\n",
             (unsigned long long)avr->cycle, avr->frequency, resets, crashed, o.lduty, o.ldir, o.rduty,
             o.rdir, o.steer_duty, o.steer_us, o.steer_dir, o.cutter, o.led, estop_level, pot_mv,
             plant_angle_deg, rx_bytes, rx_dropped, (unsigned long long)last_rx_cycle, tx_bytes,
-            plugged, (unsigned)avr->pc, events_lost);
+            plugged, (unsigned)avr->pc, events_lost, meters[0].duty, meters[1].duty);
 }
 
 static int hexval(int c)
@@ -486,6 +530,9 @@ int main(int argc, char **argv)
     avr->io[AVR_DATA_TO_IO(R_PIND)].r.param = NULL;
     adc0_irq = avr_io_getirq(avr, AVR_IOCTL_ADC_GETIRQ, ADC_IRQ_ADC0);
     set_pot_mv(2500);
+
+    avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('D'), 6), pin_hook, &meters[0]);
+    avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('D'), 5), pin_hook, &meters[1]);
 
     core_reset = avr->reset;
     avr->reset = reset_hook;

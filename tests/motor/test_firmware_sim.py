@@ -83,6 +83,9 @@ def test_command_gives_commanded_pwm_and_direction(sim):
         st = sim.status()
         assert st["lduty"] == pytest.approx(128 / 256, abs=1e-5)  # OCR0A = 500 * 255 // 1000 = 127
         assert st["rduty"] == pytest.approx(128 / 256, abs=1e-5)
+        # the waveform on the pins (high time of PD6 / PD5 over 10 ms) agrees
+        assert st["lduty_pin"] == pytest.approx(0.5, abs=0.01)
+        assert st["rduty_pin"] == pytest.approx(0.5, abs=0.01)
         assert (st["ldir"], st["rdir"]) == (0, 0)
         assert st["steer_us"] == pytest.approx(1500 + 10 * 15, abs=0.5)
         assert st["cutter"] == 1
@@ -97,6 +100,7 @@ def test_command_gives_commanded_pwm_and_direction(sim):
         sim.wait_sim(0.1)
         st = sim.status()
         assert st["lduty"] == pytest.approx(77 / 256, abs=1e-5)  # -300 * 255 / 1000 -> -76
+        assert st["lduty_pin"] == pytest.approx(77 / 256, abs=0.01)
         assert (st["ldir"], st["rdir"]) == (1, 1)
         assert st["steer_us"] == pytest.approx(1500 - 20 * 15, abs=0.5)
         assert st["cutter"] == 0
