@@ -8,7 +8,13 @@ import pytest
 from wheatnav.camera.model import Pose2D
 from wheatnav.interfaces import DriveCommand
 from wheatnav.nav.config import CentroidConfig, EdgeConfig
-from wheatnav.nav.control import CentroidController, EdgeFollower, EdgeLine, edge_to_odom, line_in_vehicle
+from wheatnav.nav.control import (
+    CentroidController,
+    EdgeFollower,
+    EdgeLine,
+    edge_to_odom,
+    line_in_vehicle,
+)
 from wheatnav.sim.vehicle import Vehicle, VehicleParams, world_to_local
 
 VP = VehicleParams()

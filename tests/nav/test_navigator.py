@@ -9,6 +9,7 @@ from wheatnav.interfaces import ActuatorState
 from wheatnav.nav.navigator import TRANSITIONS, Event, NavState
 from wheatnav.sim.vehicle import arc_step
 
+ON_TARGET = Obs()
 TESTED: set[tuple[NavState, Event]] = set()
 
 
@@ -37,7 +38,7 @@ FAULT_INPUTS = {
 }
 
 
-def _apply_fault(b: Bench, event: Event, obs=Obs()):
+def _apply_fault(b: Bench, event: Event, obs=ON_TARGET):
     spec = FAULT_INPUTS[event]
     if event is Event.STOP_REQUEST:
         b.nav.request_stop(b.t)

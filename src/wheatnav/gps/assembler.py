@@ -55,6 +55,14 @@ class _Epoch:
     track: float | None = None
     gst: nmea.GST | None = None
     sentences: int = 0
+    votes: list = field(default_factory=list)
+    reported: object = None  # state already reported at a cycle end
+    when: object = None
+    jump: float | None = None
+
+
+def _last_index(items: list, item) -> int:
+    return len(items) - 1 - items[::-1].index(item)
 
 
 @dataclass
@@ -78,8 +86,13 @@ class EpochAssembler:
         jump on the fix (``time_jump_s``); any backward step is one too.
     """
 
-    def __init__(self, max_gap_s: float = 30.0):
+    def __init__(self, max_gap_s: float = 30.0, report_at_cycle_end: bool = True):
         self.max_gap_s = float(max_gap_s)
+        self.report_at_cycle_end = report_at_cycle_end
+        # gpsd's end-of-cycle detector: the last timed sentence type before the time
+        # changes ends a cycle; once learnt, the state is reported when it arrives.
+        self._enders: set[str] = set()
+        self._lasttag = ""
         self.stats = AssemblerStats()
         self._epoch: _Epoch | None = None
         self._date: dt.date | None = None
@@ -101,8 +114,11 @@ class EpochAssembler:
         if isinstance(record, nmea.GST):
             self._feed_gst(record)
             return out
+        kind = type(record).__name__
         if time_text:
             if self._epoch is not None and self._epoch.time_text and time_text != self._epoch.time_text:
+                if self._lasttag:
+                    self._enders.add(self._lasttag)
                 out.extend(self.flush())
             if self._epoch is None:
                 self._epoch = _Epoch(mode=self._mode)
@@ -136,6 +152,13 @@ class EpochAssembler:
             if record.date is not None:
                 self._set_date(record.date, record.time_s)
                 ep.date = record.date
+        if time_text and kind != "ZDA":
+            if self.report_at_cycle_end and kind in self._enders:
+                state = self._state(ep)
+                if state != ep.reported:
+                    out.append(state)
+                    ep.reported = state
+            self._lasttag = kind
         return out
 
     def _set_date(self, date: dt.date, time_s: float | None) -> None:
@@ -239,24 +262,40 @@ class EpochAssembler:
                 ep.gst = self._pending_gst
             self._pending_gst = None
         self.stats.epochs += 1
-        when = self._epoch_time(ep)
-        jump = 0.0
-        if when is not None and self._last_time is not None:
-            step = (when - self._last_time).total_seconds()
-            if step < 0 or step > self.max_gap_s:
-                jump = step
-                self.stats.time_jumps += 1
-        if when is not None:
-            self._last_time = when
-        if ep.mode == 2 and ep.alt is not None:
-            # gpsd reports 3D whenever the cycle gave an altitude, even after a GSA that
-            # says 2D (Garmin, SiRF and others send "GSA 2" with a GGA altitude).
-            ep.mode = 3
-        self._mode = ep.mode
-        sats = ep.satellites if ep.satellites is not None else (len(ep.gsa_prns) or None)
-        if ep.mode < 2 or ep.lat is None or ep.lon is None:
+        state = self._state(ep)
+        self._mode = 3 if ep.mode == 2 and ep.alt is not None else ep.mode
+        if ep.when is None and ep.time_s is not None:
+            self.stats.dateless_epochs += 1
+        if isinstance(state, Fix):
+            self.stats.fixes += 1
+        else:
             self.stats.no_fixes += 1
-            return [NoFix(ep.no_fix_reason if ep.mode < 2 else NoFixReason.NO_FIX, when, sats)]
+        if ep.reported is not None:
+            return []
+        return [state]
+
+    def _state(self, ep: _Epoch) -> PositionState:
+        """The epoch's state as it stands now (called at a cycle end and at the close)."""
+        if ep.when is None:
+            # A date may still arrive later in the epoch (GGA before RMC): until the time is
+            # known, keep asking; the jump is measured once, with the first full time.
+            when = ep.when = self._epoch_time(ep)
+            jump = 0.0
+            if when is not None and self._last_time is not None:
+                step = (when - self._last_time).total_seconds()
+                if step < 0 or step > self.max_gap_s:
+                    jump = step
+                    self.stats.time_jumps += 1
+            if when is not None:
+                self._last_time = when
+                ep.jump = jump
+        when, jump = ep.when, ep.jump or 0.0
+        # gpsd reports 3D whenever the cycle gave an altitude, even after a GSA that says
+        # 2D (Garmin, SiRF and others send "GSA 2" with a GGA altitude).
+        mode = 3 if ep.mode == 2 and ep.alt is not None else ep.mode
+        sats = ep.satellites if ep.satellites is not None else (len(ep.gsa_prns) or None)
+        if mode < 2 or ep.lat is None or ep.lon is None:
+            return NoFix(ep.no_fix_reason if mode < 2 else NoFixReason.NO_FIX, when, sats)
         quality = ep.quality if ep.quality is not None else ep.faa_quality
         std_lat = std_lon = std_alt = eph = epv = None
         if ep.gst is not None:
@@ -268,39 +307,35 @@ class EpochAssembler:
         dgps = quality in (2, 4, 5)
         if eph is None and ep.hdop is not None:
             eph = 2.0 * ep.hdop * _GPSD_H_UERE[dgps]
-        if epv is None and ep.vdop is not None and ep.mode == 3:
+        if epv is None and ep.vdop is not None and mode == 3:
             epv = 2.0 * ep.vdop * _GPSD_H_UERE[dgps]
-        self.stats.fixes += 1
-        return [
-            Fix(
-                time=when,
-                lat_deg=ep.lat,
-                lon_deg=ep.lon,
-                alt_m=ep.alt if ep.mode == 3 else None,
-                mode=ep.mode,
-                quality=quality,
-                satellites=sats,
-                hdop=ep.hdop,
-                pdop=ep.pdop,
-                vdop=ep.vdop,
-                std_lat_m=std_lat,
-                std_lon_m=std_lon,
-                std_alt_m=std_alt,
-                eph_m=eph,
-                epv_m=epv,
-                speed_mps=None if ep.speed_knots is None else ep.speed_knots * _KNOTS_TO_MPS,
-                track_deg=ep.track,
-                geoid_sep_m=ep.geoid_sep,
-                time_jump_s=jump,
-            )
-        ]
+        return Fix(
+            time=when,
+            lat_deg=ep.lat,
+            lon_deg=ep.lon,
+            alt_m=ep.alt if mode == 3 else None,
+            mode=mode,
+            quality=quality,
+            satellites=sats,
+            hdop=ep.hdop,
+            pdop=ep.pdop,
+            vdop=ep.vdop,
+            std_lat_m=std_lat,
+            std_lon_m=std_lon,
+            std_alt_m=std_alt,
+            eph_m=eph,
+            epv_m=epv,
+            speed_mps=None if ep.speed_knots is None else ep.speed_knots * _KNOTS_TO_MPS,
+            track_deg=ep.track,
+            geoid_sep_m=ep.geoid_sep,
+            time_jump_s=jump,
+        )
 
     def _epoch_time(self, ep: _Epoch) -> dt.datetime | None:
         if ep.time_s is None:
             return None
         date = ep.date or self._date
         if date is None:
-            self.stats.dateless_epochs += 1
             return None
         if ep.date is None and self._date_time_s is not None and ep.time_s < self._date_time_s - 43200:
             # GGA past midnight before the next RMC/ZDA brings the new date.

@@ -57,15 +57,33 @@ class FrameResult:
     centroid_err: dict = field(default_factory=dict)
 
 
-def _class_name_map(meta: dict) -> dict:
+def _class_name_map(meta: dict, folder: Path | None = None) -> dict:
+    """Class name -> code: the frame's ``class_codes``, else the folder's ``dataset.json``
+    ``classes`` list (code = index), else the project's codes."""
     codes = meta.get("class_codes")
     if isinstance(codes, dict) and codes:
         return {str(k): int(v) for k, v in codes.items()}
+    if folder is not None:
+        ds = _dataset_index(folder)
+        names = ds.get("classes") if isinstance(ds, dict) else None
+        if isinstance(names, list) and names:
+            return {str(n): i for i, n in enumerate(names)}
     return dict(DEFAULT_CLASS_CODES)
 
 
-def frame_groups(meta: dict) -> list[str]:
-    """Evaluation groups of a frame: ``time HH:00`` and its conditions (from the sidecar JSON)."""
+def _dataset_index(folder: Path) -> dict:
+    f = folder / "dataset.json"
+    if not f.is_file():
+        return {}
+    try:
+        return json.loads(f.read_text("utf-8"))
+    except (OSError, ValueError):
+        return {}
+
+
+def frame_groups(meta: dict, folder: Path | None = None) -> list[str]:
+    """Evaluation groups of a frame: ``time HH:00`` and its conditions (the sidecar JSON's
+    ``conditions``), else the name of its dataset folder (``set NAME``)."""
     groups = []
     t = meta.get("time") or (meta.get("labels") or {}).get("time")
     if isinstance(t, str) and ":" in t:
@@ -76,6 +94,8 @@ def frame_groups(meta: dict) -> list[str]:
         conds = [conds]
     for c in conds:
         groups.append(f"cond {c}")
+    if not conds and folder is not None:
+        groups.append(f"set {folder.name}")
     return groups
 
 
@@ -104,7 +124,7 @@ def evaluate_frame(image_path: Path, profile: Profile) -> FrameResult:
     if (cam.width, cam.height) != (img.shape[1], img.shape[0]):
         cam = cam.scaled(img.shape[1], img.shape[0])
     cls = cv2.imread(f"{stem}_classes.png", cv2.IMREAD_GRAYSCALE)
-    codes = _class_name_map(meta)
+    codes = _class_name_map(meta, image_path.parent)
     masks, ends = {}, {}
     m, region, c2, thr = _segment(img, cam, profile, None, True)
     obs = _measure(m, region, c2, profile, thr)
@@ -132,7 +152,7 @@ def evaluate_frame(image_path: Path, profile: Profile) -> FrameResult:
         c = _centroid(v)
         if gt_obs_cx is not None and c is not None:
             cerr[k] = abs(c - gt_obs_cx)
-    return FrameResult(str(image_path), frame_groups(meta), ious, rej, end_label(meta), ends, cerr)
+    return FrameResult(str(image_path), frame_groups(meta, image_path.parent), ious, rej, end_label(meta), ends, cerr)
 
 
 def _centroid(mask):
@@ -149,8 +169,8 @@ def dataset_frames(dirs: list[str]) -> list[Path]:
         p = Path(d)
         if not p.is_dir():
             raise vio.InputError(f"{p}: not a folder")
-        for q in sorted(p.rglob("*.png")):
-            if not vio.is_companion(q):
+        for q in sorted(p.rglob("*")):
+            if q.suffix.lower() in (".png", ".jpg", ".jpeg") and not vio.is_companion(q) and q.is_file():
                 out.append(q)
     return out
 
