@@ -122,3 +122,28 @@ def test_bad_specs():
         "udpout:127.0.0.1:14550",
         {"target": 2},
     )
+
+
+def test_device_vanishing_mid_run(make_sim):
+    """USB cable pulled: the pty disappears under the driver."""
+    sim = make_sim("servo")
+    act = ArduinoActuator(sim.pty, reconnect_s=0.2)
+    try:
+        act.send(DriveCommand(steering_deg=0.0, speed_mps=0.3))
+        assert act.state() != ActuatorState.NOT_CONNECTED, act.last_error
+        sim.proc.kill()
+        sim.proc.wait()
+        t0 = time.monotonic()
+        while act.state() != ActuatorState.NOT_CONNECTED and time.monotonic() - t0 < 3:
+            time.sleep(0.02)
+        assert act.state() == ActuatorState.NOT_CONNECTED
+        assert time.monotonic() - t0 < 1.5
+        time.sleep(0.5)  # let it try to reconnect to the vanished port
+        assert act.last_error and "\n" not in act.last_error
+        assert act.last_error.startswith(f"arduino:{sim.pty}: ")
+        print(act.last_error)
+        act.send(DriveCommand(steering_deg=1.0, speed_mps=0.1))
+    finally:
+        t0 = time.monotonic()
+        act.close()
+        assert time.monotonic() - t0 < 2.5
