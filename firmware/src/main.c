@@ -330,7 +330,7 @@ static void io_init(void)
     ICR1 = STEER_PWM_TOP;
     TCCR1B = _BV(WGM13) | _BV(WGM12) | _BV(CS10); /* /1 -> 20 kHz */
     ADMUX = _BV(REFS0);                            /* AVcc reference, ADC0 */
-    ADCSRA = _BV(ADEN) | _BV(ADPS2) | _BV(ADPS1) | _BV(ADPS0);
+    ADCSRA = _BV(ADEN) | _BV(ADSC) | _BV(ADPS2) | _BV(ADPS1) | _BV(ADPS0); /* first conversion */
     DIDR0 = _BV(ADC0D);
 #else
     ICR1 = 39999;                                  /* 20 ms at 0.5 us */
@@ -611,11 +611,16 @@ static void parse_input(const uint8_t *src, uint8_t count)
 #if STEER_DC
 static void steering_control(uint32_t now)
 {
-    /* the conversion started one tick ago is long done (104 us at /128) */
+    /* the conversion started one tick ago is long done (104 us at /128; 200 us for the
+     * first); until it is, ADC reads 0, which must not look like a broken wire */
+    static uint8_t adc_valid;
     if (!(ADCSRA & _BV(ADSC))) {
         pot_adc = ADC;
+        adc_valid = 1;
         ADCSRA |= _BV(ADSC);
     }
+    if (!adc_valid)
+        return;
     steer_meas_cdeg = (int16_t)(((int32_t)pot_adc - POT_CENTER_ADC) * 10000L / POT_ADC_PER_DEG_X100);
     if (pot_adc < POT_MIN_ADC || pot_adc > POT_MAX_ADC) {
         if (state != STATE_ESTOP && state != STATE_FAULT)

@@ -324,6 +324,9 @@ def test_dc_steering_follows_the_command_under_position_control(sim_dc):
     act = ArduinoActuator(sim.pty)
     try:
         assert act.info.steering == "dc"
+        t = act.telemetry()  # boots into STOPPED, not a potentiometer FAULT
+        assert t.state == p.ControllerState.STOPPED and not t.flags & p.TelemetryFlag.POT_FAULT
+        assert abs(t.pot_adc - 2500 * 1023 / 5000) <= 1 and abs(t.steer_meas_cdeg) <= 10
         for target in (15.0, -20.0, 0.0):
             act.send(DriveCommand(steering_deg=target, speed_mps=0.0, cutter_on=False))
             sim.wait_sim(1.2)  # 35 deg at 60 deg/s takes ~0.6 s
