@@ -113,3 +113,25 @@ def test_fix_rejects_mode_1_and_bad_positions():
         Fix(time=None, lat_deg=0.0, lon_deg=0.0, mode=1)
     with pytest.raises(ValueError, match="out of range"):
         Fix(time=None, lat_deg=91.0, lon_deg=0.0)
+
+
+def test_cycle_end_learnt_then_fix_reported_without_waiting_for_next_epoch():
+    s = NmeaStream()
+    # First two epochs teach the assembler that GGA ends a cycle (as gpsd learns it).
+    assert s.feed(rmc("000001") + gga("000001")) == []
+    first = s.feed(rmc("000002"))
+    assert [f.time.second for f in first] == [1]
+    at_gga = s.feed(gga("000002"))  # GGA now ends the cycle: epoch 2 reported at once
+    assert [(f.time.second, f.mode) for f in at_gga] == [(2, 3)]
+    now = s.feed(rmc("000003") + gga("000003"))
+    assert [f.time.second for f in now] == [3]
+    assert s.finish() == []  # nothing new after the cycle end: no duplicate
+
+
+def test_report_repeated_when_a_later_sentence_corrects_the_epoch():
+    s = NmeaStream()
+    s.feed(rmc("000001") + gga("000001") + rmc("000002") + gga("000002"))
+    out = s.feed(gga("000003", q=1, alt="") + rmc("000003"))  # GGA (ender) 2D
+    out += s.feed(gsa(3)) + s.finish()
+    # Reported 2D at the cycle end, then once more when the GSA upgrades it to 3D.
+    assert [(f.time.second, f.mode) for f in out if f.time.second == 3] == [(3, 2), (3, 3)]

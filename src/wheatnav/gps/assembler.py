@@ -2,9 +2,14 @@
 
 An epoch is the run of sentences that share one UTC time of day (GGA, RMC, GLL, GNS,
 ZDA carry it; GSA and VTG do not and join the epoch they arrive in; GST joins the
-epoch of the same time). A sentence with a new time closes the epoch and the assembler
-emits one `Fix` or `NoFix` for it; `flush` closes the open epoch (end of a file, or
-an idle link).
+epoch of the same time).
+
+When a state is reported follows gpsd's end-of-cycle detector: the last timed sentence
+type seen before the time changes is learnt as a cycle ender, and from then on the
+epoch is reported as soon as that sentence arrives (no waiting for the next epoch).
+Until an ender is known -- and for an epoch whose later sentences correct its time,
+position or mode -- the state is reported when the epoch closes: a sentence with a new
+time, or `flush` (end of a file, or an idle link).
 
 The fix mode follows gpsd's NMEA driver, applied sentence by sentence in arrival order
 within the epoch:
@@ -55,14 +60,13 @@ class _Epoch:
     track: float | None = None
     gst: nmea.GST | None = None
     sentences: int = 0
-    votes: list = field(default_factory=list)
     reported: object = None  # state already reported at a cycle end
     when: object = None
     jump: float | None = None
 
 
-def _last_index(items: list, item) -> int:
-    return len(items) - 1 - items[::-1].index(item)
+def _essentials(state: PositionState) -> tuple:
+    return (type(state), state.time, state.mode, getattr(state, "lat_deg", None), getattr(state, "lon_deg", None))
 
 
 @dataclass
@@ -155,7 +159,7 @@ class EpochAssembler:
         if time_text and kind != "ZDA":
             if self.report_at_cycle_end and kind in self._enders:
                 state = self._state(ep)
-                if state != ep.reported:
+                if ep.reported is None or _essentials(state) != _essentials(ep.reported):
                     out.append(state)
                     ep.reported = state
             self._lasttag = kind
@@ -270,7 +274,9 @@ class EpochAssembler:
             self.stats.fixes += 1
         else:
             self.stats.no_fixes += 1
-        if ep.reported is not None:
+        if ep.reported is not None and _essentials(state) == _essentials(ep.reported):
+            # Reported at its cycle end; later sentences added detail only (speed, DOPs).
+            # A correction of time, position or mode is reported again.
             return []
         return [state]
 
