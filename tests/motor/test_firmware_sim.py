@@ -373,3 +373,22 @@ def test_frame_right_after_a_fake_header_is_still_obeyed(sim, prefix, crc_errors
     assert (tel.frames_ok, tel.crc_errors, tel.bad_frames) == (2, crc_errors, bad_frames)
     assert tel.state == p.ControllerState.RUNNING
     port.close()
+
+
+def test_a_flood_of_send_calls_is_rate_limited_and_the_latest_wins(sim):
+    act = ArduinoActuator(sim.pty)
+    try:
+        t0 = time.monotonic()
+        n = 0
+        while time.monotonic() - t0 < 1.0:
+            act.send(DriveCommand(steering_deg=0.0, speed_mps=0.2 + 0.1 * (n % 2)))
+            n += 1
+        act.send(DriveCommand(steering_deg=5.0, speed_mps=0.6))
+        sim.wait_for(lambda s: abs(s["lduty"] - 154 / 256) < 1e-5, what="latest command")  # 600 -> 153
+        tel = act.request_status()
+        assert n > 1000
+        assert 30 <= tel.frames_ok <= 1.2 / 0.02 + 5  # <= 50 commands/s (+ handshake, request)
+        assert (tel.crc_errors, tel.bad_frames, tel.rx_overruns) == (0, 0, 0)
+        assert tel.steer_target_cdeg == 500
+    finally:
+        act.close()

@@ -19,6 +19,7 @@ from wheatnav.interfaces import STOP, ActuatorState, DriveCommand, Odometry
 from wheatnav.motor import protocol as p
 
 FIRMWARE_MAJOR = 1  # host speaks to firmware 1.x
+MIN_COMMAND_INTERVAL_S = 0.02  # 50 commands/s at most (+ as many telemetry replies)
 
 
 @dataclass(frozen=True)
@@ -400,7 +401,14 @@ class ArduinoActuator:
             now = time.monotonic()
             with self._lock:
                 cmd, dirty = self._command, self._command_dirty
-                self._command_dirty = False
+                # a navigator calling send() in a tight loop must not flood the 115200 bit/s
+                # line: new drive commands go out at most every MIN_COMMAND_INTERVAL_S,
+                # a stop at once
+                urgent = cmd is None or cmd.stop
+                if dirty and not urgent and now - last_sent < MIN_COMMAND_INTERVAL_S:
+                    dirty = False
+                else:
+                    self._command_dirty = False
             if dirty or now - last_sent >= self.heartbeat_s:
                 msg_type, payload = self._drive_frame(cmd)
                 if self._write(msg_type, payload) is None:
