@@ -76,6 +76,7 @@ class SafetyConfig:
     done_no_crop_s: float = 2.0
     connect_timeout_s: float = 5.0
     geofence_margin_m: float = 8.0
+    geofence_fixes: int = 3
     require_gps: bool = False
     gps_timeout_s: float = 10.0
 

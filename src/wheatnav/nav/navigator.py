@@ -130,6 +130,8 @@ class Navigator:
         self._last_cmd = DriveCommand(0.0, 0.0, cutter_on=False)
         self.steer_deg = 0.0
         self._odo_steer: float | None = None
+        self._fence = planner.allowed.buffer(config.safety.geofence_margin_m)
+        self._outside_fixes = 0
 
     # ------------------------------------------------------------------ state machine
     def fire(self, event: Event, t_s: float, **info: Any) -> bool:
@@ -252,10 +254,14 @@ class Navigator:
                 self.fire(Event.ACTUATOR_FAULT, t_s, actuator=actuator.value)
                 return
         if gps_xy is not None:
-            fence = self.planner.allowed.buffer(sc.geofence_margin_m)
-            if not fence.contains(Point(gps_xy)):
-                self.fire(Event.GEOFENCE, t_s, gps_xy=[round(float(v), 2) for v in gps_xy])
-                return
+            # Phone GPS wanders by metres: only several fixes in a row far outside count.
+            if self._fence.contains(Point(gps_xy)):
+                self._outside_fixes = 0
+            else:
+                self._outside_fixes += 1
+                if self._outside_fixes >= sc.geofence_fixes:
+                    self.fire(Event.GEOFENCE, t_s, gps_xy=[round(float(v), 2) for v in gps_xy])
+                    return
         if sc.require_gps:
             since = self._last_gps_t if self._last_gps_t is not None else self._start_t
             if since is not None and t_s - since >= sc.gps_timeout_s:

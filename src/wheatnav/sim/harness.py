@@ -372,6 +372,10 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
     vp = vehicle_params_from_scenario(scn)
     world = World.from_scenario(scn)
     camera = scn.camera_model()
+    fw = int(_section_get(navsec, "frame_width", 0)) or camera.width
+    fh = int(_section_get(navsec, "frame_height", 0)) or camera.height
+    if (fw, fh) != (camera.width, camera.height):
+        camera = camera.scaled(fw, fh)
     L, W = (world.length_m, world.width_m) if field_size is None else field_size
     planner = RectSpiralPlanner(L, W, world.gap_m, vp, overlap_m=nav_config.drive.overlap_m,
                                 margin_m=nav_config.turn.margin_m, clearance_m=nav_config.turn.clearance_m)

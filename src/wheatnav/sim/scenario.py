@@ -129,6 +129,8 @@ SCHEMA: tuple[Key, ...] = (
     Key("nav", "config", "str", "", None, "", "Navigation config TOML (gains, thresholds); empty = the packaged nav_default.toml."),
     Key("nav", "controller", "choice", "edge", ("edge", "centroid"), "", "Steering: cut-edge following, or the paper's crop-centroid controller."),
     Key("nav", "fps", "float", 5.0, (0.5, 60.0), "1/s", "Camera frames per second fed to vision in the closed loop."),
+    Key("nav", "frame_width", "int", 320, (0, 4096), "px", "Closed-loop frame width: the camera is rendered at this size (intrinsics scaled); 0 = camera.width."),
+    Key("nav", "frame_height", "int", 240, (0, 4096), "px", "Closed-loop frame height; 0 = camera.height."),
     Key("nav", "control_hz", "float", 20.0, (2.0, 200.0), "1/s", "Navigator and vehicle-model update rate."),
     Key("nav", "max_sim_s", "float", 3600.0, (1.0, 86400.0), "s", "Simulated time limit of one harvest."),
     Key("gps", "enabled", "bool", True, None, "", "Placeholder; the GPS/navigation helpers add their keys here."),
