@@ -50,6 +50,11 @@ def _apply_fault(b: Bench, event: Event, obs=ON_TARGET):
             if b.nav.state is NavState.STOPPED:
                 break
         return cmd
+    if event is Event.GEOFENCE:
+        # One wild fix is tolerated; geofence_fixes in a row are not.
+        for _ in range(b.cfg.safety.geofence_fixes - 1):
+            b.step(obs, **spec)
+            assert b.nav.state is not NavState.STOPPED
     return b.step(obs, **spec)
 
 
