@@ -81,26 +81,34 @@ def test_soil_threshold_adapts_within_range_and_falls_back():
     assert stages.soil_threshold(score2, cand, p) == pytest.approx(0.3)
 
 
-def _line(rows, cols, angle_deg, length, x0=None, y0=5):
+def _line(rows, cols, angle_deg, length, x0=None, y0=5, width=1):
     m = np.zeros((rows, cols), np.uint8)
     x0 = cols // 2 if x0 is None else x0
     t = math.radians(angle_deg)
-    x1 = int(round(x0 + length * math.sin(t)))
-    y1 = int(round(y0 + length * math.cos(t)))
-    cv2.line(m, (x0, y0), (x1, y1), 255, 1)
+    for k in range(width):  # a stalk `width` px wide
+        x1 = int(round(x0 + k + length * math.sin(t)))
+        y1 = int(round(y0 + length * math.cos(t)))
+        cv2.line(m, (x0 + k, y0), (x1, y1), 255, 1)
     return m
 
 
 @pytest.mark.parametrize("angle,kept", [(0, True), (3, True), (-4, True), (12, False), (-20, False),
                                         (90, False), (45, False)])
 def test_vertical_lines_tilt_limits(angle, kept):
-    m = _line(100, 100, angle, 60, x0=30 if angle < 60 else 10)
+    m = _line(100, 100, angle, 60, x0=30 if angle < 60 else 10, width=2)
     out = stages.vertical_lines(m, 21, 5.0)
     frac = (out > 0).sum() / (m > 0).sum()
     if kept:
         assert frac > 0.9
     else:
         assert frac == 0.0
+
+
+def test_vertical_lines_reject_random_texture():
+    rng = np.random.default_rng(3)
+    m = np.where(rng.random((200, 200)) < 0.6, 255, 0).astype(np.uint8)
+    out = stages.vertical_lines(m, 21, 5.0)
+    assert (out > 0).mean() < 0.003   # 0.6**21 ~ 2e-5 per run start and kernel, 21 px per run
 
 
 def test_vertical_lines_zero_tilt_keeps_only_vertical():

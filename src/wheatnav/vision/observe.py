@@ -17,7 +17,7 @@ from wheatnav.vision.profile import Profile, load_profile
 DebugHook = Callable[[str, np.ndarray], None]
 
 #: Names of the images a debug hook receives, in order.
-STAGE_NAMES = ("work_image", "hue_wedge", "colour_candidates", "colour_mask", "stalks", "region", "mask")
+STAGE_NAMES = ("work_image", "hue_wedge", "colour_candidates", "colour_mask", "stalks", "joined", "region", "mask")
 
 
 @dataclass(frozen=True)
@@ -109,7 +109,7 @@ def _segment(image_bgr, camera, prof, debug, use_lines=True):
         stalks = colour
     if debug is not None:
         debug("stalks", stalks)
-    region = stages.stand_region(colour, stalks, prof.region, scale)
+    region = stages.stand_region(colour, stalks, prof.region, scale, debug)
     if debug is not None:
         debug("region", region)
     mask = stages.work_to_input(region, rows, cols)
@@ -170,6 +170,15 @@ def _ground_distance(camera: CameraModel, rows, cols):
     return x - camera.forward_m, y - camera.left_m
 
 
+def _line_lsq(x, y):
+    # least-squares y = k x + c (np.polyfit's overhead is most of the cost at ~100 points)
+    xm, ym = x.mean(), y.mean()
+    dx = x - xm
+    sxx = float(np.dot(dx, dx))
+    k = float(np.dot(dx, y - ym)) / sxx if sxx > 0 else 0.0
+    return k, float(ym - k * xm)
+
+
 def _fit_edge_points(dx, dy, max_angle_deg, inlier_m, min_points):
     """RANSAC line through ground points; returns (offset, angle_deg, far_m, is_corner) or None.
 
@@ -181,7 +190,7 @@ def _fit_edge_points(dx, dy, max_angle_deg, inlier_m, min_points):
     if n < min_points:
         return None
     rng = np.random.default_rng(12345)
-    i, j = rng.integers(0, n, size=(2, 128))
+    i, j = rng.integers(0, n, size=(2, 64))
     ddx = dx[j] - dx[i]
     good = np.abs(ddx) >= 0.1
     i, j, ddx = i[good], j[good], ddx[good]
@@ -206,7 +215,7 @@ def _fit_edge_points(dx, dy, max_angle_deg, inlier_m, min_points):
         xi, yi = dx[sel], dy[sel]
         if np.ptp(xi) < 0.1:
             return None
-        kk, cc = np.polyfit(xi, yi, 1)
+        kk, cc = _line_lsq(xi, yi)
         r2 = np.abs(dy - (cc + kk * dx)) / math.sqrt(1 + kk * kk)
         sel2 = r2 < thr
         if sel2.sum() < min_points:
@@ -215,7 +224,7 @@ def _fit_edge_points(dx, dy, max_angle_deg, inlier_m, min_points):
     xi, yi = dx[sel], dy[sel]
     if np.ptp(xi) < 0.1:
         return None
-    kk, cc = np.polyfit(xi, yi, 1)
+    kk, cc = _line_lsq(xi, yi)
     ang = math.degrees(math.atan(kk))
     if abs(cc) < 0.12 and abs(ang) > 8.0:
         return float(cc), ang, float(xi.min()), True
@@ -262,6 +271,8 @@ def _fit_edge_rows(mask, camera, row_in, col_in, max_angle_deg=35.0, inlier_m=0.
     r_idx = np.flatnonzero(has & (left > 0) & (row_in > hz + 2))
     if r_idx.size < min_points:
         return None
+    if r_idx.size > 160:
+        r_idx = r_idx[:: int(math.ceil(r_idx.size / 160))]
     rows_px, cols_px = row_in[r_idx], col_in[left[r_idx]]
     dx, dy = _ground_distance(camera, rows_px, cols_px)
     ok = np.isfinite(dx) & (dx > 0) & (dx < 30)

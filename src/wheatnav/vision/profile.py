@@ -53,7 +53,7 @@ class ColourParams:
     """
 
     hue_min_deg: float = 18.0
-    hue_max_deg: float = 68.0
+    hue_max_deg: float = 55.0
     plane_a: float = 1.0
     plane_b: float = 0.3
     plane_side: str = "above"
@@ -88,7 +88,7 @@ class LineParams:
 
     tilt_deg: float = 5.0
     min_length_px: float = 12.0
-    min_height_m: float = 0.25
+    min_height_m: float = 0.45
     max_length_px: float = 80.0
     bands: int = 4
 
@@ -102,10 +102,15 @@ class RegionParams:
     work_width_px : int
         Width the pipeline works at (the image is area-resampled to it); the mask is
         scaled back to the input size.
+    denoise_px : float
+        Opening (square, input pixels) of the crop-coloured mask that removes fine texture
+        before the regions are formed (0 = off).
     join_width_px, join_height_px : float
         Closing of the crop-coloured mask into regions, pixels of the input image.
     min_seed_fraction : float
         A region is standing crop when this share of it is stalk pixels, [0, 1].
+    foot_width_px : float
+        Width (input pixels) over which a column's lowest stalk bounds the stand from below.
     close_width_px, close_height_px : float
         Final closing of the stand across the gaps between stalks, pixels of the input image.
     min_area_fraction : float
@@ -113,9 +118,11 @@ class RegionParams:
     """
 
     work_width_px: int = 320
+    denoise_px: float = 0.0
     join_width_px: float = 5.0
     join_height_px: float = 5.0
     min_seed_fraction: float = 0.05
+    foot_width_px: float = 9.0
     close_width_px: float = 9.0
     close_height_px: float = 9.0
     min_area_fraction: float = 0.002
@@ -179,9 +186,11 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
     }),
     "region": (RegionParams, {
         "work_width_px": (int, 64, 4096, "px"),
+        "denoise_px": (float, 0.0, 50.0, "px"),
         "join_width_px": (float, 0.0, 200.0, "px"),
         "join_height_px": (float, 0.0, 200.0, "px"),
         "min_seed_fraction": (float, 0.0, 1.0, ""),
+        "foot_width_px": (float, 0.0, 200.0, "px"),
         "close_width_px": (float, 0.0, 200.0, "px"),
         "close_height_px": (float, 0.0, 200.0, "px"),
         "min_area_fraction": (float, 0.0, 0.5, ""),

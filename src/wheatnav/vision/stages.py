@@ -290,19 +290,31 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None) -> tuple[np.n
 
 
 # ----------------------------------------------------------------------------- lines
-def _tilt_radius(length_px: int, tilt_deg: float) -> int:
-    # A straight 1-px line tilted by t drifts (L-1)*tan(t) columns over L rows; a horizontal
-    # dilation by r lets a vertical L-row run fit it when that drift is <= 2r.
-    return int(math.floor((length_px - 1) * math.tan(math.radians(tilt_deg)) / 2.0 + 0.5))
+@lru_cache(maxsize=128)
+def line_kernels(length_px: int, tilt_deg: float) -> tuple[np.ndarray, ...]:
+    """Structuring elements for `vertical_lines`: 1-px digital line segments of ``length_px``
+    rows, tilted across -x..+x so that neighbouring tilts drift at most ~1.25 px apart."""
+    drift = (length_px - 1) * math.tan(math.radians(abs(tilt_deg)))
+    n = 1 if drift < 0.75 else (3 if drift < 2.5 else 5)
+    out = []
+    for ang in np.linspace(-abs(tilt_deg), abs(tilt_deg), n) if n > 1 else (0.0,):
+        t = math.tan(math.radians(float(ang)))
+        half = int(math.ceil(abs(t) * (length_px - 1) / 2.0))
+        k = np.zeros((length_px, 2 * half + 1), np.uint8)
+        for i in range(length_px):
+            k[i, half + int(round((i - (length_px - 1) / 2.0) * t))] = 1
+        k.setflags(write=False)
+        out.append(k)
+    return tuple(out)
 
 
 def vertical_lines(binary: np.ndarray, length_px: int, tilt_deg: float) -> np.ndarray:
-    """Stalk pixels: pixels on near-vertical runs at least ``length_px`` rows long.
+    """Stalk pixels: pixels on near-vertical straight runs at least ``length_px`` rows long.
 
-    A 1-D vertical opening (``1 x length_px``) of the mask, after a horizontal dilation that
-    gives the tilt tolerance: a straight line tilted up to ``tilt_deg`` from vertical
-    (quantised to whole pixels of drift) survives, as does anything thicker; short runs
-    (stubble) and lying straw (near-horizontal) do not. The result is ANDed with the input.
+    The union of openings of the mask with 1-px line segments of ``length_px`` rows tilted
+    between -x and +x degrees (`line_kernels`): a stalk standing within the tilt tolerance
+    survives; short runs (stubble), lying straw (near-horizontal) and random texture (whose
+    pixels rarely line up for ``length_px`` rows) do not.
 
     Parameters
     ----------
@@ -324,15 +336,11 @@ def vertical_lines(binary: np.ndarray, length_px: int, tilt_deg: float) -> np.nd
     if length_px == 1:
         return binary.copy()
     length_px |= 1
-    r = _tilt_radius(length_px, tilt_deg)
-    src = binary
-    if r > 0:
-        src = cv2.dilate(binary, cv2.getStructuringElement(cv2.MORPH_RECT, (2 * r + 1, 1)))
-    opened = cv2.morphologyEx(src, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_RECT, (1, length_px)),
-                              borderType=cv2.BORDER_REPLICATE)
-    if r > 0:
-        opened = cv2.bitwise_and(opened, binary)
-    return opened
+    out = None
+    for k in line_kernels(length_px, float(tilt_deg)):
+        o = cv2.morphologyEx(binary, cv2.MORPH_OPEN, k, borderType=cv2.BORDER_REPLICATE)
+        out = o if out is None else cv2.bitwise_or(out, o)
+    return out
 
 
 def banded_vertical_lines(binary: np.ndarray, limits_px: np.ndarray, tilt_deg: float) -> np.ndarray:
@@ -427,8 +435,10 @@ def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, s
     crop when it holds at least ``min_seed_fraction`` of stalk pixels (the vertical-line
     stage's evidence): the flat-topped canopy and the dark gaps between stalks belong to
     the stand they adjoin, while stubble, straw and weeds, which carry no long stalks, drop
-    out with their regions. The kept regions are closed once more (``close_*``) and regions
-    below ``min_area_fraction`` of the image are dropped.
+    out with their regions. In each column the stand is kept only at and above its lowest
+    stalk pixel (widened by ``foot_width_px``): ground texture in front of a stand that the
+    closing chained to it is cut off at the stand's foot. The kept regions are closed once
+    more (``close_*``) and regions below ``min_area_fraction`` of the image are dropped.
 
     Parameters
     ----------
@@ -445,16 +455,39 @@ def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, s
         kh = max(1, int(round(h * scale)) | 1)
         return None if kw == 1 and kh == 1 else cv2.getStructuringElement(cv2.MORPH_RECT, (kw, kh))
 
+    # fine texture (stubble, straw, soil speckle) is opened away first so that it cannot
+    # chain the stand to the ground around it; dense crop surfaces survive the opening
+    kd = kernel(params.denoise_px, params.denoise_px)
+    solid = colour if kd is None else cv2.morphologyEx(colour, cv2.MORPH_OPEN, kd)
     kj = kernel(params.join_width_px, params.join_height_px)
-    joined = colour if kj is None else cv2.morphologyEx(colour, cv2.MORPH_CLOSE, kj, borderType=cv2.BORDER_REPLICATE)
+    joined = solid if kj is None else cv2.morphologyEx(solid, cv2.MORPH_CLOSE, kj, borderType=cv2.BORDER_REPLICATE)
     joined = cv2.bitwise_or(joined, stalks)
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(joined, connectivity=8)
-    seeds = np.bincount(lab[stalks > 0], minlength=n).astype(np.float64)
+    # Regions are labelled at half resolution (4x fewer pixels to label and count); the
+    # decision is copied back and cut to the full-resolution regions.
+    h2, w2 = max(1, joined.shape[0] // 2), max(1, joined.shape[1] // 2)
+    small = cv2.resize(joined, (w2, h2), interpolation=cv2.INTER_NEAREST)
+    seeds_small = cv2.resize(stalks, (w2, h2), interpolation=cv2.INTER_AREA)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(small, connectivity=8)
+    seeds = np.bincount(lab.ravel(), weights=seeds_small.ravel(), minlength=n) / 255.0
     area = stats[:, cv2.CC_STAT_AREA].astype(np.float64)
-    keep = (seeds >= np.maximum(1.0, params.min_seed_fraction * area)) & (area >= params.min_area_fraction * colour.size)
+    keep = (seeds >= np.maximum(1.0, params.min_seed_fraction * area)) & (area >= params.min_area_fraction * small.size)
     keep[0] = False
     lut = np.where(keep, 255, 0).astype(np.uint8)
-    region = lut[lab]
+    kept = cv2.resize(lut[lab], (joined.shape[1], joined.shape[0]), interpolation=cv2.INTER_NEAREST)
+    # the half-resolution labels may bridge thin gaps: dilate the decision, cut by the regions
+    kept = cv2.dilate(kept, cv2.getStructuringElement(cv2.MORPH_RECT, (3, 3)))
+    region = cv2.bitwise_and(kept, joined)
+    # A stand rises from the ground: in each column it lies at and above its lowest stalk
+    # (canopy, farther crop), never below it (that is the ground in front: stubble, straw).
+    seeds_kept = cv2.bitwise_and(stalks, region)
+    kh = max(1, int(round(params.foot_width_px * scale)) | 1)
+    if kh > 1:
+        seeds_kept = cv2.dilate(seeds_kept, cv2.getStructuringElement(cv2.MORPH_RECT, (kh, 1)))
+    rows = seeds_kept.shape[0]
+    low = rows - 1 - np.argmax(seeds_kept[::-1], axis=0)
+    low = np.where(seeds_kept[low, np.arange(seeds_kept.shape[1])] > 0, low, -1)
+    allowed = np.arange(rows, dtype=np.int32)[:, None] <= (low + 1)[None, :]
+    region = np.where(allowed, region, np.uint8(0))
     if debug is not None:
         debug("joined", joined)
     kc = kernel(params.close_width_px, params.close_height_px)
