@@ -501,8 +501,8 @@ static void handle_frame(uint8_t seq, uint8_t type, const uint8_t *payload, uint
     case MSG_ESTOP_RESET:
         if (state == STATE_ESTOP || state == STATE_FAULT) {
             if (estop_input()) {
-                send_nack(seq, type, NACK_ESTOP_ACTIVE);
-                break;
+                send_nack(seq, type, NACK_ESTOP_ACTIVE); /* the NACK is the answer */
+                return;
             }
             state = STATE_STOPPED;
             tflags &= ~(TFLAG_SW_ESTOP | TFLAG_POT_FAULT | TFLAG_STALL_FAULT);

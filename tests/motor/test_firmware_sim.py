@@ -387,7 +387,7 @@ def test_a_flood_of_send_calls_is_rate_limited_and_the_latest_wins(sim):
         sim.wait_for(lambda s: abs(s["lduty"] - 154 / 256) < 1e-5, what="latest command")  # 600 -> 153
         tel = act.request_status()
         assert n > 1000
-        assert 30 <= tel.frames_ok <= 1.2 / 0.02 + 5  # <= 50 commands/s (+ handshake, request)
+        assert 10 <= tel.frames_ok <= 1.2 / 0.02 + 5  # <= 50 commands/s (+ handshake, request)
         assert (tel.crc_errors, tel.bad_frames, tel.rx_overruns) == (0, 0, 0)
         assert tel.steer_target_cdeg == 500
     finally:

@@ -342,7 +342,8 @@ class ArduinoActuator:
                     self.reboots += 1
                 self._telemetry = msg
                 self._telemetry_t = time.monotonic()
-                self._replies[msg.ack_seq] = msg
+                if not isinstance(self._replies.get(msg.ack_seq), p.Nack):
+                    self._replies[msg.ack_seq] = msg  # a refusal stays the answer
                 if self._connected:
                     self._attempted = True  # the constructor may return: state() is meaningful
             elif isinstance(msg, p.Pong):
