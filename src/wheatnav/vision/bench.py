@@ -17,7 +17,7 @@ import numpy as np
 
 from wheatnav.camera import CameraModel
 from wheatnav.vision import stages
-from wheatnav.vision.observe import observation_from_mask, observe
+from wheatnav.vision.observe import observe
 from wheatnav.vision.profile import load_profile
 
 RESOLUTIONS = ((640, 480), (1280, 720))
@@ -25,8 +25,10 @@ RESOLUTIONS = ((640, 480), (1280, 720))
 
 def add_arguments(parser) -> None:
     parser.add_argument("--frames", type=int, default=240, help="frames timed per resolution (>= 200)")
-    parser.add_argument("--scenes", type=int, default=8, help="distinct rendered scenes cycled through")
+    parser.add_argument("--scenes", type=int, default=8, help="distinct rendered frames cycled through")
     parser.add_argument("--profile", default=None, help="vision profile (file or embedded name)")
+    parser.add_argument("--synthetic", action="store_true",
+                        help="time synthetic stand/soil frames instead of rendered scenes (quick check)")
     parser.add_argument("--json", action="store_true", help="one JSON object per resolution")
 
 
@@ -46,28 +48,26 @@ def _synthetic_frames(width: int, height: int, n: int) -> list[np.ndarray]:
 
 
 def _rendered_frames(width: int, height: int, n: int):
+    """``n`` frames of one rendered field (poses from the renderer's dataset plan: along the
+    edge, at field ends, facing the crop), at two sun times; None when no renderer."""
     try:
-        from wheatnav.camera import Pose2D
+        from wheatnav.sim.dataset import plan_frames
         from wheatnav.sim.render import Renderer
         from wheatnav.sim.scenario import load_scenario
         from wheatnav.sim.world import World
     except ImportError:
         return None, None
-    frames, cam = [], None
-    times = ("09:00", "10:30", "12:00", "13:30", "15:00", "16:00")
-    for k in range(n):
-        scn = load_scenario(None, {"seed": 100 + k, "sun.time": times[k % len(times)],
-                                   "camera.width": width, "camera.height": height})
-        world = World.from_scenario(scn)
-        cam = scn.camera_model()
-        L = scn.field.length_m
-        pose = Pose2D(L - 1.0 - 3.0 * k, -0.3, np.pi)
-        frames.append(world_render(Renderer(world, scn), pose, cam))
+    frames = []
+    scn = load_scenario(None, {"seed": 7, "sun.time": "10:30", "camera.width": width, "camera.height": height})
+    world = World.from_scenario(scn)
+    cam = scn.camera_model()
+    plan = [f for f in plan_frames(world, 4 * n, scn.seed) if f.rings == 0][:n]
+    for k, t in enumerate(("10:30", "15:00")):
+        sk = scn.with_overrides({"sun.time": t})
+        r = Renderer(world, sk)
+        for i, fr in enumerate(plan[k::2]):
+            frames.append(r.render(fr.pose, cam, frame_index=i).image)
     return frames, cam
-
-
-def world_render(renderer, pose, cam) -> np.ndarray:
-    return renderer.render(pose, cam).image
 
 
 def _median_ms(fn, frames, n: int) -> float:
@@ -80,10 +80,9 @@ def _median_ms(fn, frames, n: int) -> float:
     return statistics.median(times)
 
 
-def bench_resolution(width: int, height: int, n: int, scenes: int, profile) -> dict:
-    frames, cam = _rendered_frames(width, height, scenes)
-    source = "rendered"
-    if frames is None:
+def bench_resolution(width: int, height: int, n: int, scenes: int, profile, synthetic: bool = False) -> dict:
+    frames, cam, source = (None, None, "synthetic") if synthetic else (*_rendered_frames(width, height, scenes), "rendered")
+    if not frames:
         frames, cam, source = _synthetic_frames(width, height, scenes), None, "synthetic"
     if cam is None:
         cam = CameraModel(width=width, height=height)
@@ -103,6 +102,7 @@ def bench_resolution(width: int, height: int, n: int, scenes: int, profile) -> d
     stalks = [stages.banded_vertical_lines(c, limits, prof.lines.tilt_deg) for c in cols]
     scale = works[0].shape[1] / width
     regions = [stages.stand_region(c, s, prof.region, scale) for c, s in zip(cols, stalks, strict=True)]
+    from wheatnav.vision.observe import _measure
     masks = [stages.work_to_input(r, height, width) for r in regions]
     idx = {id(f): i for i, f in enumerate(frames)}
     st = {}
@@ -113,7 +113,7 @@ def bench_resolution(width: int, height: int, n: int, scenes: int, profile) -> d
         lambda f: stages.banded_vertical_lines(cols[idx[id(f)]], limits, prof.lines.tilt_deg), frames, n)
     st["region"] = _median_ms(lambda f: stages.stand_region(cols[idx[id(f)]], stalks[idx[id(f)]], prof.region, scale), frames, n)
     st["upscale"] = _median_ms(lambda f: stages.work_to_input(regions[idx[id(f)]], height, width), frames, n)
-    st["measure"] = _median_ms(lambda f: observation_from_mask(masks[idx[id(f)]], cam, prof), frames, n)
+    st["measure"] = _median_ms(lambda f: _measure(masks[idx[id(f)]], regions[idx[id(f)]], cam, prof, 0.0), frames, n)
     res["stages_ms"] = {k: round(v, 4) for k, v in st.items()}
     res["ratio"] = res["pipeline_ms"] / res["cvtcolor_ms"]
     res["fps"] = 1000.0 / res["pipeline_ms"]
@@ -130,7 +130,7 @@ def run(args) -> int:
     cv2.setNumThreads(1)
     prof = load_profile(args.profile)
     for w, h in RESOLUTIONS:
-        r = bench_resolution(w, h, args.frames, args.scenes, prof)
+        r = bench_resolution(w, h, args.frames, args.scenes, prof, args.synthetic)
         if args.json:
             print(json.dumps(r), flush=True)
         else:

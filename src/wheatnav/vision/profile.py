@@ -47,6 +47,13 @@ class ColourParams:
     min_separability : float
         Otsu's between-class over total variance needed to trust the per-frame threshold,
         [0, 1] (a single Gaussian mode gives 0.64).
+    threshold_bands : int
+        Horizontal image bands with their own per-frame threshold, [1, 8].
+    texture_ratio, texture_min, texture_length_px : float, float, int
+        Vertical-texture cue (see `stages.vertical_texture`): candidates whose horizontal
+        gradient, averaged over ``texture_length_px`` working rows, exceeds ``texture_ratio``
+        times the vertical one plus ``texture_min`` count as crop-coloured even below the
+        threshold (0 = off).
     exposure_percentile : float
         Exposure normalisation: V is divided by this percentile of V over the frame
         (0 switches normalisation off), so the thresholds hold from morning to afternoon.
@@ -63,6 +70,10 @@ class ColourParams:
     adaptive: bool = True
     adaptive_range: float = 0.1
     min_separability: float = 0.75
+    threshold_bands: int = 2
+    texture_ratio: float = 0.0
+    texture_min: float = 4.0
+    texture_length_px: int = 9
     exposure_percentile: float = 0.0
 
 
@@ -175,6 +186,10 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
         "adaptive": (bool, None, None, ""),
         "adaptive_range": (float, 0.0, 4.0, "score"),
         "min_separability": (float, 0.0, 1.0, ""),
+        "threshold_bands": (int, 1, 8, ""),
+        "texture_ratio": (float, 0.0, 20.0, ""),
+        "texture_min": (float, 0.0, 255.0, ""),
+        "texture_length_px": (int, 3, 99, "px"),
         "exposure_percentile": (float, 0.0, 100.0, "%"),
     }),
     "lines": (LineParams, {

@@ -261,6 +261,22 @@ def soil_threshold(score: np.ndarray, candidate: np.ndarray, params: ColourParam
     return float(min(max(t, t0 - params.adaptive_range), t0 + params.adaptive_range))
 
 
+def vertical_texture(gray: np.ndarray, params: ColourParams) -> np.ndarray:
+    """Pixels inside a vertical (stalk-like) texture, 255; from a single 8-bit channel.
+
+    Mean |d/dx| over a ``texture_length_px``-tall window exceeds ``texture_ratio`` times
+    mean |d/dy| plus ``texture_min`` (8-bit gradient units).
+    """
+    _check_mask(gray, "gray")
+    gx = cv2.convertScaleAbs(cv2.Sobel(gray, cv2.CV_16S, 1, 0, ksize=3))
+    gy = cv2.convertScaleAbs(cv2.Sobel(gray, cv2.CV_16S, 0, 1, ksize=3))
+    k = (3, max(3, int(params.texture_length_px) | 1))
+    bx = cv2.blur(gx, k)
+    by = cv2.blur(gy, k)
+    ref = cv2.addWeighted(by, float(params.texture_ratio), by, 0.0, float(params.texture_min))
+    return cv2.compare(bx, ref, cv2.CMP_GT)
+
+
 def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None) -> tuple[np.ndarray, float]:
     """The three cut planes and the crop-versus-soil threshold: 255 = ripe-crop coloured.
 
@@ -268,7 +284,8 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None) -> tuple[np.n
     -------
     mask : ndarray, (rows, cols) uint8
     threshold : float
-        The threshold used, score units (see `soil_score`).
+        The threshold used, score units (see `soil_score`); the mean over the
+        ``threshold_bands`` horizontal bands, each of which adapts on its own.
     """
     _check_bgr(hsv, "hsv")
     h, s, v = cv2.split(hsv)
@@ -276,12 +293,27 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None) -> tuple[np.n
     wedge = cv2.LUT(h, hue_wedge_lut(params))
     cand = cv2.bitwise_and(wedge, _plane(s, v, params, vs))
     score = _score(s, v, params, vs)
-    t = soil_threshold(score, cand, params)
     lo, hi = score_range(params)
-    code = (t - lo) / (hi - lo) * 255.0
-    # integer score codes above the threshold code
-    out = cv2.threshold(score, math.floor(code), 255, cv2.THRESH_BINARY)[1]
+    rows = score.shape[0]
+    nb = max(1, min(int(params.threshold_bands), rows // 8 or 1))
+    edges = np.linspace(0, rows, nb + 1).round().astype(int)
+    out = np.empty_like(score)
+    ts = []
+    # one threshold per horizontal band: far rows are hazier (paler) than near ones, and
+    # each band adapts to its own crop/soil contrast
+    for r0, r1 in zip(edges[:-1], edges[1:], strict=True):
+        t = soil_threshold(score[r0:r1], cand[r0:r1], params)
+        ts.append(t)
+        code = (t - lo) / (hi - lo) * 255.0
+        # integer score codes above the threshold code
+        out[r0:r1] = cv2.threshold(score[r0:r1], math.floor(code), 255, cv2.THRESH_BINARY)[1]
+    if params.texture_ratio > 0:
+        # Standing stalks are a vertical texture: strong horizontal gradients that persist
+        # down the column, weak vertical ones. Where the colour contrast to the soil fails
+        # (haze, back light) that texture still marks the stand.
+        out = cv2.bitwise_or(out, vertical_texture(v, params))
     out = cv2.bitwise_and(out, cand)
+    t = float(np.mean(ts))
     if debug is not None:
         debug("hue_wedge", wedge)
         debug("colour_candidates", cand)

@@ -1,0 +1,150 @@
+import json
+
+import cv2
+import numpy as np
+import pytest
+from vision_scenes import iou, stand_image
+
+from wheatnav.camera import CameraModel
+from wheatnav.cli.main import main
+from wheatnav.vision import io as vio
+
+CAM = CameraModel(height_m=1.4, pitch_deg=30.0, hfov_deg=70.0, width=320, height=240)
+BOXES = [(0.5, 12.0, -6.0, -0.4, 0.95)]
+
+
+@pytest.fixture()
+def frames(tmp_path):
+    img, gt = stand_image(CAM, BOXES)
+    d = tmp_path / "in"
+    d.mkdir()
+    cv2.imwrite(str(d / "a.png"), img)
+    cv2.imwrite(str(d / "a_mask.png"), gt)          # companion: skipped in folders
+    (d / "a.json").write_text(json.dumps({"camera": CAM.to_dict(), "time": "10:30"}))
+    cv2.imwrite(str(d / "gray.png"), img[:, :, 1])
+    cv2.imwrite(str(d / "deep.png"), img.astype(np.uint16) * 257)
+    cv2.imwrite(str(d / "rgba.png"), np.dstack([img, np.full(img.shape[:2], 255, np.uint8)]))
+    (d / "corrupt.png").write_bytes(b"\x89PNG\r\n\x1a\n not really")
+    (d / "empty.jpg").write_bytes(b"")
+    return d, img, gt
+
+
+def test_segment_folder_masks_json_and_bad_files(frames, tmp_path, capsys):
+    d, img, gt = frames
+    masks = tmp_path / "masks"
+    figs = tmp_path / "figs"
+    rc = main(["segment", str(d), "--json", "--masks-dir", str(masks), "--figures-dir", str(figs)])
+    out, err = capsys.readouterr()
+    assert rc == 1                                   # two bad files, reported at the end
+    errs = [ln for ln in err.splitlines() if ln.startswith("wheatnav segment: error:")]
+    assert len(errs) == 2
+    assert any("corrupt.png" in e for e in errs) and any("empty.jpg" in e and "empty file" in e for e in errs)
+    recs = [json.loads(ln) for ln in out.splitlines()]
+    names = sorted(r["image"].rsplit("/", 1)[-1] for r in recs)
+    assert names == ["a.png", "deep.png", "gray.png", "rgba.png"]  # a_mask.png skipped
+    for r in recs:
+        assert {"image", "crop_fraction", "centroid_x", "steering_error", "crop_distance_m",
+                "end_of_field"} <= set(r)
+    a = next(r for r in recs if r["image"].endswith("a.png"))
+    assert a["crop_fraction"] > 0.2 and a["centroid_x"] > 0.2
+    m = cv2.imread(str(masks / "a_mask.png"), cv2.IMREAD_UNCHANGED)
+    assert m.shape == gt.shape and m.dtype == np.uint8
+    assert iou(m, gt) > 0.9
+    # 16-bit and RGBA convert to the same frame as the 8-bit original
+    for name in ("deep", "rgba"):
+        assert (cv2.imread(str(masks / f"{name}_mask.png"), 0) == m).all()
+    # grayscale has no hue: documented conversion, no crop found
+    g = next(r for r in recs if r["image"].endswith("gray.png"))
+    assert g["crop_fraction"] == 0.0 and g["centroid_x"] is None
+    fig = cv2.imread(str(figs / "a_fig.png"))
+    assert fig.shape[1] == 3 * 320 + 8
+
+
+def test_segment_uses_sidecar_camera_unless_flags_override(tmp_path, capsys):
+    # a stand straight ahead whose foot is 2.0 m in front of the camera
+    boxes = [(CAM.forward_m + 2.0, 14.0, -3.0, 3.0, 0.95)]
+    img, _ = stand_image(CAM, boxes, straw=False, stubble=False)
+    cv2.imwrite(str(tmp_path / "b.png"), img)
+    (tmp_path / "b.json").write_text(json.dumps({"camera": CAM.to_dict()}))
+    main(["segment", str(tmp_path / "b.png"), "--json"])
+    side = json.loads(capsys.readouterr().out)
+    assert side["crop_distance_m"] == pytest.approx(2.0, abs=0.1)
+    main(["segment", str(tmp_path / "b.png"), "--json", "--camera-pitch", "15"])
+    flag = json.loads(capsys.readouterr().out)
+    assert flag["crop_distance_m"] > 3.0   # a shallower pitch puts the same row farther away
+    (tmp_path / "b.json").unlink()
+    main(["segment", str(tmp_path / "b.png"), "--json"])   # default CameraModel: 1.2 m, 20 deg
+    dflt = json.loads(capsys.readouterr().out)
+    assert abs(dflt["crop_distance_m"] - 2.0) > 0.3
+
+
+def test_segment_bad_flag_and_missing_input(tmp_path, capsys):
+    assert main(["segment", str(tmp_path / "nope.png")]) == 1
+    assert "nope.png: no such file" in capsys.readouterr().err
+    assert main(["segment", str(tmp_path), "--camera-pitch", "120"]) == 2
+    assert "--camera-pitch=120.0: must be in" in capsys.readouterr().err
+
+
+def test_segment_video(tmp_path, capsys):
+    img, _ = stand_image(CAM, BOXES)
+    path = tmp_path / "clip.avi"
+    vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 5, (320, 240))
+    assert vw.isOpened()
+    for _ in range(3):
+        vw.write(img)
+    vw.release()
+    masks = tmp_path / "m"
+    assert main(["segment", str(path), "--json", "--masks-dir", str(masks)]) == 0
+    recs = [json.loads(ln) for ln in capsys.readouterr().out.splitlines()]
+    assert [r["frame"] for r in recs] == [0, 1, 2]
+    assert all(r["crop_fraction"] > 0.2 for r in recs)
+    assert sorted(p.name for p in masks.iterdir()) == [f"clip_{i:05d}_mask.png" for i in range(3)]
+
+
+def test_to_bgr8_conversions_exact():
+    g = np.array([[0, 128], [255, 7]], np.uint8)
+    assert (vio.to_bgr8(g) == g[..., None]).all()
+    d = np.array([[0, 65535], [257 * 128, 257]], np.uint16)
+    assert vio.to_bgr8(d)[..., 0].tolist() == [[0, 255], [128, 1]]
+    with pytest.raises(ValueError, match="empty image"):
+        vio.to_bgr8(np.zeros((0, 5, 3), np.uint8), "x.png")
+    with pytest.raises(ValueError, match="cannot decode"):
+        vio.to_bgr8(None, "x.png")
+
+
+def test_evaluate_on_a_tiny_labelled_set(tmp_path, capsys):
+    d = tmp_path / "set"
+    d.mkdir()
+    codes = {"sky": 0, "soil": 1, "crop": 2, "stubble": 3, "straw": 4}
+    for k in range(2):
+        img, gt = stand_image(CAM, [(0.5 + k, 12.0, -6.0, -0.4, 0.95)], seed=k)
+        cls = np.where(gt > 0, 2, 1).astype(np.uint8)
+        straw = (img[..., 2] > 200) & (gt == 0)   # the scene's straw/stubble strokes
+        cls[straw] = 4
+        cv2.imwrite(str(d / f"f{k}.png"), img)
+        cv2.imwrite(str(d / f"f{k}_mask.png"), gt)
+        cv2.imwrite(str(d / f"f{k}_classes.png"), cls)
+        (d / f"f{k}.json").write_text(json.dumps({"camera": CAM.to_dict(), "time": "09:30", "class_codes": codes,
+                                                  "end_of_field": False, "conditions": ["straw"]}))
+    assert main(["evaluate", str(d), "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["groups"]["overall"]["n"] == 2
+    assert s["groups"]["overall"]["pipeline"] > 0.9
+    assert set(s["groups"]) == {"overall", "time 09:00", "cond straw"}
+    assert s["rejection"]["pipeline"]["straw"] > 0.95
+    assert s["end_of_field"]["pipeline"]["accuracy"] == 1.0
+    assert main(["evaluate", str(d)]) == 0
+    assert "| overall | 2 |" in capsys.readouterr().out
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["evaluate", str(empty)]) == 1
+
+
+def test_bench_json_keys(capsys):
+    assert main(["bench", "vision", "--frames", "3", "--synthetic", "--json"]) == 0
+    recs = [json.loads(ln) for ln in capsys.readouterr().out.splitlines()]
+    assert [(r["width"], r["height"]) for r in recs] == [(640, 480), (1280, 720)]
+    for r in recs:
+        assert r["pipeline_ms"] > 0 and r["cvtcolor_ms"] > 0
+        assert r["ratio"] == pytest.approx(r["pipeline_ms"] / r["cvtcolor_ms"], rel=0.01)
+        assert set(r["stages_ms"]) == {"resample", "hsv", "colour", "lines", "region", "upscale", "measure"}
