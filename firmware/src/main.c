@@ -679,7 +679,8 @@ static void tick(uint32_t now)
         tflags |= TFLAG_TIMEOUT;
         enter_stopped();
     }
-    if (parser.st != P_SYNC0 && now - parser.last_byte_ms > PARSER_GAP_MS) {
+    /* (a lone sync byte waiting for its partner is not a frame yet: no count, no timeout) */
+    if (parser.st > P_SYNC1 && now - parser.last_byte_ms > PARSER_GAP_MS) {
         /* a frame stalled half-way: drop it, but look for a frame start inside it */
         counters.bad_frames++;
         parser.st = P_SYNC0;

@@ -171,12 +171,9 @@ def test_corrupt_frames_rejected_and_counted(sim):
     rng = random.Random(6)
     good = p.encode_frame(1, p.MsgType.DRIVE, p.Drive(1000, 900, True).encode())
     n_crc = 0
-    for i in range(20):  # one flipped bit in LEN..CRC keeps the frame length: CRC error
+    for i in range(20):  # one flipped bit in SEQ..CRC keeps the frame length: CRC error
         bad = bytearray(p.encode_frame(10 + i, p.MsgType.DRIVE, p.Drive(1000, 900, True).encode()))
-        pos = rng.randrange(3, len(bad))
-        bad[pos] ^= 1 << rng.randrange(8)
-        if pos == 2:
-            continue
+        bad[rng.randrange(3, len(bad))] ^= 1 << rng.randrange(8)
         port.write(bytes(bad))
         n_crc += 1
         time.sleep(0.003)
