@@ -33,9 +33,16 @@ import numpy as np
 from shapely.geometry import Polygon, box
 
 from wheatnav.camera.model import CameraModel, Pose2D
+from wheatnav.sim import _kernels as K
 from wheatnav.sim import light as L
-from wheatnav.sim.textures import stalk_wall_texture, value_noise
-from wheatnav.sim.world import BACKGROUND, CROP, NEIGHBOUR_CROP, SKY, World
+from wheatnav.sim.textures import (
+    ear_top_texture,
+    ground_detail_texture,
+    stalk_wall_texture,
+    stubble_wall_texture,
+    value_noise,
+)
+from wheatnav.sim.world import NEIGHBOUR_CROP, World
 
 S_MAX_M = 90.0  # farthest sampled ground distance; beyond it the last cell repeats to the horizon
 STEP_NEAR_M = 0.025
@@ -101,7 +108,7 @@ class _CameraTables:
         jpix = np.clip(np.rint((phi - self.phi0) / self.dphi), 0, n_phi - 1).astype(np.int64)
         ipix = np.clip(np.floor((e - self.e0) / self.de).astype(np.int64), 0, self.n_e - 1)
         self.jpix = jpix.astype(np.int32)
-        self.grid_index = (jpix * self.n_e + ipix).astype(np.int64).ravel()
+        self.ipix = ipix.astype(np.int32)
         # sample distances along each column
         hcam = cam.height_m
         emin = float(e.min())
@@ -139,18 +146,49 @@ class Renderer:
         rng = np.random.default_rng([int(scenario.seed), 0x2E4D])
         self.seed = int(scenario.seed)
         stems = scenario.crop.stem_density_per_m2
-        # wall texture: 4 m of wall at 2.5 mm/texel horizontally, 160 rows over the plant height
+        # Texture atlas (one cv2.remap per frame for every surface kind), 1600 texels wide:
+        # walls at 2.5 mm/texel along the wall x 160 rows over the plant height (fine, pre-filtered),
+        # stubble walls, and 4 mm/texel tiles seen from above (ears: fine, pre-filtered; soil; straw),
+        # then a constant block for sky. Factors are linear (display-space designs ** 2.2).
         self._tex_m = 0.0025
-        self._tex_w = 1600
-        stems_per_px = math.sqrt(stems) * self._tex_m * 1.4
-        wall = stalk_wall_texture(rng, self._tex_w, 160, stems_per_px)
-        wall = np.clip(wall, 0, 2) ** 2.2 * 1.25  # display-space factors -> linear, brighter stems
-        # pre-filtered level for distant walls (horizontal wrap: blur a tiled copy)
-        tiled = np.concatenate([wall[:, -32:], wall, wall[:, :32]], axis=1)
-        blur = cv2.GaussianBlur(tiled, (0, 0), 4.0, 1.5)[:, 32:-32]
-        self._tex_rows = wall.shape[0]
-        one = np.ones((6, wall.shape[1], 3), np.float32)
-        self._atlas = np.ascontiguousarray(np.concatenate([wall, blur, one], axis=0), np.float32)
+        self._tile_m = 0.004
+        tw = self._tex_w = 1600
+        th = self._tile_rows = 400
+        stems_per_px = 0.55 + 0.25 * min(1.0, stems / 600.0)  # stems seen through the stand's depth
+        wall = stalk_wall_texture(rng, tw, 160, stems_per_px)
+        stub = stubble_wall_texture(rng, tw, 48, 0.08 + 0.2 * scenario.stubble.density)
+        # stubble is sparse: between its stems the soil behind shows, so the dark gaps of the
+        # texture take the soil colour (relative to the straw colour of the tuft's cell)
+        ap = world.appearance
+        ratio = (np.asarray(ap.soil_bgr, np.float32) / np.maximum(np.asarray(ap.straw_bgr, np.float32), 1e-3))
+        lum = stub.mean(axis=2, keepdims=True)
+        alpha = np.clip((lum - 0.55) / 0.35, 0, 1)
+        stub = alpha * stub + (1 - alpha) * ratio * (0.8 + 0.2 * lum)
+        ears = ear_top_texture(rng, (th, tw), self._tile_m, stems * 1.4)
+        soil = ground_detail_texture(rng, (th, tw), self._tile_m, "soil")
+        straw = ground_detail_texture(rng, (th, tw), self._tile_m, "straw")
+
+        def wrap_blur(t, sx, sy):
+            pad = np.concatenate([t[:, -32:], t, t[:, :32]], axis=1)
+            pad = np.concatenate([pad[-32:], pad, pad[:32]], axis=0) if sy > 0 else pad
+            b = cv2.GaussianBlur(pad, (0, 0), sx, sy if sy > 0 else 0.01)
+            return b[32:-32, 32:-32] if sy > 0 else b[:, 32:-32]
+
+        parts = [("wall", wall), ("wall_far", wrap_blur(wall, 4.0, 0)), ("stub", stub),
+                 ("ears", ears), ("ears_far", wrap_blur(ears, 3.0, 3.0)), ("soil", soil),
+                 ("straw", straw), ("straw_far", wrap_blur(straw, 3.0, 3.0)),
+                 ("one", np.ones((4, tw, 3), np.float32) / 1.25 ** (1 / 2.2))]
+        rows = {}
+        r0 = 0
+        for name, t in parts:
+            rows[name] = r0
+            r0 += t.shape[0]
+        self._rows = rows
+        self._arows = np.array([rows["wall"], rows["wall_far"], rows["stub"], rows["ears"], rows["ears_far"],
+                                rows["soil"], rows["straw"], rows["straw_far"], rows["one"], th], np.float64)
+        atlas = np.concatenate([t for _, t in parts], axis=0)
+        atlas = np.clip(atlas, 0, 2) ** 2.2 * 1.25  # display-space factors -> linear, brighter stems
+        self._atlas = np.ascontiguousarray(atlas, np.float32)
         # distant tree line: elevation tangent per world azimuth bin (4096 bins)
         if scenario.field.treeline:
             n = 4096
@@ -159,8 +197,23 @@ class Renderer:
             self._trees = np.where(gaps > 0.3, (prof * 11.0 + 3.0) / 180.0, 1.0 / 180.0).astype(np.float32)
         else:
             self._trees = None
-        self._noise = rng.standard_normal((2, 1)).astype(np.float32)  # placeholder; tile made per size
         self._noise_tiles: dict = {}
+        sun = self.sun
+        sin_el = max(math.sin(math.radians(sun.elevation_deg)), 0.0)
+        cos_el = math.cos(math.radians(max(sun.elevation_deg, 0.0)))
+        sdx, sdy = sun.direction[0], sun.direction[1]
+        nrm = math.hypot(sdx, sdy) or 1.0
+        haze = scenario.sun.haze
+        self._hz = np.asarray([0.95, 0.93, 0.9]) * (0.6 * sun.direct + 0.8)
+        self._light = np.concatenate([
+            [sun.direct * sin_el, sun.direct * 0.3 * sin_el, sun.direct * 0.7 * cos_el, sdx / nrm, sdy / nrm,
+             sun.ambient, 0.004 + 0.012 * haze, S_MAX_M], sun.sun_bgr, sun.sky_bgr, self._hz]).astype(np.float64)
+        e = scenario.effects
+        k = 0.25 * (1.0 - min(1.0, e.noon_overexposure * sin_el)) + 0.02
+        self._fx = np.array([k, 0.4 * e.noise, e.noise], np.float64)
+        n = 4096  # gamma 1/2.2 looked up at sqrt-spaced points (fine steps near black)
+        self._lut = (((np.arange(n + 1) / n) ** 2) ** (1 / 2.2)).astype(np.float64)
+        self._no_vmask = np.zeros((0, 0), np.uint8)
         # shadow raster (1 = lit, 0 = in crop shadow), updated where the world changes
         self._shadow = np.ones(world.height.shape, np.float32)
         self._hmax = float(world.height.max()) if world.height.size else 0.0
@@ -228,123 +281,6 @@ class Renderer:
             self._tables = {key: t}  # keep one: a run uses one camera
         return t
 
-    # ------------------------------------------------------------------ geometry core
-    def _trace(self, cam: CameraModel, pose: Pose2D, T: _CameraTables):
-        """Per-pixel hit: class, hit point, wall flag, plant height at the hit, ground distance."""
-        w = self.world
-        geo = w.geometry
-        inv_c = np.float32(1.0 / geo.cell_m)
-        s_c = T.s_cells
-        cpos = cam.position_world(pose)
-        cx, cy, hc = float(cpos[0]), float(cpos[1]), float(cam.height_m)
-        head = pose.heading_rad
-        ang = T.phi_cols + np.float32(head)
-        ca, sa = np.cos(ang).astype(np.float32), np.sin(ang).astype(np.float32)
-        s = T.s[:, None]
-        gx = s_c * ca[None, :]
-        gx += np.float32((cx - geo.x0_m) / geo.cell_m - 0.5)
-        gy = s_c * sa[None, :]
-        gy += np.float32((cy - geo.y0_m) / geo.cell_m - 0.5)
-        hgt = cv2.remap(w.height, gx, gy, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
-        cls_prof = cv2.remap(w.cls, gx, gy, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
-        K, NP = hgt.shape
-        S = np.broadcast_to(s, (K, NP)).copy()
-        # refine walls: bisect the sample interval where the height jumps
-        jump = np.abs(np.diff(hgt, axis=0)) > WALL_JUMP_M
-        kk, jj = np.nonzero(jump)
-        if kk.size:
-            k1 = kk + 1
-            lo = T.s[kk].astype(np.float64)
-            hi = T.s[k1].astype(np.float64)
-            h_lo = hgt[kk, jj]
-            h_hi = hgt[k1, jj]
-            mid_thr = (h_lo + h_hi) * 0.5
-            rising = h_hi > h_lo
-            ox = cx - geo.x0_m
-            oy = cy - geo.y0_m
-            cdir, sdir = ca[jj].astype(np.float64), sa[jj].astype(np.float64)
-            Hm = w.height
-            Rr, Cc = Hm.shape
-            for _ in range(7):
-                m = (lo + hi) * 0.5
-                ix = np.clip(np.floor((ox + m * cdir) / geo.cell_m).astype(np.int64), 0, Cc - 1)
-                iy = np.clip(np.floor((oy + m * sdir) / geo.cell_m).astype(np.int64), 0, Rr - 1)
-                hm = Hm[iy, ix]
-                past = np.where(rising, hm > mid_thr, hm < mid_thr)
-                hi = np.where(past, m, hi)
-                lo = np.where(past, lo, m)
-            S[k1, jj] = hi.astype(np.float32)
-        # top edge of each span: near edge if the volume is taller than the camera, else far edge
-        S_end = np.empty_like(S)
-        S_end[:-1] = S[1:]
-        S_end[-1] = S[-1] * (1 + STEP_FRAC)
-        tall = hgt >= hc
-        t_top = (hgt - np.float32(hc)) / np.where(tall, S, S_end)
-        e_top = np.arctan(t_top)
-        rk = (e_top - np.float32(T.e0)) * np.float32(1.0 / T.de) + np.float32(1.0)
-        np.clip(rk, 0, T.n_e, out=rk)
-        # bare ground (height 0) is intersected analytically per pixel; only volumes cover rows
-        rk *= hgt > 0
-        Rk = rk.astype(np.int16)
-        np.maximum.accumulate(Rk, axis=0, out=Rk)
-        # rows [Rk[k-1], Rk[k]) of a column are first met by sample k: write k at each row where
-        # coverage grows, then a running max along the rows fills the ranges
-        first = np.zeros((NP, T.n_e + 1), np.int16)
-        grow = np.empty_like(Rk, dtype=bool)
-        grow[0] = Rk[0] > 0
-        np.greater(Rk[1:], Rk[:-1], out=grow[1:])
-        gk, gj = np.nonzero(grow)
-        start = np.where(gk > 0, Rk[np.maximum(gk - 1, 0), gj], 0)
-        first[gj[::-1], start[::-1]] = gk[::-1]  # several k may start at one row: keep the smallest
-        first[np.arange(NP), Rk[-1]] = K  # rows never covered: no hit
-        np.maximum.accumulate(first, axis=1, out=first)
-        kpix = first[:, :-1].ravel()[T.grid_index].reshape(T.tan_e.shape).astype(np.int32)
-        kc = np.minimum(kpix, K - 1)
-        idx = kc * NP + T.jpix
-        Sk = S.ravel()[idx]
-        hk = hgt.ravel()[idx]
-        te = T.tan_e
-        zk = np.float32(hc) + Sk * te
-        top = zk > hk
-        s_top = (hk - np.float32(hc)) * T.inv_tan_e
-        s_end = S_end.ravel()[idx]
-        np.maximum(s_top, Sk, out=s_top)
-        np.minimum(s_top, s_end, out=s_top)
-        s_hit = np.where(top, s_top, Sk)
-        vol = kpix < K
-        # the ground plane where the line of sight meets it before any volume
-        s_g = T.ground_s
-        ground = (te < 0) & (s_g <= np.where(vol, Sk, np.float32(np.inf))) & (s_g < np.float32(S_MAX_M))
-        s_hit = np.where(ground, s_g, s_hit)
-        top |= ground
-        hit = vol | ground
-        far = ~hit & (te < 0)
-        s_hit = np.where(far, T.far_s, s_hit)
-        hcos = T.cos_phi * np.float32(math.cos(head)) - T.sin_phi * np.float32(math.sin(head))
-        hsin = T.sin_phi * np.float32(math.cos(head)) + T.cos_phi * np.float32(math.sin(head))
-        x = np.float32(cx) + s_hit * hcos
-        y = np.float32(cy) + s_hit * hsin
-        z = np.float32(hc) + s_hit * te
-        # class of the hit cell (nudged a quarter cell beyond a wall so it reads the wall's cell)
-        nud = np.where(top, 0.0, np.float32(0.25 * geo.cell_m)).astype(np.float32)
-        mx = (x + nud * hcos - np.float32(geo.x0_m)) * inv_c - np.float32(0.5)
-        my = (y + nud * hsin - np.float32(geo.y0_m)) * inv_c - np.float32(0.5)
-        far_x = np.float32(cx - geo.x0_m) * inv_c + np.float32(S_MAX_M) * hcos * inv_c
-        far_y = np.float32(cy - geo.y0_m) * inv_c + np.float32(S_MAX_M) * hsin * inv_c
-        mx = np.where(far, far_x, mx)
-        my = np.where(far, far_y, my)
-        # a volume hit takes the class of the profile sample that was hit (the same cell whose
-        # height placed the wall), so the mask follows the traced volume exactly; ground hits
-        # and far pixels read the cell under the hit point
-        cls_g = cv2.remap(w.cls, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
-        cls = np.where(ground | far, cls_g, cls_prof.ravel()[idx])
-        sky = ~hit & ~far
-        cls[sky] = SKY
-        wall = hit & ~top
-        h_at = np.where(wall, hk, z)
-        return dict(cls=cls, x=x, y=y, z=z, wall=wall, h=h_at, s=s_hit, mx=mx, my=my, sky=sky, far=far,
-                    hcos=hcos, hsin=hsin)
-
     # ------------------------------------------------------------------ public
     def render(self, pose: Pose2D, camera: CameraModel | None = None, *, speed_mps: float = 0.0,
                frame_index: int = 0, vehicle_shadow: bool = True) -> RenderResult:
@@ -368,31 +304,39 @@ class Renderer:
             raise ValueError(f"pose {pose!r}: coordinates must be finite")
         self._sync_world()
         T = self._tables_for(cam)
-        tr = self._trace(cam, pose, T)
-        cls = tr["cls"]
-        mask = np.where((cls == CROP) | (cls == NEIGHBOUR_CROP), np.uint8(255), np.uint8(0))
-        lin = self._shade(cam, pose, T, tr, vehicle_shadow)
-        image = self._camera_effects(lin, cam, T, speed_mps, frame_index)
-        depth = np.where(tr["sky"], np.float32(np.inf), tr["s"]).astype(np.float32)
-        cls_out = cls.copy()
-        cls_out[self._tree_mask(T, pose, tr)] = BACKGROUND
+        w = self.world
+        geo = w.geometry
+        cpos = cam.position_world(pose)
+        cx, cy, hc = float(cpos[0]), float(cpos[1]), float(cam.height_m)
+        head = float(pose.heading_rad)
+        S, Hh, Cl, first = K.trace_profiles(T.s, T.phi_cols, head, cx, cy, hc, w.height, w.cls,
+                                            float(geo.x0_m), float(geo.y0_m), float(geo.cell_m),
+                                            float(T.e0), float(1.0 / T.de), int(T.n_e), STEP_FRAC)
+        vmask, vorig = self._vehicle_shadow(cam, pose, T) if vehicle_shadow else (None, None)
+        if vmask is None:
+            vmask, vorig = self._no_vmask, np.zeros(2, np.int64)
+        e = self.scn.effects
+        rng = np.random.default_rng([self.seed, 0xF0, int(frame_index) & 0x7FFFFFFF])
+        noff = rng.integers(0, 64, 2).astype(np.int64)
+        sky = self._sky_image(T)
+        fac = self._exposure(T)
+        img, cls, depth, mask = K.shade_pixels(
+            first, T.jpix, T.ipix, S, Hh, Cl, T.tan_e, T.ground_s, T.far_s, T.cos_phi, T.sin_phi, T.phi,
+            np.array([cx, cy, hc, head]), w.cls, w.colour, self._shadow,
+            np.array([geo.x0_m, geo.y0_m, geo.cell_m]), self._atlas, self._arows,
+            np.array([self._tex_m, self._tile_m, T.focal_px * self._tex_m * 2.5]), self._light,
+            sky, T._tree, self._trees if self._trees is not None else np.zeros(0, np.float32),
+            vmask, vorig, fac, self._lut, self._noise_tile(T), noff, self._fx)
+        if e.exposure_time_ms > 0 and speed_mps > 0:
+            # forward motion: image flow of the ground at the image centre, pixels per exposure
+            d = max(cam.height_m / math.tan(math.radians(max(cam.pitch_deg, 5.0))), 0.5)
+            flow = speed_mps * e.exposure_time_ms * 1e-3 * T.focal_px * cam.height_m / (d * d)
+            img = L.motion_blur(img, flow)
+        img = L.jpeg_round_trip(img, e.jpeg_quality)
         labels = self.labels(pose, cam)
-        return RenderResult(image=image, mask=mask, labels=labels, classes=cls_out, depth_m=depth)
+        return RenderResult(image=img, mask=mask, labels=labels, classes=cls, depth_m=depth)
 
     # ------------------------------------------------------------------ shading
-    def _tree_mask(self, T, pose, tr):
-        """Sky pixels covered by the distant tree line (bool, (H, W))."""
-        out = np.zeros(T.tan_e.shape, bool)
-        if self._trees is None:
-            return out
-        idx = np.flatnonzero(tr["sky"].ravel() & (T.tan_e.ravel() < np.float32(self._trees.max())))
-        if idx.size:
-            n = len(self._trees)
-            az = T.phi.ravel()[idx] + np.float32(pose.heading_rad + math.pi)
-            b = (az * np.float32(n / (2 * math.pi))).astype(np.int64) % n
-            out.ravel()[idx] = T.tan_e.ravel()[idx] < self._trees[b]
-        return out
-
     def _sky_image(self, T) -> np.ndarray:
         """Sky gradient and tree colours for a camera (depends only on pixel elevation), cached."""
         sky = getattr(T, "_sky", None)
@@ -412,70 +356,10 @@ class Renderer:
         tree = tree * (1 - 0.5 * haze) + hz_col * 0.5 * haze
         T._sky = sky
         T._tree = tree.astype(np.float32)
-        T._hz = hz_col
         return sky
 
-    def _shade(self, cam, pose, T, tr, vehicle_shadow: bool) -> np.ndarray:
-        w = self.world
-        sun = self.sun
-        sin_el = max(math.sin(math.radians(sun.elevation_deg)), 0.0)
-        cos_el = math.cos(math.radians(max(sun.elevation_deg, 0.0)))
-        mx, my = tr["mx"], tr["my"]
-        half = np.float32(0.5)
-        mxh, myh = mx + half, my + half
-        base = cv2.remap(w.colour, mxh, myh, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        wall = tr["wall"]
-        # wall texture atlas rows: [0, n) fine, [n, 2n) pre-filtered, then a constant-1 block
-        # used by non-wall pixels (one remap for everything, no per-pixel select)
-        n = self._tex_rows
-        u = (tr["x"] + tr["y"]) * np.float32(1.0 / self._tex_m)
-        hpl = np.maximum(tr["h"], np.float32(0.05))
-        v = np.clip(np.float32(1.0) - tr["z"] / hpl, 0.0, 1.0) * np.float32(n - 1)
-        far_tex = tr["s"] > np.float32(T.focal_px * self._tex_m * 2.5)
-        v += far_tex * np.float32(n)
-        use_tex = wall & (tr["h"] > np.float32(0.25))
-        v = np.where(use_tex, v, np.float32(2 * n + 2))
-        tex = cv2.remap(self._atlas, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
-        # light: tops/ground see the sun at sin(el); walls facing the camera see cos(el) * facing
-        sdx, sdy = sun.direction[0], sun.direction[1]
-        nrm = math.hypot(sdx, sdy) or 1.0
-        facing = -(tr["hcos"] * np.float32(sdx / nrm) + tr["hsin"] * np.float32(sdy / nrm))
-        np.clip(facing, 0, 1, out=facing)
-        shadow = cv2.remap(self._shadow, mxh, myh, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        if vehicle_shadow:
-            shadow = shadow * self._vehicle_shadow(cam, pose, T, tr)
-        direct_top = np.float32(sun.direct * sin_el) * shadow
-        direct_wall = (np.float32(sun.direct * 0.3 * sin_el) + np.float32(sun.direct * 0.7 * cos_el) * facing)
-        direct_wall *= np.minimum(shadow + np.float32(0.6), np.float32(1.0))
-        direct = np.where(wall, direct_wall, direct_top)
-        dist = np.minimum(tr["s"], np.float32(S_MAX_M * 3))
-        fog = np.float32(1.0) - np.exp(dist * np.float32(-(0.004 + 0.012 * self.scn.sun.haze)))
-        keep = np.float32(1.0) - fog
-        k1 = direct * keep
-        k2 = keep * np.float32(sun.ambient)
-        self._sky_image(T)
-        sunc = np.asarray(sun.sun_bgr, np.float32)
-        skyc = np.asarray(sun.sky_bgr, np.float32)
-        # per-channel scalar fields merged with cv2 (numpy broadcasting over a trailing 3 is slow)
-        light = cv2.merge([k1 * sunc[i] + k2 * skyc[i] for i in range(3)])
-        fogc = cv2.merge([fog * np.float32(T._hz[i]) for i in range(3)])
-        out = base
-        out *= tex
-        out *= light
-        out += fogc
-        sky = tr["sky"]
-        idx = np.flatnonzero(sky.ravel())
-        if idx.size:
-            o = out.reshape(-1, 3)
-            o[idx] = T._sky.reshape(-1, 3)[idx]
-            trees = self._tree_mask(T, pose, tr).ravel()
-            ti = np.flatnonzero(trees)
-            if ti.size:
-                o[ti] = T._tree.reshape(-1, 3)[ti]
-        return out
-
-    def _vehicle_shadow(self, cam, pose, T, tr) -> np.ndarray:
-        """1 where lit, 0.15 inside the harvester's own shadow on the ground (image-space polygon)."""
+    def _vehicle_shadow(self, cam, pose, T):
+        """The harvester's own shadow on the ground as an image-space mask: (uint8 mask, (row, col) origin) or (None, None)."""
         v = self.scn.vehicle
         sun = self.sun
         el = math.radians(max(sun.elevation_deg, 3.0))
@@ -502,61 +386,50 @@ class Renderer:
                         (ox - lx * big + fwd[0] * big, oy - ly * big + fwd[1] * big),
                         (ox + lx * big + fwd[0] * big, oy + ly * big + fwd[1] * big)])
         vis = shadow.intersection(half)
-        out = np.ones(T.tan_e.shape, np.float32)
         if vis.is_empty or vis.area < 1e-6 or vis.geom_type != "Polygon":
-            return out
+            return None, None
         xy = np.asarray(vis.exterior.coords)
         rows, cols = cam.ground_to_pixel(xy[:, 0], xy[:, 1], pose)
         if not np.all(np.isfinite(rows)):
-            return out
-        poly = np.stack([cols, rows], axis=-1)
+            return None, None
+        H, W = T.tan_e.shape
+        r0, r1 = max(0, int(np.floor(rows.min()))), min(H, int(np.ceil(rows.max())) + 1)
+        c0, c1 = max(0, int(np.floor(cols.min()))), min(W, int(np.ceil(cols.max())) + 1)
+        if r0 >= r1 or c0 >= c1:
+            return None, None
+        poly = np.stack([cols - c0, rows - r0], axis=-1)
         poly = np.clip(poly, -20000, 20000)
-        m = np.zeros(T.tan_e.shape, np.uint8)
+        m = np.zeros((r1 - r0, c1 - c0), np.uint8)
         cv2.fillPoly(m, [np.round(poly * 4).astype(np.int32)], 255, cv2.LINE_AA, 2)
-        m = m.astype(np.float32) / 255.0
-        low = (tr["z"] < 0.3) & ~tr["sky"]
-        return np.where(low, 1.0 - 0.85 * m, out)
+        # the body's shadow lies on the ground and low stubble (a simplification: not on walls)
+        return m, np.array([r0, c0], np.int64)
 
-    def _camera_effects(self, lin, cam, T, speed_mps: float, frame_index: int) -> np.ndarray:
-        e = self.scn.effects
-        sun = self.sun
-        sin_el = max(math.sin(math.radians(sun.elevation_deg)), 0.05)
+    def _exposure(self, T) -> np.ndarray:
+        """Per-pixel exposure factor (auto exposure x white balance x vignetting), (H, W, 3), cached."""
         fac = getattr(T, "_fac", None)
         if fac is None:
+            e = self.scn.effects
+            sun = self.sun
+            sin_el = max(math.sin(math.radians(sun.elevation_deg)), 0.05)
             wb = 1.0 + e.white_balance_error * np.random.default_rng([self.seed, 0xB]).uniform(-0.06, 0.06, 3)
             scene = sun.direct * sin_el + sun.ambient
             gain = 0.42 / max(scene, 0.05) if e.auto_exposure else 1.0
             # the phone meters the mean; a high sun's bright ground still clips: more gain near noon
-            gain *= 1.0 + e.noon_overexposure * 0.6 * sin_el**3
+            gain *= 1.0 + e.noon_overexposure * 1.3 * sin_el**4
             gain *= 2.0 ** e.exposure_ev
             vig = T.vignette[..., None] ** (e.vignetting * 2.0)
             fac = np.ascontiguousarray(vig * (wb * gain).astype(np.float32), np.float32)
             T._fac = fac
-        x = lin
-        x *= fac
-        # highlight shoulder (soft roll-off; harder clipping when the sun is high)
-        k = np.float32(0.25 * (1.0 - min(1.0, e.noon_overexposure * sin_el)) + 0.02)
-        x /= np.float32(1.0) + x * k
-        y = cv2.pow(x, 1.0 / 2.2)
-        if e.noise > 0:
-            H, W = T.tan_e.shape
-            tile = self._noise_tiles.get((H, W))
-            if tile is None:
-                trng = np.random.default_rng([self.seed, 0x0153])
-                tile = trng.standard_normal((H + 64, W + 64, 3)).astype(np.float32) * np.float32(0.012)
-                self._noise_tiles = {(H, W): tile}
-            rng = np.random.default_rng([self.seed, 0xF0, int(frame_index) & 0x7FFFFFFF])
-            oy, ox = (int(v) for v in rng.integers(0, 64, 2))
-            nz = tile[oy:oy + H, ox:ox + W]
-            # shot noise grows with the signal; read noise floor
-            y += nz * (np.float32(0.4 * e.noise) + np.float32(e.noise) * y)
-        out = cv2.convertScaleAbs(y, alpha=255.0)
-        if e.exposure_time_ms > 0 and speed_mps > 0:
-            # forward motion: image flow of the ground at the image centre, pixels per exposure
-            d = max(cam.height_m / math.tan(math.radians(max(cam.pitch_deg, 5.0))), 0.5)
-            flow = speed_mps * e.exposure_time_ms * 1e-3 * T.focal_px * cam.height_m / (d * d)
-            out = L.motion_blur(out, flow)
-        return L.jpeg_round_trip(out, e.jpeg_quality)
+        return fac
+
+    def _noise_tile(self, T) -> np.ndarray:
+        H, W = T.tan_e.shape
+        tile = self._noise_tiles.get((H, W))
+        if tile is None:
+            trng = np.random.default_rng([self.seed, 0x0153])
+            tile = trng.standard_normal((H + 64, W + 64, 3)).astype(np.float32) * np.float32(0.012)
+            self._noise_tiles = {(H, W): tile}
+        return tile
 
     # ------------------------------------------------------------------ labels
     def labels(self, pose: Pose2D, camera: CameraModel | None = None) -> dict:

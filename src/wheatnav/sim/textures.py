@@ -113,3 +113,88 @@ def stalk_wall_texture(rng: np.random.Generator, width: int, height: int, stems_
     shade = (1.0 - 0.35 * v)[..., None]
     tex = tex * (1 - a) + layer * shade * a
     return tex.astype(np.float32)
+
+
+def ear_top_texture(rng: np.random.Generator, shape: tuple[int, int], texel_m: float,
+                    ears_per_m2: float) -> np.ndarray:
+    """Ripe ears seen from above (tileable), shape ``shape + (3,)`` float32 factors around 1.
+
+    Ears are 5-9 cm elongated golden blobs leaning every way, with awn strokes; the dark
+    background is the shade between them.
+    """
+    H, W = shape
+    tex = np.empty((H, W, 3), np.float32)
+    bg = 0.5 + 0.3 * value_noise(rng, (H, W), 12)
+    tex[:] = bg[..., None] * np.array([0.72, 0.88, 1.0], np.float32)
+    area = H * W * texel_m**2
+    n = int(ears_per_m2 * area)
+    ln = rng.uniform(0.045, 0.09, n) / texel_m
+    ang = rng.uniform(0, np.pi, n)
+    fore = rng.uniform(0.3, 1.0, n)  # foreshortening: ears lean toward/away from the camera
+    xs = rng.uniform(0, W, n)
+    ys = rng.uniform(0, H, n)
+    b = rng.uniform(0.8, 1.25, n)
+    wid = max(1, int(round(0.011 / texel_m)))
+    for i in range(n):
+        dx = np.cos(ang[i]) * ln[i] * fore[i] / 2
+        dy = np.sin(ang[i]) * ln[i] / 2
+        col = (0.62 * b[i], 0.98 * b[i], 1.2 * b[i])
+        acol = (0.7 * b[i], 1.0 * b[i], 1.15 * b[i])
+        for ox in (-W, 0, W):  # draw the wrapped copies so the tile is seamless
+            for oy in (-H, 0, H):
+                x, y = xs[i] + ox, ys[i] + oy
+                if not (-60 < x < W + 60 and -60 < y < H + 60):
+                    continue
+                p0 = (int((x - dx) * 16), int((y - dy) * 16))
+                p1 = (int((x + dx) * 16), int((y + dy) * 16))
+                cv2.line(tex, p0, p1, col, wid + 1, cv2.LINE_AA, 4)
+                p2 = (int((x + dx * 1.6) * 16), int((y + dy * 1.6) * 16))
+                cv2.line(tex, p1, p2, acol, 1, cv2.LINE_AA, 4)  # awns past the tip
+    return tex
+
+
+def ground_detail_texture(rng: np.random.Generator, shape: tuple[int, int], texel_m: float,
+                          kind: str) -> np.ndarray:
+    """Fine tileable detail multiplied onto ground colours: ``kind`` 'soil' (grain, crumbs,
+    pebbles) or 'straw' (lying straws), shape ``shape + (3,)`` float32 around 1."""
+    H, W = shape
+    if kind == "soil":
+        g = 1.0 + 0.10 * (value_noise(rng, (H, W), 1.2) - 0.5) + 0.12 * (value_noise(rng, (H, W), 4) - 0.5)
+        g = g.astype(np.float32)
+        n = int(H * W * texel_m**2 * 250)
+        for _ in range(n):
+            x, y = rng.integers(0, W), rng.integers(0, H)
+            r = int(rng.integers(1, 4))
+            c = float(rng.uniform(0.85, 1.12))
+            cv2.circle(g, (int(x), int(y)), r, c, -1, cv2.LINE_AA)
+            cv2.circle(g, (int(x) + 1, int(y) + 1), r, c * 0.8, 1, cv2.LINE_AA)
+        return np.repeat(g[..., None], 3, axis=2)
+    # straw: a mat of thin bright strokes over a darker base
+    t = np.empty((H, W, 3), np.float32)
+    t[:] = (0.55 + 0.2 * value_noise(rng, (H, W), 6))[..., None]
+    n = int(H * W * texel_m**2 * 2500)
+    for _ in range(n):
+        x, y = rng.uniform(0, W), rng.uniform(0, H)
+        ang = rng.normal(0.0, 0.6) + (np.pi / 2 if rng.random() < 0.5 else 0.0)
+        ln = rng.uniform(0.08, 0.3) / texel_m
+        b = float(rng.uniform(0.85, 1.35))
+        p0 = (int((x - np.cos(ang) * ln / 2) * 16), int((y - np.sin(ang) * ln / 2) * 16))
+        p1 = (int((x + np.cos(ang) * ln / 2) * 16), int((y + np.sin(ang) * ln / 2) * 16))
+        cv2.line(t, p0, p1, (0.85 * b, 0.97 * b, 1.05 * b), 1, cv2.LINE_AA, 4)
+    return t
+
+
+def stubble_wall_texture(rng: np.random.Generator, width: int, height: int, stems_per_px: float) -> np.ndarray:
+    """Cut stubble seen from the side: pale stems with dark gaps, no ears; (height, width, 3) float32."""
+    tex = np.empty((height, width, 3), np.float32)
+    v = np.linspace(0.0, 1.0, height, dtype=np.float32)[:, None]
+    tex[:] = ((0.7 - 0.25 * v) * (1 + 0.2 * (value_noise(rng, (height, width), 4) - 0.5)))[..., None]
+    n = max(1, int(width * stems_per_px))
+    for _ in range(n):
+        x = rng.random() * width
+        b = float(rng.uniform(0.9, 1.35))
+        t = rng.normal(0, 0.15) * height
+        for dx in (-width, 0, width):
+            cv2.line(tex, (int((x + dx) * 16), 0), (int((x + dx + t) * 16), int((height - 1) * 16)),
+                     (0.8 * b, 0.95 * b, 1.05 * b), 1, cv2.LINE_AA, 4)
+    return tex

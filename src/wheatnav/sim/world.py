@@ -182,7 +182,7 @@ class World:
         hmin, hmax = cr_.height_min_m, cr_.height_max_m
         hf = value_noise(rng, (R, C), 250 * cm) * 0.7 + 0.3 * value_noise(rng, (R, C), 60 * cm)
         plant = value_noise(rng, (R, C), 3.0 * cm * 2)  # plant clumps a few cm across
-        crop_h = hmin + (hmax - hmin) * np.clip(hf, 0, 1) + 0.08 * (plant - 0.5) + rng.normal(0, 0.015, (R, C))
+        crop_h = hmin + (hmax - hmin) * np.clip(hf, 0, 1) + 0.035 * (plant - 0.5) + 0.01 * (fine + 0.5)
         crop_h = np.clip(crop_h, 0.2, 1.6).astype(np.float32)
         tint = fbm(rng, (R, C), 150 * cm, octaves=5)
         crop_col = np.asarray(ap.crop_bgr, np.float32)[None, None, :] * (
@@ -295,7 +295,7 @@ class World:
         height = np.where(nb_stub, cut_h, height)
         colour = np.where(nb_stub[..., None], cut_col, colour)
         klass = np.where(nb_stub, cut_cls, klass)
-        height = np.where(gap_weed, weed_h * 0.4, height)
+        height = np.where(gap_weed, np.clip(weed_h * 0.25, 0.03, 0.15), height)
         klass = np.where(gap_weed, WEED, klass)
         colour = np.where(gap_weed[..., None], weed_col * 0.9, colour)
         # inside the field before harvest: soil under a sparse ragged edge, else crop/weed/unripe
@@ -429,9 +429,9 @@ def _appearance(scn, rng: np.random.Generator) -> Appearance:
     j = scn.crop.hue_jitter
     ripe = scn.crop.ripeness
     # ripe wheat: golden (hue ~40 deg); less ripe -> toward yellow-green
-    crop_h = 40.0 + rng.uniform(-5, 5) * j + (1 - ripe) * 25
-    crop_s = 0.55 + rng.uniform(-0.1, 0.1) * j + (1 - ripe) * 0.1
-    crop_v = 0.82 + rng.uniform(-0.08, 0.06) * j
+    crop_h = 41.0 + rng.uniform(-5, 4) * j + (1 - ripe) * 25
+    crop_s = 0.47 + rng.uniform(-0.1, 0.1) * j + (1 - ripe) * 0.1
+    crop_v = 0.84 + rng.uniform(-0.08, 0.06) * j
     crop = hsv_to_bgr(crop_h, crop_s, crop_v)
     nb = hsv_to_bgr(crop_h + rng.uniform(-4, 4), crop_s * rng.uniform(0.9, 1.1), crop_v * rng.uniform(0.92, 1.05))
     sim = scn.soil.similarity
