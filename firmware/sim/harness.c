@@ -115,7 +115,7 @@ static char pty_name[128];
 static int xon = 1, plugged = 1, plant = 0, estop_level = 0;
 static avr_irq_t *uart_in_irq, *adc0_irq;
 static avr_cycle_count_t byte_cycles, last_rx_cycle;
-static unsigned long long rx_bytes, tx_bytes, rx_dropped;
+static unsigned long long rx_bytes, tx_bytes, rx_dropped, tx_dropped;
 static unsigned resets;
 static int crashed;
 static void (*core_reset)(avr_t *);
@@ -363,11 +363,11 @@ static void print_status(void)
             "status cycle=%llu freq=%u resets=%u crashed=%d lduty=%.6f ldir=%d rduty=%.6f rdir=%d "
             "steer_duty=%.6f steer_us=%.3f steer_dir=%d cutter=%d led=%d estop=%d pot_mv=%d "
             "angle=%.3f rx_bytes=%llu rx_dropped=%llu last_rx_cycle=%llu tx_bytes=%llu plugged=%d "
-            "pc=%u events_lost=%zu lduty_pin=%.4f rduty_pin=%.4f\n",
+            "pc=%u events_lost=%zu lduty_pin=%.4f rduty_pin=%.4f tx_dropped=%llu\n",
             (unsigned long long)avr->cycle, avr->frequency, resets, crashed, o.lduty, o.ldir, o.rduty,
             o.rdir, o.steer_duty, o.steer_us, o.steer_dir, o.cutter, o.led, estop_level, pot_mv,
             plant_angle_deg, rx_bytes, rx_dropped, (unsigned long long)last_rx_cycle, tx_bytes,
-            plugged, (unsigned)avr->pc, events_lost, meters[0].duty, meters[1].duty);
+            plugged, (unsigned)avr->pc, events_lost, meters[0].duty, meters[1].duty, tx_dropped);
 }
 
 static int hexval(int c)
@@ -586,14 +586,18 @@ int main(int argc, char **argv)
             for (ssize_t i = 0; i < n; i++)
                 q_push(&rx_q, buf[i]);
         }
-        /* firmware -> host */
+        /* firmware -> host; a real TX line does not wait for a listener: what the pty
+         * cannot take is lost (so a late client never gets a backlog of stale telemetry) */
         while (tx_q.len) {
             size_t chunk = tx_q.len;
             if (tx_q.head + chunk > QUEUE_SIZE)
                 chunk = QUEUE_SIZE - tx_q.head;
             ssize_t n = write(pty_master, tx_q.buf + tx_q.head, chunk);
-            if (n <= 0)
+            if (n <= 0) {
+                tx_dropped += tx_q.len;
+                tx_q.head = tx_q.len = 0;
                 break;
+            }
             tx_q.head = (tx_q.head + (size_t)n) % QUEUE_SIZE;
             tx_q.len -= (size_t)n;
         }
