@@ -16,8 +16,13 @@ Every error is a `NmeaError` (a ``ValueError``) that keeps the raw bytes.
 from __future__ import annotations
 
 import datetime as dt
+import functools
 import math
+import operator
+import re
 from dataclasses import dataclass
+
+_NONPRINTABLE = re.compile(rb"[^\x20-\x7e]")
 
 MAX_SENTENCE_BYTES = 1024
 """Longest line accepted. NMEA says 82 characters; real receivers (u-blox PUBX,
@@ -73,10 +78,7 @@ def checksum(body: bytes | str) -> int:
     """XOR of the bytes between ``$`` and ``*``."""
     if isinstance(body, str):
         body = body.encode("ascii")
-    value = 0
-    for byte in body:
-        value ^= byte
-    return value
+    return functools.reduce(operator.xor, body, 0)
 
 
 def encode_sentence(talker: str, kind: str, fields: list[str] | tuple[str, ...]) -> bytes:
@@ -115,7 +117,7 @@ def parse_sentence(raw: bytes | str, *, require_checksum: bool = False) -> Sente
         raise FormatError(f"sentence longer than {MAX_SENTENCE_BYTES} bytes", line[:80])
     if not line or line[0] not in b"$!":
         raise FormatError("sentence does not start with '$' or '!'", line)
-    if any(b < 32 or b > 126 for b in line):
+    if _NONPRINTABLE.search(line):
         raise FormatError("sentence holds non-printable bytes", line)
     body = line[1:]
     star = body.rfind(b"*")

@@ -140,14 +140,14 @@ class NmeaReader:
                     line = line[: m.start()]
         at = max(line.rfind(b"$"), line.rfind(b"!"))
         if at < 0:
-            if line[:1] == b"#" or all(32 <= b < 127 for b in line):
+            if line[:1] == b"#" or not nmea._NONPRINTABLE.search(line):
                 stats.other_lines += 1
             else:
                 stats.junk_bytes += len(line)
             return
         if at > 0:
             prefix = line[:at]
-            if b"*" in prefix and all(32 <= b < 127 for b in prefix):
+            if b"*" in prefix and not nmea._NONPRINTABLE.search(prefix):
                 # A complete-looking sentence before this one: two sentences glued together.
                 stats.reject("format", None, line, self.keep_samples)
             else:
