@@ -99,3 +99,24 @@ def test_mavlink_without_vehicle_is_not_connected_and_never_blocks():
     assert act.odometry() is None
     act.close()
     assert time.monotonic() - t0 < 3.0
+
+
+def test_mavlink_cutter_relay_follows_the_command():
+    port = free_udp_port()
+    vehicle = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=1, source_component=1)
+    act = open_actuator(f"mavlink:udpout:127.0.0.1:{port}?cutter_relay=2")
+    try:
+        act.send(DriveCommand(steering_deg=0.0, speed_mps=0.3, cutter_on=True))
+        on = recv(vehicle, "COMMAND_LONG", where=lambda m: m.param2 == 1.0)
+        assert on.command == MAV.MAV_CMD_DO_SET_RELAY and on.param1 == 2.0
+        assert (on.target_system, on.target_component) == (1, 1)
+        act.send(DriveCommand(steering_deg=0.0, speed_mps=0.3, cutter_on=False))
+        off = recv(vehicle, "COMMAND_LONG", where=lambda m: m.param2 == 0.0)
+        assert off.command == MAV.MAV_CMD_DO_SET_RELAY and off.param1 == 2.0
+        act.send(DriveCommand(steering_deg=0.0, speed_mps=0.3, cutter_on=True))
+        recv(vehicle, "COMMAND_LONG", where=lambda m: m.param2 == 1.0)
+    finally:
+        act.close()
+    # closing switches the cutter off
+    recv(vehicle, "COMMAND_LONG", where=lambda m: m.param2 == 0.0)
+    vehicle.close()

@@ -2,7 +2,7 @@
 
 * ``arduino:PORT[?baud=115200]``: the wheatnav Arduino firmware (``firmware/``) over a
   serial port, :class:`wheatnav.motor.arduino.ArduinoActuator`.
-* ``mavlink:CONNECTION[?target=1&max_speed=1.0&max_steer=30]``: an ArduPilot Rover via
+* ``mavlink:CONNECTION[?target=1&max_speed=1.0&max_steer=30&cutter_relay=N]``: an ArduPilot Rover via
   MAVLink MANUAL_CONTROL, :class:`wheatnav.motor.mavlink.MavlinkActuator`; CONNECTION is a
   pymavlink connection string such as ``udpout:127.0.0.1:14550``.
 * ``sim`` is reserved for the simulator (``wheatnav.sim.harness``).
@@ -19,7 +19,8 @@ from wheatnav.interfaces import Actuator
 __all__ = ["open_actuator", "parse_spec"]
 
 _ARDUINO_OPTS = {"baud": int, "heartbeat": float, "handshake": float}
-_MAVLINK_OPTS = {"target": int, "max_speed": float, "max_steer": float, "rate": float}
+_MAVLINK_OPTS = {"target": int, "max_speed": float, "max_steer": float, "rate": float, "cutter_relay": int}
+_MAY_BE_ZERO = {"cutter_relay"}
 
 
 def parse_spec(spec: str) -> tuple[str, str, dict[str, float | int]]:
@@ -49,8 +50,10 @@ def parse_spec(spec: str) -> tuple[str, str, dict[str, float | int]]:
             raise ValueError(
                 f"controller spec {spec!r}: option {key}={value!r} is not a {allowed[key].__name__}"
             ) from None
-        if opts[key] <= 0:
-            raise ValueError(f"controller spec {spec!r}: option {key}={value} must be positive")
+        if opts[key] < 0 or (opts[key] == 0 and key not in _MAY_BE_ZERO):
+            raise ValueError(
+                f"controller spec {spec!r}: option {key}={value} must be {'>= 0' if key in _MAY_BE_ZERO else 'positive'}"
+            )
     return kind, address, opts
 
 
@@ -81,4 +84,5 @@ def open_actuator(spec: str, *, wait: bool = True) -> Actuator:
         max_speed_mps=float(opts.get("max_speed", 1.0)),
         max_steer_deg=float(opts.get("max_steer", 30.0)),
         rate_hz=float(opts.get("rate", 10.0)),
+        cutter_relay=int(opts["cutter_relay"]) if "cutter_relay" in opts else None,
     )

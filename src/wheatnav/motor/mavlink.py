@@ -9,7 +9,10 @@ MANUAL mode (or another mode that takes pilot input). Mapping:
 * ``y = -steering_deg / max_steer_deg * 1000`` (ArduPilot steers right for positive y;
   wheatnav's steering is positive to the left),
 * ``z = speed_mps / max_speed_mps * 1000`` (negative = reverse), ``x = r = 0``,
-* a stop command sends ``y = z = 0`` (straight, neutral throttle).
+* a stop command sends ``y = z = 0`` (straight, neutral throttle),
+* with ``cutter_relay=N`` the cutter bar follows ``cutter_on`` through
+  ``MAV_CMD_DO_SET_RELAY`` (relay N on/off; off on stop and on close), sent on each change
+  and repeated every second.
 
 ``MANUAL_CONTROL`` is re-sent at ``rate_hz`` (ArduPilot drops an RC override after
 RC_OVERRIDE_TIME, 3 s by default) and a GCS ``HEARTBEAT`` goes out every second. The vehicle's
@@ -42,6 +45,8 @@ class MavlinkActuator:
         MANUAL_CONTROL send rate.
     link_timeout_s : float
         No vehicle heartbeat for this long -> NOT_CONNECTED, seconds.
+    cutter_relay : int or None
+        ArduPilot relay number that switches the cutter bar (None: the cutter is not driven).
     """
 
     def __init__(
@@ -56,6 +61,7 @@ class MavlinkActuator:
         link_timeout_s: float = 3.0,
         source_system: int = 255,
         source_component: int = 190,
+        cutter_relay: int | None = None,
     ):
         if max_speed_mps <= 0:
             raise ValueError(f"max_speed_mps {max_speed_mps} must be positive")
@@ -71,6 +77,11 @@ class MavlinkActuator:
         self.max_steer_deg = max_steer_deg
         self.rate_hz = rate_hz
         self.link_timeout_s = link_timeout_s
+        if cutter_relay is not None and cutter_relay < 0:
+            raise ValueError(f"cutter_relay {cutter_relay} must be >= 0")
+        self.cutter_relay = cutter_relay
+        self._relay_state: bool | None = None
+        self._relay_t = 0.0
         self.last_error: str | None = None
         self.sent = 0
         self._lock = threading.Lock()
@@ -142,6 +153,8 @@ class MavlinkActuator:
             try:
                 for _ in range(3):
                     self._send_manual(STOP)
+                self._relay_state = None
+                self._send_cutter(STOP, time.monotonic())
                 self._conn.close()
             except Exception:  # noqa: BLE001, S110 - the link may already be gone
                 pass
@@ -175,6 +188,19 @@ class MavlinkActuator:
         y, z = self.manual_control_axes(command)
         self._conn.mav.manual_control_send(self.target_system, 0, y, z, 0, 0)
         self.sent += 1
+
+    def _send_cutter(self, command: DriveCommand, now: float) -> None:
+        if self.cutter_relay is None:
+            return
+        on = bool(command.cutter_on and not command.stop)
+        if on == self._relay_state and now - self._relay_t < 1.0:
+            return
+        mav = self._mavutil.mavlink
+        self._conn.mav.command_long_send(
+            self.target_system, self.target_component, mav.MAV_CMD_DO_SET_RELAY, 0,
+            float(self.cutter_relay), 1.0 if on else 0.0, 0, 0, 0, 0, 0,
+        )
+        self._relay_state, self._relay_t = on, now
 
     def _send_heartbeat(self) -> None:
         mav = self._mavutil.mavlink
@@ -210,6 +236,7 @@ class MavlinkActuator:
                     with self._lock:
                         cmd = self._command
                     self._send_manual(cmd)
+                    self._send_cutter(cmd, now)
                     next_manual = now + period
                 while True:
                     msg = self._conn.recv_match(blocking=False)
