@@ -367,6 +367,8 @@ class ArduinoActuator:
                 self._mark_attempted()
                 self._stop.wait(self.reconnect_s)
                 continue
+            with self._lock:
+                self._telemetry = None  # nothing from an earlier connection counts
             try:
                 with self._write_lock:
                     self._serial = ser
