@@ -1,6 +1,5 @@
 """Boundary recording: interactive marks, stops, edge mode; CLI record/show."""
 
-import json
 import subprocess
 import sys
 
@@ -134,4 +133,47 @@ def test_cli_show_corrupt_file(tmp_path):
                        capture_output=True, timeout=60)
     err = r.stderr.decode()
     assert r.returncode == 2 and "not valid JSON" in err and len(err.strip().splitlines()) == 1
-    json.dumps({})
+
+
+def test_cli_record_interactive_enter_over_live_tcp(tmp_path):
+    """A receiver streaming over TCP; the user presses Enter at each corner."""
+    import socket
+    import time
+
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(1)
+    port = srv.getsockname()[1]
+    out = tmp_path / "live.geojson"
+    proc = subprocess.Popen([sys.executable, "-m", "wheatnav.cli.main", "field", "record", "--gps",
+                             f"tcp://127.0.0.1:{port}", "--out", str(out), "--average", "0.4"],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    srv.settimeout(20)
+    conn, _ = srv.accept()
+    rng = np.random.default_rng(5)
+    t_gps = 12 * 3600.0
+    try:
+        for corner in CORNERS:
+            t_end = time.monotonic() + 0.8
+            while time.monotonic() < t_end:
+                x, y = corner + rng.normal(0, 0.05, 2)
+                lat, lon, _ = enu_to_geodetic(x, y, 0.0, ORIGIN)
+                conn.sendall(epoch_sentences(t_gps, float(lat), float(lon)))
+                t_gps += 0.1
+                time.sleep(0.05)
+            proc.stdin.write(b"\n")  # Enter: mark this corner
+            proc.stdin.flush()
+            time.sleep(0.1)
+        proc.stdin.write(b"q\n")
+        proc.stdin.flush()
+        _, err = proc.communicate(timeout=30)
+    finally:
+        conn.close()
+        srv.close()
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    assert err.count(b"corner ") == 4
+    b = load_boundary(out)
+    assert b.rectangle.length_m == pytest.approx(40.0, abs=0.3)
+    assert b.rectangle.width_m == pytest.approx(25.0, abs=0.3)

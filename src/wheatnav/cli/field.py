@@ -68,6 +68,8 @@ def _record(args) -> int:
     done = threading.Event()
     fixes = [0]
 
+    errors: list[BaseException] = []
+
     def pump():
         try:
             for state in source.states(timeout_s=args.timeout):
@@ -80,6 +82,9 @@ def _record(args) -> int:
                     with lock:
                         rec.add_fix(state, t)
                         fixes[0] += 1
+        except (OSError, ValueError) as exc:
+            if not done.is_set():  # closing the source to stop is not an error
+                errors.append(exc)
         finally:
             done.set()
 
@@ -99,10 +104,13 @@ def _record(args) -> int:
                 print(f"  corner {len(rec.corners)}: E {c.x_m:.2f} N {c.y_m:.2f} m "
                       f"({c.n_fixes} fixes, spread {c.spread_m:.2f} m)", file=sys.stderr)
         done.set()
+        source.close()  # unblocks a pump waiting on a quiet link
         th.join(timeout=5.0)
     else:
         th.join()
-    source.close()
+        source.close()
+    if errors:
+        raise errors[0]
     with lock:
         if args.corners_from_stops:
             rec.corners_from_stops()
