@@ -21,7 +21,8 @@ def register(subparsers) -> None:
                      help="non-interactive: each stop of >= --stop-s seconds is a corner")
     how.add_argument("--edge", action="store_true",
                      help="non-interactive: drive along the edge, keep a point every --mark-every metres")
-    rec.add_argument("--mark-every", type=float, default=2.0, metavar="M", help="edge point spacing, m")
+    rec.add_argument("--mark-every", type=float, default=None, metavar="M",
+                     help="record along the edge, a point every M metres (implies --edge; default 2 m)")
     rec.add_argument("--average", type=float, default=5.0, metavar="S", help="corner averaging window, s")
     rec.add_argument("--stop-s", type=float, default=8.0, help="minimum stop at a corner, s")
     rec.add_argument("--stop-radius", type=float, default=1.5, help="stop radius, m")
@@ -57,12 +58,16 @@ def _record(args) -> int:
     from wheatnav.gps.fix import Fix
     from wheatnav.gps.sources import open_source
 
+    if args.mark_every is not None and not args.corners_from_stops:
+        args.edge = True
+    if args.mark_every is not None and not args.mark_every > 0:
+        raise ValueError(f"--mark-every {args.mark_every} must be > 0 metres")
     interactive = not (args.corners_from_stops or args.edge)
     if interactive and args.gps == "-":
         raise ValueError("--gps -: standard input cannot carry both NMEA and Enter presses; "
                          "use --corners-from-stops or --edge")
     rec = BoundaryRecorder(average_s=args.average, stop_s=args.stop_s, stop_radius_m=args.stop_radius,
-                           every_m=args.mark_every)
+                           every_m=args.mark_every or 2.0)
     source = open_source(args.gps)
     lock = threading.Lock()
     done = threading.Event()

@@ -51,6 +51,13 @@ class Geofence:
         shapely.prepare(self.polygon)
         self.margin_m = float(margin_m)
 
+    @classmethod
+    def from_file(cls, path, margin_m: float = 1.0) -> Geofence:
+        """Fence from a boundary GeoJSON (`load_boundary`; BoundaryError on a bad file)."""
+        from wheatnav.field.boundary import load_boundary
+
+        return cls(load_boundary(path), margin_m)
+
     def signed_distance(self, x_m, y_m):
         """Distance (m) to the boundary, positive inside, negative outside. Vectorised."""
         x = np.asarray(x_m, dtype=float)
