@@ -389,3 +389,43 @@ def test_a_flood_of_send_calls_is_rate_limited_and_the_latest_wins(sim):
         assert tel.steer_target_cdeg == 500
     finally:
         act.close()
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_firmware_parser_agrees_with_the_host_parser(sim, seed):
+    """Differential check: a stream of good, corrupt and truncated frames and sync-rich junk,
+    fed back to back in simulated time; the firmware must find exactly the frames, CRC errors
+    and impossible lengths that the host reference parser finds."""
+    rng = random.Random(seed)
+    stream = bytearray()
+    while len(stream) < 2500:
+        kind = rng.random()
+        frame = bytearray(p.encode_frame(rng.randrange(256), rng.choice((p.MsgType.PING, p.MsgType.GET_STATUS))))
+        if kind < 0.35:
+            stream += frame
+        elif kind < 0.55:
+            frame[rng.randrange(2, len(frame))] ^= 1 << rng.randrange(8)
+            stream += frame
+        elif kind < 0.7:
+            stream += frame[: rng.randrange(1, len(frame))]
+        else:
+            stream += p.SYNC[: rng.randrange(1, 3)] + bytes(rng.getrandbits(8) for _ in range(rng.randrange(0, 12)))
+    stream += bytes(45)  # flush: any frame still open completes (and fails) before the end
+    ref = p.FrameReader()
+    found = ref.feed(bytes(stream))
+    assert ref.pending == 0
+    good = [f for f in found if f.type in (p.MsgType.PING, p.MsgType.GET_STATUS) and not f.payload]
+    assert len(good) == len(found) > 20 and ref.stats.crc_errors > 20
+
+    port = raw_port(sim)
+    reader = p.FrameReader()
+    for i in range(0, len(stream), 1500):
+        assert sim.cmd("inject " + stream[i : i + 1500].hex()).startswith("ok queued=")
+    sim.wait_for(lambda s: s["rx_bytes"] >= len(stream), what="stream delivered")
+    port.reset_input_buffer()
+    tel = request(port, reader, 0x55, p.MsgType.GET_STATUS)
+    assert tel.frames_ok == len(good) + 1
+    assert tel.crc_errors == ref.stats.crc_errors
+    assert tel.bad_frames == ref.stats.length_errors
+    assert tel.rx_overruns == 0
+    port.close()
