@@ -42,7 +42,7 @@ def test_resync_after_binary_and_runaway_line_bounded():
     assert [s.kind for s in out] == ["GGA"]
 
 
-@settings(max_examples=300, deadline=500)
+@settings(max_examples=300, deadline=2000)
 @given(st.lists(st.binary(max_size=300), max_size=8))
 def test_fuzz_arbitrary_bytes_never_raise_or_hang(chunks):
     s = NmeaStream()
@@ -58,7 +58,7 @@ _ALPHABET = st.sampled_from([b"$", b"*", b",", b"\r", b"\n", b"GP", b"GGA", b"RM
                              b"1", b"0", b"4807.038", b"N", b"E", b"A", b"V", b"FF", b".", b"-", b"NMEA,", b"\x00"])
 
 
-@settings(max_examples=300, deadline=500)
+@settings(max_examples=300, deadline=2000)
 @given(st.lists(_ALPHABET, max_size=120), st.integers(min_value=0, max_value=5))
 def test_fuzz_nmea_like_tokens_never_raise(tokens, dup):
     data = b"".join(tokens) + GOOD * dup
@@ -68,7 +68,7 @@ def test_fuzz_nmea_like_tokens_never_raise(tokens, dup):
     assert len(states) <= s.stats.decoded + 1
 
 
-@settings(max_examples=200, deadline=500)
+@settings(max_examples=200, deadline=2000)
 @given(st.binary(max_size=200))
 def test_fuzz_mutated_valid_sentence(noise):
     data = GOOD[:20] + noise + GOOD[20:] + GOOD

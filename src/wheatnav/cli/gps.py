@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
@@ -39,6 +38,8 @@ def _read(args) -> int:
     if args.max_fixes is not None and args.max_fixes < 1:
         raise ValueError(f"--max-fixes {args.max_fixes} must be >= 1")
     source = open_source(args.source, baud=args.baud, require_checksum=args.require_checksum)
+    if getattr(source, "port", None) is not None and args.source.split("://", 1)[0] in ("tcp", "udp"):
+        print(f"wheatnav gps: listening on port {source.port} ({args.source})", file=sys.stderr)
     fixes = no_fix = 0
     try:
         for state in source.states(timeout_s=args.timeout):
@@ -86,6 +87,3 @@ def _check(args) -> int:
         print(format_table(results))
     return 0
 
-
-if __name__ == "__main__":  # pragma: no cover
-    argparse.ArgumentParser()

@@ -47,6 +47,7 @@ class TrackParams:
     min_moving_kmh: float = 1.0
     max_field_step_m: float = 15.0
     inside_margin_m: float = 1.5
+    min_field_half_width_m: float = 3.0
     smooth_n: int = 15
     cluster_m: float = 6.0
     swath_m: float = 2.5
@@ -213,6 +214,10 @@ def infer_fields(xy: np.ndarray, in_field: np.ndarray, params: TrackParams = Tra
             continue
         n = int(shapely.contains_xy(g, pts[:, 0], pts[:, 1]).sum())
         if n < params.min_field_points or closed.area < params.min_field_area_m2:
+            continue
+        # A road driven several times is dense too, but it is a strip: area / perimeter is
+        # half its width. A combed field is wide.
+        if closed.area / max(closed.length, 1e-9) < params.min_field_half_width_m:
             continue
         hull = shapely.convex_hull(shapely.multipoints(pts[shapely.contains(g, tree_pts)]))
         out.append(FieldInfo(closed, n, float(closed.area), float(hull.area)))
