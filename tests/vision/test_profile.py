@@ -1,12 +1,17 @@
 import pytest
 
-from wheatnav.vision import ProfileError, load_profile, profile_from_dict, profile_to_dict
+from wheatnav.vision import Profile, ProfileError, load_profile, profile_from_dict, profile_to_dict
 
 
 def test_default_loads_and_round_trips():
     p = load_profile()
     assert p.lines.tilt_deg == 5.0
     assert profile_from_dict(profile_to_dict(p), name=p.name) == p
+
+
+def test_dataclass_defaults_are_the_embedded_default_profile():
+    # one source of truth: a profile file that sets nothing is the default profile
+    assert Profile(name="default") == load_profile()
 
 
 def test_partial_profile_takes_defaults(tmp_path):

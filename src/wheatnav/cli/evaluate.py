@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 import sys
 
-from wheatnav.vision.evaluate import evaluate_dirs, markdown_table
+from wheatnav.vision.evaluate import PERTURBATIONS, evaluate_dirs, markdown_table
 from wheatnav.vision.profile import load_profile
 
 
@@ -17,6 +17,11 @@ def register(sub) -> None:
     p.add_argument("--profile", default=None, help="vision profile TOML (default: embedded default)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--frames", action="store_true", help="also print one line per frame (IoU per method)")
+    p.add_argument("--perturb", action="append", default=[], metavar="NAME",
+                   help="also score frames under an image perturbation (repeatable; 'all' for every one): "
+                        + ", ".join(PERTURBATIONS))
+    p.add_argument("--perturb-every", type=int, default=1, metavar="K",
+                   help="perturb every K-th frame only (default 1)")
     p.set_defaults(func=run)
 
 
@@ -27,7 +32,9 @@ def run(args) -> int:
         msg = str(exc) if str(path) in str(exc) else f"{path}: {exc}"
         print(f"wheatnav evaluate: error: {msg}", file=sys.stderr, flush=True)
 
-    summary, results, bad = evaluate_dirs(args.datasets, prof, on_error=err)
+    perturb = list(PERTURBATIONS) if "all" in args.perturb else args.perturb
+    summary, results, bad = evaluate_dirs(args.datasets, prof, on_error=err, perturb=perturb,
+                                          every=args.perturb_every)
     if args.frames:
         for r in results:
             print(json.dumps({"image": r.name, "groups": r.groups, "iou": {k: round(v, 4) for k, v in r.iou.items()},

@@ -99,7 +99,7 @@ def bench_resolution(width: int, height: int, n: int, scenes: int, profile, synt
     hsvs = [stages.bgr_to_hsv(w) for w in works]
     cols = [stages.colour_mask(h, prof.colour)[0] for h in hsvs]
     limits = stages.length_limits_px(cam, works[0].shape[0], works[0].shape[1], prof.lines)
-    stalks = [stages.banded_vertical_lines(c, limits, prof.lines.tilt_deg) for c in cols]
+    stalks = [stages.banded_vertical_lines(c, limits, prof.lines.tilt_deg, prof.lines.gap_px) for c in cols]
     scale = works[0].shape[1] / width
     regions = [stages.stand_region(c, s, prof.region, scale) for c, s in zip(cols, stalks, strict=True)]
     from wheatnav.vision.observe import _measure
@@ -110,7 +110,7 @@ def bench_resolution(width: int, height: int, n: int, scenes: int, profile, synt
     st["hsv"] = _median_ms(lambda f: stages.bgr_to_hsv(works[idx[id(f)]]), frames, n)
     st["colour"] = _median_ms(lambda f: stages.colour_mask(hsvs[idx[id(f)]], prof.colour), frames, n)
     st["lines"] = _median_ms(
-        lambda f: stages.banded_vertical_lines(cols[idx[id(f)]], limits, prof.lines.tilt_deg), frames, n)
+        lambda f: stages.banded_vertical_lines(cols[idx[id(f)]], limits, prof.lines.tilt_deg, prof.lines.gap_px), frames, n)
     st["region"] = _median_ms(lambda f: stages.stand_region(cols[idx[id(f)]], stalks[idx[id(f)]], prof.region, scale), frames, n)
     st["upscale"] = _median_ms(lambda f: stages.work_to_input(regions[idx[id(f)]], height, width), frames, n)
     st["measure"] = _median_ms(lambda f: _measure(masks[idx[id(f)]], regions[idx[id(f)]], cam, prof, 0.0), frames, n)

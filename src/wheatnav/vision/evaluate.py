@@ -33,6 +33,42 @@ INRANGE_LO = (15, 60, 60)
 INRANGE_HI = (35, 255, 255)
 
 
+def _gamma(img, g):
+    lut = np.clip(255.0 * (np.arange(256) / 255.0) ** g + 0.5, 0, 255).astype(np.uint8)
+    return cv2.LUT(img, lut)
+
+
+def _gains(img, b, g, r):
+    return np.clip(img.astype(np.float32) * np.array([b, g, r], np.float32), 0, 255).astype(np.uint8)
+
+
+def _noise(img, sigma, seed):
+    rng = np.random.default_rng(seed)
+    return np.clip(img + rng.normal(0.0, sigma, img.shape), 0, 255).astype(np.uint8)
+
+
+def _jpeg(img, q):
+    ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, q])
+    return cv2.imdecode(buf, cv2.IMREAD_COLOR)
+
+
+#: Image perturbations for robustness checks (``wheatnav evaluate --perturb NAME``): other
+#: cameras and renderers differ in tone curve, white balance, noise, sharpness and compression.
+PERTURBATIONS = {
+    "gamma0.6": lambda im, s: _gamma(im, 0.6),
+    "gamma1.6": lambda im, s: _gamma(im, 1.6),
+    "dark0.6": lambda im, s: _gains(im, 0.6, 0.6, 0.6),
+    "bright1.4": lambda im, s: _gains(im, 1.4, 1.4, 1.4),
+    "warm": lambda im, s: _gains(im, 0.85, 1.0, 1.12),
+    "cool": lambda im, s: _gains(im, 1.15, 1.0, 0.88),
+    "noise12": lambda im, s: _noise(im, 12.0, s),
+    "blur": lambda im, s: cv2.GaussianBlur(im, (0, 0), 1.5),
+    "jpeg30": lambda im, s: _jpeg(im, 30),
+    "half-res": lambda im, s: cv2.resize(cv2.resize(im, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA),
+                                         (im.shape[1], im.shape[0]), interpolation=cv2.INTER_LINEAR),
+}
+
+
 def inrange_baseline(image_bgr: np.ndarray) -> np.ndarray:
     """The fixed yellow ``cv2.inRange`` baseline mask (OpenCV hue 15-35 = 30-70 deg)."""
     hsv = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2HSV)
@@ -107,8 +143,10 @@ def end_label(meta: dict):
     return None
 
 
-def evaluate_frame(image_path: Path, profile: Profile) -> FrameResult:
+def evaluate_frame(image_path: Path, profile: Profile, perturb: str | None = None) -> FrameResult:
     img = vio.read_image(image_path)
+    if perturb is not None:
+        img = PERTURBATIONS[perturb](img, abs(hash(image_path.name)) % (2**31))
     stem = image_path.with_suffix("")
     gt_path = Path(f"{stem}_mask.png")
     gt = cv2.imread(str(gt_path), cv2.IMREAD_GRAYSCALE)
@@ -152,7 +190,10 @@ def evaluate_frame(image_path: Path, profile: Profile) -> FrameResult:
         c = _centroid(v)
         if gt_obs_cx is not None and c is not None:
             cerr[k] = abs(c - gt_obs_cx)
-    return FrameResult(str(image_path), frame_groups(meta, image_path.parent), ious, rej, end_label(meta), ends, cerr)
+    groups = frame_groups(meta, image_path.parent)
+    if perturb is not None:
+        groups = [f"perturb {perturb}"]
+    return FrameResult(str(image_path), groups, ious, rej, end_label(meta), ends, cerr)
 
 
 def _centroid(mask):
@@ -179,9 +220,12 @@ def summarise(results: list[FrameResult]) -> dict:
     """Mean IoU per group and method, rejection per class, end-of-field accuracy."""
     groups = defaultdict(list)
     for r in results:
-        groups["overall"].append(r)
+        perturbed = any(g.startswith("perturb ") for g in r.groups)
+        if not perturbed:
+            groups["overall"].append(r)
         for g in r.groups:
             groups[g].append(r)
+    results = [r for r in results if not any(g.startswith("perturb ") for g in r.groups)]
     out = {"groups": {}, "rejection": {}, "end_of_field": {}, "centroid_abs_err": {}}
     for g, rs in sorted(groups.items(), key=lambda kv: (kv[0] != "overall", kv[0])):
         out["groups"][g] = {"n": len(rs), **{m: float(np.mean([r.iou[m] for r in rs])) for m in METHODS},
@@ -245,17 +289,30 @@ def markdown_table(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def evaluate_dirs(dirs: list[str], profile: Profile | None = None, on_error=None) -> tuple[dict, list, int]:
-    """Evaluate every frame of the folders. Returns (summary, per-frame results, bad frames)."""
+def evaluate_dirs(dirs: list[str], profile: Profile | None = None, on_error=None,
+                  perturb: list[str] | None = None, every: int = 1) -> tuple[dict, list, int]:
+    """Evaluate every frame of the folders (and, per named perturbation, every ``every``-th
+    frame perturbed, in its own group). Returns (summary, per-frame results, bad frames)."""
     prof = profile or load_profile(None)
+    for name in perturb or ():
+        if name not in PERTURBATIONS:
+            raise ValueError(f"--perturb {name!r}: unknown; known: {', '.join(PERTURBATIONS)}")
     results, bad = [], 0
-    for p in dataset_frames(dirs):
+    frames = dataset_frames(dirs)
+    for p in frames:
         try:
             results.append(evaluate_frame(p, prof))
         except (ValueError, OSError) as exc:
             bad += 1
             if on_error:
                 on_error(p, exc)
+    for name in perturb or ():
+        for p in frames[:: max(1, every)]:
+            try:
+                r = evaluate_frame(p, prof, name)
+            except (ValueError, OSError):
+                continue
+            results.append(r)
     if not results:
         return {"groups": {}, "rejection": {}, "end_of_field": {}, "centroid_abs_err": {}}, [], bad
     return summarise(results), results, bad

@@ -104,7 +104,7 @@ def _segment(image_bgr, camera, prof, debug, use_lines=True):
     colour, thr = stages.colour_mask(hsv, prof.colour, debug)
     if use_lines:
         limits = stages.length_limits_px(cam, work.shape[0], work.shape[1], prof.lines)
-        stalks = stages.banded_vertical_lines(colour, limits, prof.lines.tilt_deg)
+        stalks = stages.banded_vertical_lines(colour, limits, prof.lines.tilt_deg, prof.lines.gap_px)
     else:
         stalks = colour
     if debug is not None:

@@ -49,14 +49,19 @@ class ColourParams:
         [0, 1] (a single Gaussian mode gives 0.64).
     threshold_bands : int
         Horizontal image bands with their own per-frame threshold, [1, 8].
+    blur_px : int
+        Box blur of the working HSV image before the tests (working pixels, odd; 0 = off).
+    median_px : int
+        Median filter (working pixels, odd; 0 = off) of the colour mask against noise speckle.
     texture_ratio, texture_min, texture_length_px : float, float, int
         Vertical-texture cue (see `stages.vertical_texture`): candidates whose horizontal
         gradient, averaged over ``texture_length_px`` working rows, exceeds ``texture_ratio``
         times the vertical one plus ``texture_min`` count as crop-coloured even below the
         threshold (0 = off).
-    exposure_percentile : float
-        Exposure normalisation: V is divided by this percentile of V over the frame
-        (0 switches normalisation off), so the thresholds hold from morning to afternoon.
+    exposure_percentile, exposure_target : float
+        Exposure normalisation: V is scaled so that this percentile of V over the frame
+        lands on the target, [0, 1] (percentile 0 switches it off), so the thresholds hold
+        from morning to afternoon and across cameras' exposure.
     """
 
     hue_min_deg: float = 18.0
@@ -65,16 +70,19 @@ class ColourParams:
     plane_b: float = 0.3
     plane_side: str = "above"
     score_weight_s: float = 1.0
-    score_weight_v: float = 0.0
-    soil_threshold: float = 0.36
+    score_weight_v: float = -1.0
+    soil_threshold: float = 0.0
     adaptive: bool = True
-    adaptive_range: float = 0.1
-    min_separability: float = 0.75
+    adaptive_range: float = 0.5
+    min_separability: float = 0.7
     threshold_bands: int = 2
     texture_ratio: float = 0.0
+    median_px: int = 0
+    blur_px: int = 0
     texture_min: float = 4.0
     texture_length_px: int = 9
     exposure_percentile: float = 0.0
+    exposure_target: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -95,6 +103,8 @@ class LineParams:
         leave the frame).
     bands : int
         Number of horizontal image bands, each with its own metric minimum.
+    gap_px : int
+        Breaks of up to ``2 * gap_px`` working rows along a stalk are bridged (noise).
     """
 
     tilt_deg: float = 5.0
@@ -102,6 +112,7 @@ class LineParams:
     min_height_m: float = 0.45
     max_length_px: float = 80.0
     bands: int = 4
+    gap_px: int = 0
 
 
 @dataclass(frozen=True)
@@ -188,9 +199,13 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
         "min_separability": (float, 0.0, 1.0, ""),
         "threshold_bands": (int, 1, 8, ""),
         "texture_ratio": (float, 0.0, 20.0, ""),
+        "median_px": (int, 0, 9, "px"),
+        "blur_px": (int, 0, 9, "px"),
+
         "texture_min": (float, 0.0, 255.0, ""),
         "texture_length_px": (int, 3, 99, "px"),
         "exposure_percentile": (float, 0.0, 100.0, "%"),
+        "exposure_target": (float, 0.05, 1.0, ""),
     }),
     "lines": (LineParams, {
         "tilt_deg": (float, 0.0, 45.0, "deg"),
@@ -198,6 +213,7 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
         "min_height_m": (float, 0.0, 5.0, "m"),
         "max_length_px": (float, 1.0, 2000.0, "px"),
         "bands": (int, 1, 16, ""),
+        "gap_px": (int, 0, 10, "px"),
     }),
     "region": (RegionParams, {
         "work_width_px": (int, 64, 4096, "px"),

@@ -141,7 +141,8 @@ def hue_wedge_mask(hsv: np.ndarray, params: ColourParams) -> np.ndarray:
 
 
 def exposure_scale(v: np.ndarray, params: ColourParams) -> float:
-    """Exposure normalisation factor for V: the ``exposure_percentile`` of V, in [0.25, 1].
+    """Exposure normalisation factor for V: V is divided by it so that the frame's
+    ``exposure_percentile`` of V lands on ``exposure_target``; within [0.25, 4].
 
     Parameters
     ----------
@@ -152,7 +153,7 @@ def exposure_scale(v: np.ndarray, params: ColourParams) -> float:
     -------
     float
         1.0 when normalisation is off; never below 0.25 (a black frame is not stretched
-        into noise).
+        into noise) nor above 4.
     """
     if params.exposure_percentile <= 0:
         return 1.0
@@ -160,7 +161,7 @@ def exposure_scale(v: np.ndarray, params: ColourParams) -> float:
     hist = cv2.calcHist([sub], [0], None, [256], [0, 256]).ravel()
     cdf = np.cumsum(hist)
     k = int(np.searchsorted(cdf, cdf[-1] * params.exposure_percentile / 100.0))
-    return max(0.25, min(1.0, (k + 0.5) / 255.0))
+    return max(0.25, min(4.0, (k + 0.5) / 255.0 / params.exposure_target))
 
 
 def _plane(s: np.ndarray, v: np.ndarray, params: ColourParams, v_scale: float) -> np.ndarray:
@@ -288,6 +289,11 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None) -> tuple[np.n
         ``threshold_bands`` horizontal bands, each of which adapts on its own.
     """
     _check_bgr(hsv, "hsv")
+    if params.blur_px >= 3:
+        # averaging before the per-pixel tests: sensor noise and JPEG blocks otherwise break
+        # stalk runs (hue is circular, but inside the wedge it does not wrap)
+        k = int(params.blur_px) | 1
+        hsv = cv2.blur(hsv, (k, k))
     h, s, v = cv2.split(hsv)
     vs = exposure_scale(v, params)
     wedge = cv2.LUT(h, hue_wedge_lut(params))
@@ -313,6 +319,10 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None) -> tuple[np.n
         # (haze, back light) that texture still marks the stand.
         out = cv2.bitwise_or(out, vertical_texture(v, params))
     out = cv2.bitwise_and(out, cand)
+    if params.median_px >= 3:
+        # sensor noise and JPEG speckle break stalk runs and seed false ones: a median
+        # keeps solid surfaces and thin (>= half-kernel) stalks, drops isolated pixels
+        out = cv2.medianBlur(out, int(params.median_px) | 1)
     t = float(np.mean(ts))
     if debug is not None:
         debug("hue_wedge", wedge)
@@ -375,13 +385,16 @@ def vertical_lines(binary: np.ndarray, length_px: int, tilt_deg: float) -> np.nd
     return out
 
 
-def banded_vertical_lines(binary: np.ndarray, limits_px: np.ndarray, tilt_deg: float) -> np.ndarray:
+def banded_vertical_lines(binary: np.ndarray, limits_px: np.ndarray, tilt_deg: float,
+                          gap_px: int = 0) -> np.ndarray:
     """`vertical_lines` with a per-row minimum length (one opening per band of equal limit).
 
     Parameters
     ----------
     limits_px : ndarray, (rows,) int
         Minimum run length for pixels of each row.
+    gap_px : int
+        Breaks of up to ``2 * gap_px`` rows along a run are bridged first (0 = off).
     """
     _check_mask(binary, "binary")
     limits = np.asarray(limits_px)
@@ -389,14 +402,21 @@ def banded_vertical_lines(binary: np.ndarray, limits_px: np.ndarray, tilt_deg: f
         raise ValueError(f"limits_px: expected shape ({binary.shape[0]},), got {limits.shape}")
     out = np.zeros_like(binary)
     rows = binary.shape[0]
+    if gap_px >= 1:
+        # bridge short breaks along a stalk (sensor noise, JPEG) before asking for long runs;
+        # the result is cut back to the mask's own pixels below
+        src = cv2.morphologyEx(binary, cv2.MORPH_CLOSE,
+                               cv2.getStructuringElement(cv2.MORPH_RECT, (1, 2 * int(gap_px) + 1)))
+    else:
+        src = binary
     starts = np.flatnonzero(np.r_[True, limits[1:] != limits[:-1]])
     ends = np.r_[starts[1:], rows]
     for r0, r1 in zip(starts, ends, strict=True):
         L = int(limits[r0])
         a, b = max(0, r0 - L), min(rows, r1 + L)
-        part = vertical_lines(binary[a:b], L, tilt_deg)
+        part = vertical_lines(src[a:b], L, tilt_deg)
         out[r0:r1] = part[r0 - a : r1 - a]
-    return out
+    return cv2.bitwise_and(out, binary) if gap_px >= 1 else out
 
 
 def line_segments(stalks: np.ndarray, min_length_px: int = 2) -> np.ndarray:
