@@ -99,3 +99,17 @@ def test_track_to_heading():
     assert track_deg_to_heading_rad(0.0) == pytest.approx(math.pi / 2)
     assert track_deg_to_heading_rad(90.0) == pytest.approx(0.0)
     assert abs(track_deg_to_heading_rad(270.0)) == pytest.approx(math.pi)
+
+
+def test_update_fix_with_geodetic_fix_and_nofix():
+    from wheatnav.field.enu import Origin, enu_to_geodetic
+    from wheatnav.gps.fix import Fix, NoFix, NoFixReason
+
+    o = Origin(33.1, 115.1)
+    f = PositionFilter()
+    lat, lon, _ = enu_to_geodetic(10.0, -4.0, 0.0, o)
+    assert f.update_fix(0.0, Fix(time=None, lat_deg=float(lat), lon_deg=float(lon), hdop=0.8, quality=4), o)
+    e = f.estimate()
+    assert (e.x_m, e.y_m) == pytest.approx((10.0, -4.0), abs=1e-6)
+    assert f.update_fix(1.0, NoFix(NoFixReason.QUALITY_ZERO), o) is False
+    assert f.estimate().since_fix_s == pytest.approx(1.0)

@@ -205,6 +205,20 @@ class PositionFilter:
         self._maybe_init_heading(z, track_rad)
         return True
 
+    def update_fix(self, t_s: float, fix, origin) -> bool:
+        """Fuse a `Fix` (WGS84) about a field `Origin`; a `NoFix` only advances the
+        prediction (returns False). Uses the fix's own error estimate and course."""
+        if not getattr(fix, "has_fix", False):
+            self.predict(t_s)
+            return False
+        from wheatnav.field.enu import geodetic_to_enu
+
+        e, n, _ = geodetic_to_enu(fix.lat_deg, fix.lon_deg, None, origin)
+        track = None
+        if fix.track_deg is not None and (fix.speed_mps or 0.0) > 0.5:
+            track = track_deg_to_heading_rad(fix.track_deg)
+        return self.update_gps(t_s, e, n, fix.horizontal_sigma_m(), track_rad=track)
+
     def _accept(self, t_s: float) -> None:
         self.accepted += 1
         self._rejects_in_row = 0
