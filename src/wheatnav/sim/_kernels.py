@@ -15,10 +15,12 @@ import numpy as np
 from numba import njit
 
 WALL_JUMP_M = 0.12
+# fast-math without the no-NaN/no-inf assumptions (the kernels compare against inf)
+FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 SKY, STRAW, BACKGROUND, CROP, NEIGHBOUR_CROP = 0, 3, 8, 6, 7
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _cell(height, x, y, x0, y0, inv_c):
     R, C = height.shape
     ix = int(math.floor((x - x0) * inv_c))
@@ -29,8 +31,11 @@ def _cell(height, x, y, x0, y0, inv_c):
 
 
 @njit(cache=True, nogil=True)
-def trace_profiles(s, phi_cols, heading, cx, cy, hc, height, cls, x0, y0, cell, e0, inv_de, n_e, step_frac):
+def trace_profiles(s, phi_cols, heading, cx, cy, hc, height, cls, x0, y0, cell, tan_rows, n_e, step_frac):
     """Height profiles along azimuth columns and the first sample met per elevation row.
+
+    ``tan_rows[i]`` is the tangent of the elevation of grid row i (increasing). Sampling of a
+    column stops once every row is covered (nothing behind can be seen).
 
     Returns
     -------
@@ -43,80 +48,160 @@ def trace_profiles(s, phi_cols, heading, cx, cy, hc, height, cls, x0, y0, cell, 
     NP = phi_cols.size
     inv_c = 1.0 / cell
     S = np.empty((K, NP), np.float32)
-    Hh = np.empty((K, NP), np.float32)
-    Cl = np.empty((K, NP), np.uint8)
+    Hh = np.zeros((K, NP), np.float32)
+    Cl = np.zeros((K, NP), np.uint8)
     first = np.empty((NP, n_e), np.int32)
     for j in range(NP):
         a = phi_cols[j] + heading
         ca = math.cos(a)
         sa = math.sin(a)
-        for k in range(K):
-            iy, ix = _cell(height, cx + s[k] * ca, cy + s[k] * sa, x0, y0, inv_c)
-            Hh[k, j] = height[iy, ix]
-            Cl[k, j] = cls[iy, ix]
-            S[k, j] = s[k]
-        for k in range(1, K):
-            hl = Hh[k - 1, j]
-            hh = Hh[k, j]
-            if abs(hh - hl) > WALL_JUMP_M:
-                lo = float(s[k - 1])
-                hi = float(s[k])
-                thr = 0.5 * (hl + hh)
-                rising = hh > hl
-                for _ in range(7):
-                    m = 0.5 * (lo + hi)
-                    iy, ix = _cell(height, cx + m * ca, cy + m * sa, x0, y0, inv_c)
-                    hm = height[iy, ix]
-                    past = hm > thr if rising else hm < thr
-                    if past:
-                        hi = m
-                    else:
-                        lo = m
-                S[k, j] = hi
         cov = 0
-        for k in range(K):
-            h = Hh[k, j]
-            if h <= 0.0:
-                continue  # bare ground is intersected analytically per pixel
-            send = S[k + 1, j] if k + 1 < K else S[k, j] * (1.0 + step_frac)
-            den = S[k, j] if h >= hc else send
-            et = math.atan((h - hc) / den)
-            r = int(math.floor((et - e0) * inv_de)) + 1
-            if r > n_e:
-                r = n_e
-            if r > cov:
-                for i in range(cov, r):
-                    first[j, i] = k
-                cov = r
+        hl = 0.0
+        iy, ix = _cell(height, cx + s[0] * ca, cy + s[0] * sa, x0, y0, inv_c)
+        hh = height[iy, ix]
+        kl = cls[iy, ix]
+        S[0, j] = s[0]
+        Hh[0, j] = hh
+        Cl[0, j] = kl
+        k = 0
+        while True:
+            # look ahead one sample: its (refined) start is where span k ends
+            if k + 1 < K:
+                iy, ix = _cell(height, cx + s[k + 1] * ca, cy + s[k + 1] * sa, x0, y0, inv_c)
+                hn = height[iy, ix]
+                Hh[k + 1, j] = hn
+                Cl[k + 1, j] = cls[iy, ix]
+                sn = s[k + 1]
+                if abs(hn - hh) > WALL_JUMP_M:
+                    lo = float(s[k])
+                    hi = float(sn)
+                    thr = 0.5 * (hh + hn)
+                    rising = hn > hh
+                    for _ in range(7):
+                        m = 0.5 * (lo + hi)
+                        iy, ix = _cell(height, cx + m * ca, cy + m * sa, x0, y0, inv_c)
+                        hm = height[iy, ix]
+                        past = hm > thr if rising else hm < thr
+                        if past:
+                            hi = m
+                        else:
+                            lo = m
+                    sn = hi
+                S[k + 1, j] = sn
+                send = sn
+            else:
+                send = S[k, j] * (1.0 + step_frac)
+            if hh > 0.0:  # bare ground is intersected analytically per pixel
+                den = S[k, j] if hh >= hc else send
+                t = (hh - hc) / den
+                # rows whose centre elevation is at or below the top edge of this span
+                lo_i = 0
+                hi_i = n_e
+                if t < tan_rows[cov] if cov < n_e else True:
+                    hi_i = cov  # covers nothing new
+                else:
+                    lo_i = cov
+                    while lo_i < hi_i:
+                        mid = (lo_i + hi_i) // 2
+                        if tan_rows[mid] <= t:
+                            lo_i = mid + 1
+                        else:
+                            hi_i = mid
+                r = lo_i
+                if r > cov:
+                    for i in range(cov, r):
+                        first[j, i] = k
+                    cov = r
+                    if cov >= n_e:
+                        break
+            k += 1
+            if k >= K:
+                break
+            hl = hh
+            hh = Hh[k, j]
         for i in range(cov, n_e):
             first[j, i] = K
+        _ = hl
     return S, Hh, Cl, first
 
 
-@njit(cache=True, nogil=True)
-def _bilinear3(img, u, v, wrap_u, out):
+@njit(cache=True, nogil=True, inline="always")
+def _bilinear3(img, u, v):
     R, C = img.shape[0], img.shape[1]
     u0f = math.floor(u)
     v0f = math.floor(v)
     fu = u - u0f
     fv = v - v0f
-    u0 = int(u0f)
-    v0 = int(v0f)
-    if wrap_u:
-        u0 = u0 % C
-        u1 = (u0 + 1) % C
+    u1 = min(max(int(u0f) + 1, 0), C - 1)
+    u0 = min(max(int(u0f), 0), C - 1)
+    v1 = min(max(int(v0f) + 1, 0), R - 1)
+    v0 = min(max(int(v0f), 0), R - 1)
+    w00 = (1 - fu) * (1 - fv)
+    w01 = fu * (1 - fv)
+    w10 = (1 - fu) * fv
+    w11 = fu * fv
+    return (img[v0, u0, 0] * w00 + img[v0, u1, 0] * w01 + img[v1, u0, 0] * w10 + img[v1, u1, 0] * w11,
+            img[v0, u0, 1] * w00 + img[v0, u1, 1] * w01 + img[v1, u0, 1] * w10 + img[v1, u1, 1] * w11,
+            img[v0, u0, 2] * w00 + img[v0, u1, 2] * w01 + img[v1, u0, 2] * w10 + img[v1, u1, 2] * w11)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _surface(img, u, v, lut):
+    """Bilinear sample of the packed uint8 surface raster: linear BGR (via ``lut``) and lit fraction."""
+    R, C = img.shape[0], img.shape[1]
+    u0f = math.floor(u)
+    v0f = math.floor(v)
+    fu = u - u0f
+    fv = v - v0f
+    u1 = min(max(int(u0f) + 1, 0), C - 1)
+    u0 = min(max(int(u0f), 0), C - 1)
+    v1 = min(max(int(v0f) + 1, 0), R - 1)
+    v0 = min(max(int(v0f), 0), R - 1)
+    w00 = (1 - fu) * (1 - fv)
+    w01 = fu * (1 - fv)
+    w10 = (1 - fu) * fv
+    w11 = fu * fv
+    return (lut[img[v0, u0, 0]] * w00 + lut[img[v0, u1, 0]] * w01 + lut[img[v1, u0, 0]] * w10
+            + lut[img[v1, u1, 0]] * w11,
+            lut[img[v0, u0, 1]] * w00 + lut[img[v0, u1, 1]] * w01 + lut[img[v1, u0, 1]] * w10
+            + lut[img[v1, u1, 1]] * w11,
+            lut[img[v0, u0, 2]] * w00 + lut[img[v0, u1, 2]] * w01 + lut[img[v1, u0, 2]] * w10
+            + lut[img[v1, u1, 2]] * w11,
+            (img[v0, u0, 3] * w00 + img[v0, u1, 3] * w01 + img[v1, u0, 3] * w10 + img[v1, u1, 3] * w11)
+            * (1.0 / 255.0))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _tex8(img, t, u, v, r0, nr, wrap_v, lut):
+    """Bilinear sample of uint8 texture ``img[t]`` made linear by ``lut``; u wraps, v wraps or is
+    clamped to rows [r0, r0 + nr)."""
+    R, C = img.shape[1], img.shape[2]
+    u0f = math.floor(u)
+    v0f = math.floor(v)
+    fu = u - u0f
+    fv = v - v0f
+    # texture sizes are powers of two: wrap with a mask (integer modulo is slow)
+    u0 = int(u0f) & (C - 1)
+    u1 = (u0 + 1) & (C - 1)
+    if wrap_v:
+        v0 = int(v0f) & (R - 1)
+        v1 = (v0 + 1) & (R - 1)
     else:
-        u1 = min(max(u0 + 1, 0), C - 1)
-        u0 = min(max(u0, 0), C - 1)
-    v1 = min(max(v0 + 1, 0), R - 1)
-    v0 = min(max(v0, 0), R - 1)
-    for ch in range(3):
-        a = img[v0, u0, ch] * (1 - fu) + img[v0, u1, ch] * fu
-        b = img[v1, u0, ch] * (1 - fu) + img[v1, u1, ch] * fu
-        out[ch] = a * (1 - fv) + b * fv
+        v0 = min(max(int(v0f), r0), r0 + nr - 1)
+        v1 = min(v0 + 1, r0 + nr - 1)
+    w00 = (1 - fu) * (1 - fv)
+    w01 = fu * (1 - fv)
+    w10 = (1 - fu) * fv
+    w11 = fu * fv
+    return (lut[img[t, v0, u0, 0]] * w00 + lut[img[t, v0, u1, 0]] * w01 + lut[img[t, v1, u0, 0]] * w10
+            + lut[img[t, v1, u1, 0]] * w11,
+            lut[img[t, v0, u0, 1]] * w00 + lut[img[t, v0, u1, 1]] * w01 + lut[img[t, v1, u0, 1]] * w10
+            + lut[img[t, v1, u1, 1]] * w11,
+            lut[img[t, v0, u0, 2]] * w00 + lut[img[t, v0, u1, 2]] * w01 + lut[img[t, v1, u0, 2]] * w10
+            + lut[img[t, v1, u1, 2]] * w11)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _bilinear1(img, u, v):
     R, C = img.shape
     u0f = math.floor(u)
@@ -132,21 +217,23 @@ def _bilinear1(img, u, v):
     return a * (1 - fv) + b * fv
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=FAST)
 def shade_pixels(first, jpix, ipix, S, Hh, Cl, tan_e, ground_s, far_s, cos_phi, sin_phi, phi,
-                 cam, world_cls, colour, shadow, geo, atlas, arows, tex, light, sky, tree, trees,
-                 vmask, vorig, fac, lut, noise, noise_off, fx):
+                 cam, world_cls, surf, surf_lut, geo, walls, wall_far, tiles, tiles_far, tex_lut, tex,
+                 light, sky, tree, trees,
+                 vmask, vorig):
     """Per-pixel hit, class, depth and 8-bit colour; see the module docstring.
 
-    cam = (cx, cy, hc, heading); geo = (x0, y0, cell); arows = atlas row offsets
-    (wall, wall_far, stub, ears, ears_far, soil, straw, straw_far, one, tile_rows);
+    cam = (cx, cy, hc, heading); geo = (x0, y0, cell); textures: walls (rows 0-159 crop wall,
+    160-207 stubble; 2.5 mm texels), wall_far (4x coarser), tiles[ears, soil, straw] (4 mm),
+    tiles_far[ears, straw] (16 mm), uint8 made linear by tex_lut;
     tex = (wall texel m, tile texel m, far distance m); light = (D sin_el, D 0.3 sin_el,
     D 0.7 cos_el, sun x, sun y, ambient, fog k, s_max, sun bgr[3], sky bgr[3], haze bgr[3]);
     fx = (shoulder k, noise a, noise b).
     """
     H, W = tan_e.shape
     K = S.shape[0]
-    img = np.empty((H, W, 3), np.uint8)
+    lin = np.empty((H, W, 3), np.float32)
     cls_out = np.empty((H, W), np.uint8)
     depth = np.empty((H, W), np.float32)
     mask = np.empty((H, W), np.uint8)
@@ -157,14 +244,10 @@ def shade_pixels(first, jpix, ipix, S, Hh, Cl, tan_e, ground_s, far_s, cos_phi, 
     inv_c = 1.0 / cell
     R, C = world_cls.shape
     s_max = light[7]
-    tile_rows = arows[9]
     inv_tex = 1.0 / tex[0]
     inv_tile = 1.0 / tex[1]
     n_trees = trees.size
     vh, vw = vmask.shape
-    n_lut = lut.size - 1
-    col = np.empty(3, np.float32)
-    tx = np.empty(3, np.float32)
     for r in range(H):
         for c in range(W):
             te = tan_e[r, c]
@@ -211,13 +294,13 @@ def shade_pixels(first, jpix, ipix, S, Hh, Cl, tan_e, ground_s, far_s, cos_phi, 
                 is_tree = False
                 if n_trees > 0:
                     az = phi[r, c] + heading + math.pi
-                    b = int(az * (n_trees / (2 * math.pi))) % n_trees
+                    b = int(az * (n_trees / (2 * math.pi))) & (n_trees - 1)
                     is_tree = te < trees[b]
-                src = tree if is_tree else sky
                 if is_tree:
                     cls_out[r, c] = BACKGROUND
-                for q in range(3):
-                    col[q] = src[r, c, q]
+                    c0, c1, c2 = tree[r, c, 0], tree[r, c, 1], tree[r, c, 2]
+                else:
+                    c0, c1, c2 = sky[r, c, 0], sky[r, c, 1], sky[r, c, 2]
             else:
                 x = cx + s_hit * dx
                 y = cy + s_hit * dy
@@ -241,7 +324,7 @@ def shade_pixels(first, jpix, ipix, S, Hh, Cl, tan_e, ground_s, far_s, cos_phi, 
                 if far:
                     mx = (cx + s_max * dx - x0) * inv_c - 0.5
                     my = (cy + s_max * dy - y0) * inv_c - 0.5
-                _bilinear3(colour, mx, my, False, col)
+                b0, b1, b2, shd = _surface(surf, mx, my, surf_lut)
                 # texture coordinates by surface kind
                 tall = h_at > 0.25
                 far_t = s_hit > tex[2]
@@ -249,22 +332,25 @@ def shade_pixels(first, jpix, ipix, S, Hh, Cl, tan_e, ground_s, far_s, cos_phi, 
                     u = (x + y) * inv_tex
                     vn = 1.0 - z / max(h_at, 0.03)
                     vn = min(max(vn, 0.0), 1.0)
-                    if tall:
-                        v = vn * 159.0 + (arows[1] if far_t else arows[0])
+                    if tall and far_t:
+                        t0, t1, t2 = _tex8(wall_far, 0, u * 0.25, vn * 159.0, 0, 160, False, tex_lut)
+                    elif tall:
+                        t0, t1, t2 = _tex8(walls, 0, u, vn * 159.0, 0, 160, False, tex_lut)
                     else:
-                        v = arows[2] + vn * 47.0
+                        t0, t1, t2 = _tex8(walls, 0, u, 160.0 + vn * 47.0, 160, 48, False, tex_lut)
                 else:
                     u = x * inv_tile
-                    vt = (y * inv_tile) % tile_rows
-                    vt = min(vt, tile_rows - 1.0)
-                    if tall:
-                        v = (arows[4] if far_t else arows[3]) + vt
+                    v = y * inv_tile
+                    if tall and far_t:
+                        t0, t1, t2 = _tex8(tiles_far, 0, u * 0.25, v * 0.25, 0, 0, True, tex_lut)
+                    elif tall:
+                        t0, t1, t2 = _tex8(tiles, 0, u, v, 0, 0, True, tex_lut)
+                    elif kl == STRAW and far_t:
+                        t0, t1, t2 = _tex8(tiles_far, 1, u * 0.25, v * 0.25, 0, 0, True, tex_lut)
                     elif kl == STRAW:
-                        v = (arows[7] if far_t else arows[6]) + vt
+                        t0, t1, t2 = _tex8(tiles, 2, u, v, 0, 0, True, tex_lut)
                     else:
-                        v = arows[5] + vt
-                _bilinear3(atlas, u, v, True, tx)
-                shd = _bilinear1(shadow, mx, my)
+                        t0, t1, t2 = _tex8(tiles, 1, u, v, 0, 0, True, tex_lut)
                 vr = r - vorig[0]
                 vc = c - vorig[1]
                 if 0 <= vr < vh and 0 <= vc < vw and z < 0.3:
@@ -278,20 +364,41 @@ def shade_pixels(first, jpix, ipix, S, Hh, Cl, tan_e, ground_s, far_s, cos_phi, 
                 dist = min(s_hit, 3.0 * s_max)
                 fog = 1.0 - math.exp(-dist * light[6])
                 keep = 1.0 - fog
-                for q in range(3):
-                    lq = (direct * light[8 + q] + light[5] * light[11 + q]) * keep
-                    col[q] = col[q] * tx[q] * lq + fog * light[14 + q]
-            # camera: exposure (with vignetting, white balance), shoulder, gamma LUT, noise
+                amb = light[5]
+                c0 = b0 * t0 * (direct * light[8] + amb * light[11]) * keep + fog * light[14]
+                c1 = b1 * t1 * (direct * light[9] + amb * light[12]) * keep + fog * light[15]
+                c2 = b2 * t2 * (direct * light[10] + amb * light[13]) * keep + fog * light[16]
+            lin[r, c, 0] = c0
+            lin[r, c, 1] = c1
+            lin[r, c, 2] = c2
+    return lin, cls_out, depth, mask
+
+
+@njit(cache=True, nogil=True, fastmath=FAST)
+def expose(lin, fac, lut, noise, noise_off, fx):
+    """Camera response: exposure (vignetting, white balance), highlight shoulder, gamma (LUT at
+    sqrt-spaced points), sensor noise; linear float32 (H, W, 3) -> uint8 BGR."""
+    H, W = lin.shape[0], lin.shape[1]
+    img = np.empty((H, W, 3), np.uint8)
+    n_lut = lut.size - 1
+    k = fx[0]
+    na = fx[1]
+    nb = fx[2]
+    noisy = na > 0.0 or nb > 0.0
+    o0 = noise_off[0]
+    o1 = noise_off[1]
+    for r in range(H):
+        for c in range(W):
             for q in range(3):
-                xv = col[q] * fac[r, c, q]
-                xv = xv / (1.0 + xv * fx[0])
-                if xv < 0.0:
+                xv = lin[r, c, q] * fac[r, c, q]
+                xv = xv / (1.0 + xv * k)
+                if not xv > 0.0:  # also NaN
                     xv = 0.0
                 if xv > 1.0:
                     xv = 1.0
                 yv = lut[int(math.sqrt(xv) * n_lut + 0.5)]
-                if fx[1] > 0.0 or fx[2] > 0.0:
-                    yv += noise[r + noise_off[0], c + noise_off[1], q] * (fx[1] + fx[2] * yv)
+                if noisy:
+                    yv += noise[r + o0, c + o1, q] * (na + nb * yv)
                 iv = int(yv * 255.0 + 0.5)
                 img[r, c, q] = 0 if iv < 0 else (255 if iv > 255 else iv)
-    return img, cls_out, depth, mask
+    return img

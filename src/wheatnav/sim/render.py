@@ -47,6 +47,7 @@ from wheatnav.sim.world import NEIGHBOUR_CROP, World
 S_MAX_M = 90.0  # farthest sampled ground distance; beyond it the last cell repeats to the horizon
 STEP_NEAR_M = 0.025
 STEP_FRAC = 0.011  # far sample spacing as a fraction of the distance
+SURF_MAX = 2.4  # largest linear reflectance held by the packed surface raster
 WALL_JUMP_M = 0.12  # height change that is refined to the exact cell boundary
 
 
@@ -109,6 +110,7 @@ class _CameraTables:
         ipix = np.clip(np.floor((e - self.e0) / self.de).astype(np.int64), 0, self.n_e - 1)
         self.jpix = jpix.astype(np.int32)
         self.ipix = ipix.astype(np.int32)
+        self.tan_rows = np.tan(self.e0 + self.de * np.arange(self.n_e)).astype(np.float64)
         # sample distances along each column
         hcam = cam.height_m
         emin = float(e.min())
@@ -146,14 +148,16 @@ class Renderer:
         rng = np.random.default_rng([int(scenario.seed), 0x2E4D])
         self.seed = int(scenario.seed)
         stems = scenario.crop.stem_density_per_m2
-        # Texture atlas (one cv2.remap per frame for every surface kind), 1600 texels wide:
-        # walls at 2.5 mm/texel along the wall x 160 rows over the plant height (fine, pre-filtered),
-        # stubble walls, and 4 mm/texel tiles seen from above (ears: fine, pre-filtered; soil; straw),
-        # then a constant block for sky. Factors are linear (display-space designs ** 2.2).
+        # Textures, stored as uint8 display-space factors (255 = 2.0) and turned linear through a
+        # 256-entry table in the kernel (small arrays stay in cache):
+        # walls at 2.5 mm/texel along the wall x 160 rows over the plant height, then 48 rows of
+        # stubble wall; a pre-filtered quarter-resolution wall for distant hits; 512 x 512 tiles
+        # at 4 mm/texel seen from above (ears, soil, straw) and pre-filtered 128 x 128 tiles at
+        # 16 mm/texel (ears, straw) for distant hits.
         self._tex_m = 0.0025
         self._tile_m = 0.004
-        tw = self._tex_w = 1600
-        th = self._tile_rows = 400
+        tw = 2048  # powers of two: the kernel wraps texture coordinates with a bit mask
+        tn = 512
         stems_per_px = 0.55 + 0.25 * min(1.0, stems / 600.0)  # stems seen through the stand's depth
         wall = stalk_wall_texture(rng, tw, 160, stems_per_px)
         stub = stubble_wall_texture(rng, tw, 48, 0.08 + 0.2 * scenario.stubble.density)
@@ -164,31 +168,29 @@ class Renderer:
         lum = stub.mean(axis=2, keepdims=True)
         alpha = np.clip((lum - 0.55) / 0.35, 0, 1)
         stub = alpha * stub + (1 - alpha) * ratio * (0.8 + 0.2 * lum)
-        ears = ear_top_texture(rng, (th, tw), self._tile_m, stems * 1.4)
-        soil = ground_detail_texture(rng, (th, tw), self._tile_m, "soil")
-        straw = ground_detail_texture(rng, (th, tw), self._tile_m, "straw")
+        ears = ear_top_texture(rng, (tn, tn), self._tile_m, stems * 1.4)
+        soil = ground_detail_texture(rng, (tn, tn), self._tile_m, "soil")
+        straw = ground_detail_texture(rng, (tn, tn), self._tile_m, "straw")
 
-        def wrap_blur(t, sx, sy):
-            pad = np.concatenate([t[:, -32:], t, t[:, :32]], axis=1)
-            pad = np.concatenate([pad[-32:], pad, pad[:32]], axis=0) if sy > 0 else pad
-            b = cv2.GaussianBlur(pad, (0, 0), sx, sy if sy > 0 else 0.01)
-            return b[32:-32, 32:-32] if sy > 0 else b[:, 32:-32]
+        def wrap_down(t, f, both):
+            """Pre-filter (wrapping) and shrink by f along x (and y if both)."""
+            p = 4 * f
+            pad = np.concatenate([t[:, -p:], t, t[:, :p]], axis=1)
+            if both:
+                pad = np.concatenate([pad[-p:], pad, pad[:p]], axis=0)
+            b = cv2.GaussianBlur(pad, (0, 0), 0.6 * f, 0.6 * f if both else 0.01)
+            b = b[p:-p, p:-p] if both else b[:, p:-p]
+            h, w_ = b.shape[:2]
+            return cv2.resize(b, (w_ // f, h // f if both else h), interpolation=cv2.INTER_AREA)
 
-        parts = [("wall", wall), ("wall_far", wrap_blur(wall, 4.0, 0)), ("stub", stub),
-                 ("ears", ears), ("ears_far", wrap_blur(ears, 3.0, 3.0)), ("soil", soil),
-                 ("straw", straw), ("straw_far", wrap_blur(straw, 3.0, 3.0)),
-                 ("one", np.ones((4, tw, 3), np.float32) / 1.25 ** (1 / 2.2))]
-        rows = {}
-        r0 = 0
-        for name, t in parts:
-            rows[name] = r0
-            r0 += t.shape[0]
-        self._rows = rows
-        self._arows = np.array([rows["wall"], rows["wall_far"], rows["stub"], rows["ears"], rows["ears_far"],
-                                rows["soil"], rows["straw"], rows["straw_far"], rows["one"], th], np.float64)
-        atlas = np.concatenate([t for _, t in parts], axis=0)
-        atlas = np.clip(atlas, 0, 2) ** 2.2 * 1.25  # display-space factors -> linear, brighter stems
-        self._atlas = np.ascontiguousarray(atlas, np.float32)
+        def u8(t):
+            return np.ascontiguousarray(np.clip(np.rint(t * 127.5), 0, 255).astype(np.uint8))
+
+        self._walls = u8(np.concatenate([wall, stub], axis=0)[None])
+        self._wall_far = u8(wrap_down(wall, 4, False)[None])
+        self._tiles = u8(np.stack([ears, soil, straw]))
+        self._tiles_far = u8(np.stack([wrap_down(ears, 4, True), wrap_down(straw, 4, True)]))
+        self._tex_lut = (((np.arange(256) / 127.5) ** 2.2) * 1.25).astype(np.float32)
         # distant tree line: elevation tangent per world azimuth bin (4096 bins)
         if scenario.field.treeline:
             n = 4096
@@ -215,6 +217,12 @@ class Renderer:
         self._lut = (((np.arange(n + 1) / n) ** 2) ** (1 / 2.2)).astype(np.float64)
         self._no_vmask = np.zeros((0, 0), np.uint8)
         # shadow raster (1 = lit, 0 = in crop shadow), updated where the world changes
+        # packed surface raster for the kernel: colour (uint8, gamma-encoded linear reflectance)
+        # and lit fraction, one cache line per cell instead of three float rasters
+        self._surf = np.empty(world.height.shape + (4,), np.uint8)
+        self._surf[..., 3] = 255
+        self._surf_lut = ((np.arange(256) / 255.0) ** 2.2 * SURF_MAX).astype(np.float32)
+        self._encode_colour((0, world.geometry.rows, 0, world.geometry.cols))
         self._shadow = np.ones(world.height.shape, np.float32)
         self._hmax = float(world.height.max()) if world.height.size else 0.0
         self._seen_changes = 0
@@ -259,7 +267,15 @@ class Renderer:
             sh = blk[pad + oy:pad + oy + hh, pad + ox:pad + ox + ww]
             np.maximum(over, sh - np.float32(t * c * tan_el), out=over)
         shade = np.clip((over - base) * np.float32(20.0), 0.0, 1.0)
-        self._shadow[r0:r1, c0:c1] = 1.0 - cv2.GaussianBlur(shade, (0, 0), 1.0)
+        lit = 1.0 - cv2.GaussianBlur(shade, (0, 0), 1.0)
+        self._shadow[r0:r1, c0:c1] = lit
+        self._surf[r0:r1, c0:c1, 3] = np.clip(lit * 255.0 + 0.5, 0, 255).astype(np.uint8)
+
+    def _encode_colour(self, rect) -> None:
+        r0, r1, c0, c1 = rect
+        col = self.world.colour[r0:r1, c0:c1]
+        enc = np.clip(col * np.float32(1.0 / SURF_MAX), 0, 1) ** np.float32(1 / 2.2)
+        self._surf[r0:r1, c0:c1, :3] = np.clip(enc * 255.0 + 0.5, 0, 255).astype(np.uint8)
 
     def _sync_world(self) -> None:
         ch = self.world.changes
@@ -269,6 +285,7 @@ class Renderer:
             r1 = max(r[1] for r in new)
             c0 = min(r[2] for r in new)
             c1 = max(r[3] for r in new)
+            self._encode_colour((r0, r1, c0, c1))
             self._shadow_update((r0, r1, c0, c1))
             self._seen_changes = len(ch)
 
@@ -311,7 +328,7 @@ class Renderer:
         head = float(pose.heading_rad)
         S, Hh, Cl, first = K.trace_profiles(T.s, T.phi_cols, head, cx, cy, hc, w.height, w.cls,
                                             float(geo.x0_m), float(geo.y0_m), float(geo.cell_m),
-                                            float(T.e0), float(1.0 / T.de), int(T.n_e), STEP_FRAC)
+                                            T.tan_rows, int(T.n_e), STEP_FRAC)
         vmask, vorig = self._vehicle_shadow(cam, pose, T) if vehicle_shadow else (None, None)
         if vmask is None:
             vmask, vorig = self._no_vmask, np.zeros(2, np.int64)
@@ -320,13 +337,15 @@ class Renderer:
         noff = rng.integers(0, 64, 2).astype(np.int64)
         sky = self._sky_image(T)
         fac = self._exposure(T)
-        img, cls, depth, mask = K.shade_pixels(
+        lin, cls, depth, mask = K.shade_pixels(
             first, T.jpix, T.ipix, S, Hh, Cl, T.tan_e, T.ground_s, T.far_s, T.cos_phi, T.sin_phi, T.phi,
-            np.array([cx, cy, hc, head]), w.cls, w.colour, self._shadow,
-            np.array([geo.x0_m, geo.y0_m, geo.cell_m]), self._atlas, self._arows,
+            np.array([cx, cy, hc, head]), w.cls, self._surf, self._surf_lut,
+            np.array([geo.x0_m, geo.y0_m, geo.cell_m]), self._walls, self._wall_far, self._tiles,
+            self._tiles_far, self._tex_lut,
             np.array([self._tex_m, self._tile_m, T.focal_px * self._tex_m * 2.5]), self._light,
             sky, T._tree, self._trees if self._trees is not None else np.zeros(0, np.float32),
-            vmask, vorig, fac, self._lut, self._noise_tile(T), noff, self._fx)
+            vmask, vorig)
+        img = K.expose(lin, fac, self._lut, self._noise_tile(T), noff, self._fx)
         if e.exposure_time_ms > 0 and speed_mps > 0:
             # forward motion: image flow of the ground at the image centre, pixels per exposure
             d = max(cam.height_m / math.tan(math.radians(max(cam.pitch_deg, 5.0))), 0.5)
