@@ -95,3 +95,9 @@ def test_self_intersecting_boundary_rejected(tmp_path):
         load_boundary(p)
     with pytest.raises(BoundaryError):
         load_boundary(tmp_path / "missing.geojson")
+
+
+def test_fit_corners_marked_out_of_order():
+    c = _rect(angle_deg=20.0).corners()[[0, 2, 1, 3]]  # a bow-tie order
+    f = fit_rectangle(c)
+    assert (f.length_m, f.width_m) == pytest.approx((40.0, 25.0), abs=1e-9)

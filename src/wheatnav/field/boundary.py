@@ -83,6 +83,10 @@ def fit_rectangle(points_xy, ordered_corners: bool | None = None) -> Rectangle:
     if ordered_corners is None:
         ordered_corners = len(pts) == 4
     if ordered_corners:
+        # Walking order is expected; sorting by angle about the centroid also accepts
+        # corners marked in any order (a rectangle's corners are convex).
+        c = pts.mean(axis=0)
+        pts = pts[np.argsort(np.arctan2(pts[:, 1] - c[1], pts[:, 0] - c[0]))]
         sides = np.roll(pts, -1, axis=0) - pts
         ang = np.arctan2(sides[:, 1], sides[:, 0])
         # Fold to modulo 90 degrees, average on the circle (x4 trick).
