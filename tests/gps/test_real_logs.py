@@ -77,3 +77,20 @@ def test_android_gnsslogger_file():
     assert len(fixes) == 48 and stats.rejected_total == 0
     assert fixes[0].time.isoformat() == "2023-11-07T23:42:57+00:00"
     assert abs(fixes[0].lat_deg - (37 + 25.590397 / 60)) < 1e-9
+
+
+def test_checksum_counts_agree_with_catalog():
+    """NMEA_CATALOG.tsv counts bad and missing checksums per file; we agree on most files.
+
+    Known, explained differences: binary logs (we count resynced junk, not bad NMEA), and
+    lines like st-teseo-liv4f's ``$$GNGSA...`` that we read as a valid sentence after a
+    stray ``$``.
+    """
+    _require_data()
+    import csv
+
+    agree, rows = 0, list(csv.DictReader(open(DATA / "gpsd" / "NMEA_CATALOG.tsv"), delimiter="\t"))
+    for r in rows:
+        _, st = read_nmea_bytes((GPSD / r["file"]).read_bytes())
+        agree += st.rejected["checksum"] == int(r["bad_checksum"]) and st.no_checksum == int(r["no_checksum"])
+    assert len(rows) == 132 and agree >= 105, agree
