@@ -207,7 +207,8 @@ class World:
         cut_cls[tuft] = STUBBLE
         straw = np.asarray(ap.straw_bgr, np.float32)
         stub_col = straw * 0.92 * (1.0 + 0.15 * (rng.random((R, C, 1), dtype=np.float32) - 0.5))
-        cut_col = np.where(tuft[..., None], stub_col, cut_col * 0.97)
+        cut_col *= np.float32(0.97)
+        cut_col[tuft] = stub_col[tuft]
         # lying straw: strokes in windrows parallel to the nearest field edge + scattered + heaps
         straw_mask = np.zeros((R, C), np.float32)
         cover = st.straw_cover
@@ -228,12 +229,14 @@ class World:
             hx = rng.uniform(1.0, max(1.1, L - 1.0))
             hy = rng.uniform(1.0, max(1.1, W - 1.0))
             hr = rng.uniform(0.3, 0.6)
-            d = np.hypot(X - hx, Y - hy) / hr * (1 + 0.25 * (fine + 0.5))
-            heap_h = np.maximum(heap_h, np.where(d < 1, rng.uniform(0.2, 0.4) * np.sqrt(np.clip(1 - d * d, 0, 1)), 0))
+            top = rng.uniform(0.2, 0.4)
+            sl = _bbox_slices(geo, hx - 1.4 * hr, hx + 1.4 * hr, hy - 1.4 * hr, hy + 1.4 * hr)
+            d = np.hypot(X[sl] - hx, Y[sl] - hy) / hr * (1 + 0.25 * (fine[sl] + 0.5))
+            heap_h[sl] = np.maximum(heap_h[sl], np.where(d < 1, top * np.sqrt(np.clip(1 - d * d, 0, 1)), 0))
         straw_mask = np.maximum(straw_mask, (heap_h > 0).astype(np.float32))
         smask = (straw_mask > 0.3) & infield
         straw_lum = 0.85 + 0.3 * straw_mask[..., None] * (0.8 + 0.4 * rng.random((R, C, 1), dtype=np.float32))
-        cut_col = np.where(smask[..., None], straw * straw_lum, cut_col)
+        cut_col[smask] = straw[None, :] * straw_lum[smask]
         cut_h = np.where(smask, np.maximum(cut_h * 0.5, 0.01 + 0.03 * straw_mask), cut_h)
         cut_h = np.maximum(cut_h, heap_h).astype(np.float32)
         cut_cls[smask] = STRAW
@@ -253,8 +256,10 @@ class World:
                 else:
                     px, py = rng.choice([rng.uniform(0, 1.5), L - rng.uniform(0, 1.5)]), rng.uniform(0, W)
             pr = w.radius_m * rng.uniform(0.6, 1.4)
-            d = np.hypot(X - px, Y - py) / pr + 0.35 * (value_noise(rng, (R, C), 30 * cm) - 0.5)
-            weed |= infield & (d < 1.0) & (rng.random((R, C)) < 0.75)
+            sl = _bbox_slices(geo, px - 1.3 * pr, px + 1.3 * pr, py - 1.3 * pr, py + 1.3 * pr)
+            shp = X[sl].shape
+            d = np.hypot(X[sl] - px, Y[sl] - py) / pr + 0.35 * (value_noise(rng, shp, 30 * cm) - 0.5)
+            weed[sl] |= infield[sl] & (d < 1.0) & (rng.random(shp) < 0.75)
         unripe = np.zeros((R, C), bool)
         if cr_.unripe_patch:
             cx0, cy0 = corners[int(rng.integers(0, 4))]
@@ -282,7 +287,7 @@ class World:
                 nb_bare |= region
         if nb_bare.any():
             furrow = 0.85 + 0.12 * np.sin(X * 2 * math.pi / 0.3 + 2 * tex)
-            colour = np.where(nb_bare[..., None], colour * (furrow[..., None] * 0.9), colour)
+            colour[nb_bare] = (colour * (furrow[..., None] * 0.9))[nb_bare]
         # ragged neighbour edge facing the gap
         nb_edge = d_out - g
         nb_crop &= nb_edge > rag
@@ -293,26 +298,26 @@ class World:
         # --- assemble current state
         self.crop_mask0 = crop_here & ~weed & ~unripe
         height = np.where(nb_stub, cut_h, height)
-        colour = np.where(nb_stub[..., None], cut_col, colour)
+        colour[nb_stub] = (cut_col)[nb_stub]
         klass = np.where(nb_stub, cut_cls, klass)
         height = np.where(gap_weed, np.clip(weed_h * 0.25, 0.03, 0.15), height)
         klass = np.where(gap_weed, WEED, klass)
-        colour = np.where(gap_weed[..., None], weed_col * 0.9, colour)
+        colour[gap_weed] = (weed_col * 0.9)[gap_weed]
         # inside the field before harvest: soil under a sparse ragged edge, else crop/weed/unripe
         height = np.where(infield, 0.0, height)
         height = np.where(self.crop_mask0, crop_h, height)
         klass = np.where(self.crop_mask0, CROP, klass)
-        colour = np.where(self.crop_mask0[..., None], crop_col, colour)
+        colour[self.crop_mask0] = crop_col[self.crop_mask0]
         height = np.where(weed, weed_h, height)
         klass = np.where(weed, WEED, klass)
-        colour = np.where(weed[..., None], weed_col, colour)
+        colour[weed] = (weed_col)[weed]
         unr_col = np.asarray(ap.unripe_bgr, np.float32)[None, None, :] * (1.0 + 0.1 * tint[..., None])
         height = np.where(unripe, crop_h * 0.93, height)
         klass = np.where(unripe, UNRIPE, klass)
-        colour = np.where(unripe[..., None], unr_col, colour)
+        colour[unripe] = (unr_col)[unripe]
         height = np.where(nb_crop, nb_h, height)
         klass = np.where(nb_crop, NEIGHBOUR_CROP, klass)
-        colour = np.where(nb_crop[..., None], nb_col, colour)
+        colour[nb_crop] = (nb_col)[nb_crop]
 
         self.height = np.ascontiguousarray(height, np.float32)
         self.cls = np.ascontiguousarray(klass, np.uint8)
@@ -398,6 +403,16 @@ class World:
             self.changes.append((r0, r1, c0, c1))
         a = c * c
         return CutResult(float(new_ripe.sum()) * a, float(recut.sum()) * a)
+
+
+def _bbox_slices(geo: GridGeometry, x0: float, x1: float, y0: float, y1: float):
+    """Row/column slices of the cells overlapping the box (clipped to the grid)."""
+    c = geo.cell_m
+    r0 = max(0, int((y0 - geo.y0_m) / c))
+    r1 = min(geo.rows, int((y1 - geo.y0_m) / c) + 1)
+    c0 = max(0, int((x0 - geo.x0_m) / c))
+    c1 = min(geo.cols, int((x1 - geo.x0_m) / c) + 1)
+    return slice(r0, max(r0, r1)), slice(c0, max(c0, c1))
 
 
 def _straw_strokes(rng, region: np.ndarray, near_x: np.ndarray, c: float, cover: float) -> np.ndarray:
