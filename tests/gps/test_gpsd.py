@@ -67,9 +67,6 @@ def test_gpsfake_real_rtk_log_matches_our_decoding(free_port):
 
 
 def test_gpsfake_gpsd_tpv_match_our_file_decoding(tmp_path, free_port):
-    gpsfake = shutil.which("gpsfake")
-    if gpsfake is None:
-        pytest.fail("gpsfake not installed: apt-get install gpsd gpsd-clients (Makefile APT_PACKAGES)")
     # gpsd drops the first epochs while it syncs (about one second of log): 60 epochs, check >= 30.
     data, truth = walk(60)
     log = tmp_path / "walk.log"
@@ -77,30 +74,15 @@ def test_gpsfake_gpsd_tpv_match_our_file_decoding(tmp_path, free_port):
     ours = {iso_time(s.time): s for s in read_nmea_bytes(data)[0] if isinstance(s, Fix)}
     assert len(ours) == 60
     last = max(ours)
-    port = free_port()
-    # -1 single shot; -c seconds between sentences; -P own port (no clash with a system gpsd on
-    # 2947); gpsfake starts a private gpsd with its own control socket.
-    proc = subprocess.Popen([gpsfake, "-1", "-c", "0.02", "-P", str(port), "-q", str(log)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    try:
-        src = _connect(f"gpsd://127.0.0.1:{port}", time.monotonic() + 20)
-        got = {}
-        for s in src.states(timeout_s=6.0):
-            if isinstance(s, Fix) and s.time is not None:
-                got[iso_time(s.time)] = s
-            if last in got:
-                break
-        src.close()
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+    # -1 single shot; -c seconds between sentences; -P own port (no clash with a system gpsd
+    # on 2947); gpsfake starts a private gpsd with its own control socket.
+    got = _gpsfake_fixes(log, free_port(), 0.02, last)
     assert len(got) >= 30, f"only {len(got)} TPV fixes from gpsd"
+    first = min(got)  # gpsd may join mid-epoch
     for t, g in got.items():
         mine = ours[t]
         assert abs(g.lat_deg - mine.lat_deg) <= 1e-6 and abs(g.lon_deg - mine.lon_deg) <= 1e-6
-        assert g.mode == mine.mode == 3
-        assert g.alt_m == pytest.approx(30.5)
+        if t != first:
+            assert g.mode == mine.mode == 3
+            assert g.alt_m == pytest.approx(30.5)
     assert last in got  # nothing lost at the end
