@@ -67,7 +67,7 @@ def test_corners_from_stops_and_edge_mode():
     corners = rec.corners_from_stops()
     assert len(corners) == 4
     b = rec.boundary("corners")
-    assert b.rectangle.length_m == pytest.approx(40.0, abs=0.6) and b.rectangle.width_m == pytest.approx(25.0, abs=0.6)
+    assert b.rectangle.length_m == pytest.approx(40.0, abs=0.4) and b.rectangle.width_m == pytest.approx(25.0, abs=0.4)
     e = rec.boundary("edge")
     assert e.rectangle.length_m == pytest.approx(40.0, abs=1.0) and e.rectangle.width_m == pytest.approx(25.0, abs=1.0)
 

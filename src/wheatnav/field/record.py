@@ -117,6 +117,11 @@ class BoundaryRecorder:
                 j += 1
             if f[j][0] - f[i][0] >= self.stop_s:
                 seg = np.asarray([(x, y) for _, x, y in f[i : j + 1]])
+                # The first and last fixes of a stop are still arriving / already leaving:
+                # drop a fifth at each end so the walk does not pull the corner inwards.
+                k = len(seg) // 5
+                if k:
+                    seg = seg[k:-k]
                 m = seg.mean(axis=0)
                 spread = float(np.sqrt(np.mean(np.sum((seg - m) ** 2, axis=1))))
                 out.append(Corner(float(m[0]), float(m[1]), len(seg), spread))

@@ -29,26 +29,31 @@ def summary(boundary: Boundary) -> str:
 
 def ascii_plot(boundary: Boundary, cols: int = 48, rows: int = 20) -> str:
     """The outline as characters ('#' edge, '.' inside), north up."""
-    poly = boundary.polygon
-    x0, y0, x1, y1 = poly.bounds
-    span = max(x1 - x0, (y1 - y0) * 2 * cols / rows / 2, 1e-6)
-    sx = (cols - 1) / span
-    sy = sx / 2.0  # characters are about twice as tall as wide
-    h = max(2, min(rows, int((y1 - y0) * sy) + 1))
-    grid = [[" "] * cols for _ in range(h)]
     import shapely
 
+    poly = boundary.polygon
+    x0, y0, x1, y1 = poly.bounds
+    w, h_m = max(x1 - x0, 1e-6), max(y1 - y0, 1e-6)
+    # Characters are about twice as tall as wide.
+    scale = min((cols - 1) / w, 2 * (rows - 1) / h_m)
+    ncols = max(2, int(round(w * scale)) + 1)
+    nrows = max(2, int(round(h_m * scale / 2)) + 1)
     ring = poly.exterior
-    cell = 1.0 / sx
-    for r in range(h):
-        for c in range(cols):
-            x = x0 + c / sx
-            y = y1 - r / sy
-            if shapely.distance(ring, shapely.Point(x, y)) < cell * 0.75:
-                grid[r][c] = "#"
+    tol = 0.6 / scale  # about half a character cell
+    out = []
+    for r in range(nrows):
+        y = y1 - r * h_m / (nrows - 1)
+        line = []
+        for c in range(ncols):
+            x = x0 + c * w / (ncols - 1)
+            if shapely.distance(ring, shapely.Point(x, y)) < tol:
+                line.append("#")
             elif shapely.contains_xy(poly, x, y):
-                grid[r][c] = "."
-    return "\n".join("".join(row).rstrip() for row in grid)
+                line.append(".")
+            else:
+                line.append(" ")
+        out.append("".join(line).rstrip())
+    return "\n".join(out)
 
 
 def render_png(boundary: Boundary, size_px: int = 800, track_xy=None) -> np.ndarray:
@@ -56,15 +61,17 @@ def render_png(boundary: Boundary, size_px: int = 800, track_xy=None) -> np.ndar
     xy = np.asarray(boundary.polygon.exterior.coords)
     pts = xy if track_xy is None else np.vstack([xy, np.asarray(track_xy, float)])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
-    span = float(max(hi - lo)) or 1.0
+    span = float(np.max(hi - lo)) or 1.0
     margin = 40
     scale = (size_px - 2 * margin) / span
     img = np.full((size_px, size_px, 3), 255, np.uint8)
+    # Centre the drawing in the square image.
+    off = (size_px - 2 * margin - (hi - lo) * scale) / 2
 
     def px(p):
         p = np.asarray(p, float)
-        return np.column_stack([margin + (p[:, 0] - lo[0]) * scale,
-                                size_px - margin - (p[:, 1] - lo[1]) * scale]).round().astype(np.int32)
+        return np.column_stack([margin + off[0] + (p[:, 0] - lo[0]) * scale,
+                                size_px - margin - off[1] - (p[:, 1] - lo[1]) * scale]).round().astype(np.int32)
 
     poly_px = px(xy)
     overlay = img.copy()
@@ -77,7 +84,9 @@ def render_png(boundary: Boundary, size_px: int = 800, track_xy=None) -> np.ndar
         cv2.circle(img, tuple(int(v) for v in p), 5, (0, 0, 200), -1)
         cv2.putText(img, str(i + 1), (int(p[0]) + 6, int(p[1]) - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1)
     # Scale bar: a round number of metres near a quarter of the image.
-    bar_m = 10 ** math.floor(math.log10(span / 4)) if span > 0 else 1
+    target = span / 4
+    k = 10 ** math.floor(math.log10(target))
+    bar_m = max(m * k for m in (1, 2, 5) if m * k <= target)
     cv2.line(img, (margin, size_px - 15), (int(margin + bar_m * scale), size_px - 15), (0, 0, 0), 2)
     cv2.putText(img, f"{bar_m:g} m   area {boundary.area_m2:.0f} m2", (margin, size_px - 22),
                 cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1)
