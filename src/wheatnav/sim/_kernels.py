@@ -17,7 +17,7 @@ from numba import njit
 WALL_JUMP_M = 0.12
 # fast-math without the no-NaN/no-inf assumptions (the kernels compare against inf)
 FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
-SKY, STRAW, BACKGROUND, CROP, NEIGHBOUR_CROP = 0, 3, 8, 6, 7
+SKY, STUBBLE, STRAW, WEED, UNRIPE, CROP, NEIGHBOUR_CROP, BACKGROUND = 0, 2, 3, 4, 5, 6, 7, 8
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -332,12 +332,16 @@ def shade_pixels(first, jpix, ipix, S, Hh, Cl, tan_e, ground_s, far_s, cos_phi, 
                     u = (x + y) * inv_tex
                     vn = 1.0 - z / max(h_at, 0.03)
                     vn = min(max(vn, 0.0), 1.0)
-                    if tall and far_t:
+                    plant = tall or kl == WEED or kl == UNRIPE
+                    if plant and far_t:
                         t0, t1, t2 = _tex8(wall_far, 0, u * 0.25, vn * 159.0, 0, 160, False, tex_lut)
-                    elif tall:
+                    elif plant:
                         t0, t1, t2 = _tex8(walls, 0, u, vn * 159.0, 0, 160, False, tex_lut)
-                    else:
+                    elif kl == STUBBLE:
                         t0, t1, t2 = _tex8(walls, 0, u, 160.0 + vn * 47.0, 160, 48, False, tex_lut)
+                    else:  # straw heap, bund: soil-like side
+                        t0, t1, t2 = _tex8(tiles, 2 if kl == STRAW else 1, (x + y) * inv_tile, z * inv_tile,
+                                           0, 0, True, tex_lut)
                 else:
                     u = x * inv_tile
                     v = y * inv_tile
@@ -355,10 +359,15 @@ def shade_pixels(first, jpix, ipix, S, Hh, Cl, tan_e, ground_s, far_s, cos_phi, 
                 vc = c - vorig[1]
                 if 0 <= vr < vh and 0 <= vc < vw and z < 0.3:
                     shd *= 1.0 - 0.85 * (vmask[vr, vc] / 255.0)
-                if wall:
+                if wall and tall:
                     facing = -(dx * light[3] + dy * light[4])
                     facing = min(max(facing, 0.0), 1.0)
                     direct = (light[1] + light[2] * facing) * min(shd + 0.6, 1.0)
+                elif wall:
+                    # low, thin things (stubble, grass) are lit nearly like the ground around them
+                    facing = -(dx * light[3] + dy * light[4])
+                    facing = min(max(facing, 0.0), 1.0)
+                    direct = (0.75 * light[0] + 0.4 * light[2] * facing) * shd
                 else:
                     direct = light[0] * shd
                 dist = min(s_hit, 3.0 * s_max)

@@ -161,13 +161,13 @@ class Renderer:
         stems_per_px = 0.55 + 0.25 * min(1.0, stems / 600.0)  # stems seen through the stand's depth
         wall = stalk_wall_texture(rng, tw, 160, stems_per_px)
         stub = stubble_wall_texture(rng, tw, 48, 0.08 + 0.2 * scenario.stubble.density)
-        # stubble is sparse: between its stems the soil behind shows, so the dark gaps of the
-        # texture take the soil colour (relative to the straw colour of the tuft's cell)
+        # stubble is sparse: a tuft's cell has the ground's colour, so the stems get the straw
+        # colour relative to the soil, and between them the ground shows (slightly shaded)
         ap = world.appearance
-        ratio = (np.asarray(ap.soil_bgr, np.float32) / np.maximum(np.asarray(ap.straw_bgr, np.float32), 1e-3))
+        ratio = np.asarray(ap.straw_bgr, np.float32) / np.maximum(np.asarray(ap.soil_bgr, np.float32), 1e-3)
         lum = stub.mean(axis=2, keepdims=True)
         alpha = np.clip((lum - 0.55) / 0.35, 0, 1)
-        stub = alpha * stub + (1 - alpha) * ratio * (0.8 + 0.2 * lum)
+        stub = alpha * ratio * (0.75 + 0.35 * lum) + (1 - alpha) * 0.85
         ears = ear_top_texture(rng, (tn, tn), self._tile_m, stems * 1.4)
         soil = ground_detail_texture(rng, (tn, tn), self._tile_m, "soil")
         straw = ground_detail_texture(rng, (tn, tn), self._tile_m, "straw")

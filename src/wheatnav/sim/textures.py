@@ -161,11 +161,11 @@ def ground_detail_texture(rng: np.random.Generator, shape: tuple[int, int], texe
     if kind == "soil":
         g = 1.0 + 0.10 * (value_noise(rng, (H, W), 1.2) - 0.5) + 0.12 * (value_noise(rng, (H, W), 4) - 0.5)
         g = g.astype(np.float32)
-        n = int(H * W * texel_m**2 * 250)
+        n = int(H * W * texel_m**2 * 120)
         for _ in range(n):
             x, y = rng.integers(0, W), rng.integers(0, H)
             r = int(rng.integers(1, 4))
-            c = float(rng.uniform(0.85, 1.12))
+            c = float(rng.uniform(0.9, 1.08))
             cv2.circle(g, (int(x), int(y)), r, c, -1, cv2.LINE_AA)
             cv2.circle(g, (int(x) + 1, int(y) + 1), r, c * 0.8, 1, cv2.LINE_AA)
         return np.repeat(g[..., None], 3, axis=2)

@@ -206,9 +206,9 @@ class World:
         cut_h = np.where(tuft, tuft_h, 0.0).astype(np.float32)
         cut_cls[tuft] = STUBBLE
         straw = np.asarray(ap.straw_bgr, np.float32)
-        stub_col = straw * 0.92 * (1.0 + 0.15 * (rng.random((R, C, 1), dtype=np.float32) - 0.5))
         cut_col *= np.float32(0.97)
-        cut_col[tuft] = stub_col[tuft]
+        # a tuft's cell keeps the ground's colour: its top is the ground seen between the cut
+        # stems, and the renderer draws the pale stems on the tuft's sides
         # lying straw: strokes in windrows parallel to the nearest field edge + scattered + heaps
         straw_mask = np.zeros((R, C), np.float32)
         cover = st.straw_cover
