@@ -207,3 +207,39 @@ def test_colour_mask_separates_wheat_from_soil_and_green():
     seen = []
     stages.colour_mask(hsv, ColourParams(), debug=lambda n, im: seen.append(n))
     assert seen == ["hue_wedge", "colour_candidates", "colour_mask"]
+
+
+def test_second_direction_adds_bright_saturated_crop():
+    # shaded wheat (dark, saturated), sunlit wheat (bright, saturated), pale soil
+    img = np.zeros((30, 90, 3), np.uint8)
+    img[:, :30] = (40, 70, 90)      # S 0.56, V 0.35
+    img[:, 30:60] = (90, 190, 235)  # S 0.62, V 0.92
+    img[:, 60:] = (110, 140, 170)   # S 0.35, V 0.67
+    hsv = cv2.cvtColor(img, cv2.COLOR_BGR2HSV_FULL)
+    one = ColourParams(adaptive=False, second_direction=False)
+    both = ColourParams(adaptive=False, second_direction=True, second_direction_deg=0.0, second_threshold=0.45)
+    m1, _ = stages.colour_mask(hsv, one)
+    m2, _ = stages.colour_mask(hsv, both)
+    assert (m1[:, :30] == 255).all() and (m1[:, 30:] == 0).all()     # S - V > 0: only the shaded
+    assert (m2[:, :60] == 255).all() and (m2[:, 60:] == 0).all()     # + S > 0.45: the sunlit too
+
+
+def test_vertical_texture_vertical_vs_horizontal_stripes():
+    v = np.zeros((40, 40), np.uint8)
+    v[:, ::4] = 200                    # vertical stripes
+    h = v.T.copy()                     # horizontal stripes
+    p = ColourParams(texture_ratio=2.0, texture_min=4.0, texture_length_px=9)
+    assert (stages.vertical_texture(v, p)[5:-5, 5:-5] == 255).mean() > 0.9
+    assert (stages.vertical_texture(h, p) == 0).all()
+    assert (stages.vertical_texture(np.full((40, 40), 90, np.uint8), p) == 0).all()
+
+
+def test_bridging_gaps_along_a_stalk():
+    m = np.zeros((60, 5), np.uint8)
+    m[5:55, 2] = 255
+    m[20, 2] = m[35, 2] = 0                       # two one-pixel breaks (noise)
+    limits = np.full(60, 21)
+    assert (stages.banded_vertical_lines(m, limits, 0.0, gap_px=0) > 0).sum() == 0
+    out = stages.banded_vertical_lines(m, limits, 0.0, gap_px=1)
+    assert (out > 0).sum() == 48                   # the stalk, without inventing the gaps
+    assert (out[20, 2] == 0) and (out[35, 2] == 0)

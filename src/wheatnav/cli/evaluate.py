@@ -13,7 +13,13 @@ from wheatnav.vision.profile import load_profile
 def register(sub) -> None:
     p = sub.add_parser("evaluate", help="score the vision pipeline on labelled datasets (wheatnav render output)",
                        description=(__doc__ or "").strip())
-    p.add_argument("datasets", nargs="+", metavar="DATASET_DIR", help="folders of <stem>.png + <stem>_mask.png")
+    p.add_argument("datasets", nargs="*", metavar="DATASET_DIR", help="folders of <stem>.png + <stem>_mask.png")
+    p.add_argument("--make-set", metavar="DIR", default=None,
+                   help="first render the vision evaluation set into DIR (times 09:00-16:00 and the "
+                        "condition presets, frames along the crop edge with end-of-field labels), then score it")
+    p.add_argument("--seed", type=int, default=0, help="seed of --make-set")
+    p.add_argument("--worlds", type=int, default=2, help="--make-set: fields per condition (default 2)")
+    p.add_argument("--frames-per-world", type=int, default=8, help="--make-set: frames per field (default 8)")
     p.add_argument("--profile", default=None, help="vision profile TOML (default: embedded default)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--frames", action="store_true", help="also print one line per frame (IoU per method)")
@@ -27,6 +33,17 @@ def register(sub) -> None:
 
 def run(args) -> int:
     prof = load_profile(args.profile)
+    if args.make_set:
+        from wheatnav.vision.evalset import make_eval_set
+
+        if args.worlds < 1 or args.frames_per_world < 1:
+            raise ValueError("--worlds and --frames-per-world must be >= 1")
+        n = make_eval_set(args.make_set, args.seed, args.frames_per_world, args.worlds,
+                          log=lambda m: print(m, file=sys.stderr))
+        print(f"wrote {n} frames to {args.make_set}", file=sys.stderr)
+        args.datasets = [args.make_set, *args.datasets]
+    if not args.datasets:
+        raise ValueError("give DATASET_DIR(s) or --make-set DIR")
 
     def err(path, exc):
         msg = str(exc) if str(path) in str(exc) else f"{path}: {exc}"

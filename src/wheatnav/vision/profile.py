@@ -49,6 +49,12 @@ class ColourParams:
         [0, 1] (a single Gaussian mode gives 0.64).
     threshold_bands : int
         Horizontal image bands with their own per-frame threshold, [1, 8].
+    second_direction, second_direction_deg, second_threshold : bool, float, float
+        A second crop-versus-soil score ``cos(a)*S + sin(a)*V`` (a in degrees, [-180, 180];
+        default 0 = saturation alone) with its own default threshold, adapted per frame the
+        same way; its crop class is added to the first's. Shaded wheat is darker than the
+        soil, sunlit wheat brighter: the union covers both, the stalk and stand stages reject
+        what else it lets in.
     blur_px : int
         Box blur of the working HSV image before the tests (working pixels, odd; 0 = off).
     median_px : int
@@ -73,9 +79,12 @@ class ColourParams:
     score_weight_v: float = -1.0
     soil_threshold: float = 0.0
     adaptive: bool = True
-    adaptive_range: float = 0.5
+    adaptive_range: float = 0.3
     min_separability: float = 0.7
     threshold_bands: int = 2
+    second_direction: bool = True
+    second_direction_deg: float = 0.0
+    second_threshold: float = 0.45
     texture_ratio: float = 0.0
     median_px: int = 0
     blur_px: int = 0
@@ -198,6 +207,9 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
         "adaptive_range": (float, 0.0, 4.0, "score"),
         "min_separability": (float, 0.0, 1.0, ""),
         "threshold_bands": (int, 1, 8, ""),
+        "second_direction": (bool, None, None, ""),
+        "second_direction_deg": (float, -180.0, 180.0, "deg"),
+        "second_threshold": (float, -4.0, 4.0, "score"),
         "texture_ratio": (float, 0.0, 20.0, ""),
         "median_px": (int, 0, 9, "px"),
         "blur_px": (int, 0, 9, "px"),

@@ -9,6 +9,7 @@ converted here.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from functools import lru_cache
 
 import cv2
@@ -278,6 +279,25 @@ def vertical_texture(gray: np.ndarray, params: ColourParams) -> np.ndarray:
     return cv2.compare(bx, ref, cv2.CMP_GT)
 
 
+def _banded_threshold(s, v, cand, params, vs):
+    score = _score(s, v, params, vs)
+    lo, hi = score_range(params)
+    rows = score.shape[0]
+    nb = max(1, min(int(params.threshold_bands), rows // 8 or 1))
+    edges = np.linspace(0, rows, nb + 1).round().astype(int)
+    out = np.empty_like(score)
+    ts = []
+    # one threshold per horizontal band: far rows are hazier (paler) than near ones, and
+    # each band adapts to its own crop/soil contrast
+    for r0, r1 in zip(edges[:-1], edges[1:], strict=True):
+        t = soil_threshold(score[r0:r1], cand[r0:r1], params)
+        ts.append(t)
+        code = (t - lo) / (hi - lo) * 255.0
+        # integer score codes above the threshold code
+        out[r0:r1] = cv2.threshold(score[r0:r1], math.floor(code), 255, cv2.THRESH_BINARY)[1]
+    return out, ts
+
+
 def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None) -> tuple[np.ndarray, float]:
     """The three cut planes and the crop-versus-soil threshold: 255 = ripe-crop coloured.
 
@@ -298,21 +318,15 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None) -> tuple[np.n
     vs = exposure_scale(v, params)
     wedge = cv2.LUT(h, hue_wedge_lut(params))
     cand = cv2.bitwise_and(wedge, _plane(s, v, params, vs))
-    score = _score(s, v, params, vs)
-    lo, hi = score_range(params)
-    rows = score.shape[0]
-    nb = max(1, min(int(params.threshold_bands), rows // 8 or 1))
-    edges = np.linspace(0, rows, nb + 1).round().astype(int)
-    out = np.empty_like(score)
-    ts = []
-    # one threshold per horizontal band: far rows are hazier (paler) than near ones, and
-    # each band adapts to its own crop/soil contrast
-    for r0, r1 in zip(edges[:-1], edges[1:], strict=True):
-        t = soil_threshold(score[r0:r1], cand[r0:r1], params)
-        ts.append(t)
-        code = (t - lo) / (hi - lo) * 255.0
-        # integer score codes above the threshold code
-        out[r0:r1] = cv2.threshold(score[r0:r1], math.floor(code), 255, cv2.THRESH_BINARY)[1]
+    out, ts = _banded_threshold(s, v, cand, params, vs)
+    if params.second_direction:
+        # a second crop-versus-soil direction, ORed: sunlit wheat is brighter than the soil,
+        # shaded wheat darker; the stalk and stand stages reject what the union lets in
+        a = math.radians(params.second_direction_deg)
+        p2 = replace(params, score_weight_s=math.cos(a), score_weight_v=math.sin(a),
+                     soil_threshold=params.second_threshold)
+        out2, _ = _banded_threshold(s, v, cand, p2, vs)
+        out = cv2.bitwise_or(out, out2)
     if params.texture_ratio > 0:
         # Standing stalks are a vertical texture: strong horizontal gradients that persist
         # down the column, weak vertical ones. Where the colour contrast to the soil fails
