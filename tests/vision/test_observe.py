@@ -135,3 +135,15 @@ def test_fit_edge_angle():
 
 def test_default_profile_is_the_embedded_one():
     assert load_profile(None) == load_profile("default")
+
+
+def test_end_of_field_without_edge_when_only_a_far_field_is_in_view():
+    cam = CAM
+    fx = cam.forward_m
+    # the stand beside us has ended behind the image bottom; a neighbour field 3 m ahead
+    far = box_mask(cam, [(fx + 3.0, fx + 40.0, -8.0, 8.0, 0.95)])
+    obs = observation_from_mask(far, cam)
+    assert obs.edge_end_m is None and obs.end_of_field is True
+    # the same with the stand still beside us on the right: no end
+    near = box_mask(cam, [(fx - 2.0, fx + 30.0, -8.0, -0.5, 0.95), (fx + 31.0, fx + 40.0, -8.0, 8.0, 0.95)])
+    assert observation_from_mask(near, cam).end_of_field is False

@@ -366,8 +366,11 @@ def _measure(mask, region, camera, prof, thr) -> CropObservation:
     if seen:
         if efar is not None:
             end = efar < g.end_distance_m
-        elif have.any():
-            end = _crop_ends_ahead(camera, band_top[have], ahead, g)
+        else:
+            # no edge in view: the stand beside the vehicle has ended when the nearest crop
+            # on the right (the crop side) stands beyond the gap
+            near = _nearest_crop_right(camera, bot, ahead)
+            end = near is None or near > g.no_edge_end_m
     return CropObservation(
         mask=mask, crop_fraction=float(frac), crop_seen=bool(seen), centroid_x=centroid,
         steering_error=float(steer), top_rows=top, bottom_rows=bot, apparent_height_px=app_h,
@@ -375,18 +378,18 @@ def _measure(mask, region, camera, prof, thr) -> CropObservation:
         end_of_field=bool(end), soil_threshold=float(thr))
 
 
-def _crop_ends_ahead(camera: CameraModel, top, col: float, g) -> bool:
-    # Far end of the crop top straight ahead: the ray through the top row meets z = crop height.
-    r = float(np.median(top))
-    ray = camera.pixel_to_ray(r, col)
-    dz = float(ray[2])
-    if dz >= -1e-6:
-        return False
-    t = (g.crop_height_m - camera.height_m) / dz
-    if t <= 0:
-        return False
-    d = math.hypot(t * float(ray[0]), t * float(ray[1]))
-    return d < g.end_distance_m
+def _nearest_crop_right(camera: CameraModel, bottom_rows: np.ndarray, ahead_col: float):
+    """Ground distance (m) of the nearest crop foot right of the straight-ahead column."""
+    cols = np.arange(bottom_rows.size)
+    sel = (bottom_rows >= 0) & (cols >= ahead_col)
+    if not sel.any():
+        return None
+    step = max(1, int(sel.sum()) // 64)
+    c = cols[sel][::step].astype(float)
+    dx, dy = _ground_distance(camera, bottom_rows[sel][::step].astype(float), c)
+    d = np.hypot(dx, dy)
+    d = d[np.isfinite(d)]
+    return float(d.min()) if d.size else None
 
 
 def with_profile_overrides(profile: Profile, **sections) -> Profile:

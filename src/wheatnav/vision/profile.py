@@ -167,17 +167,18 @@ class GeometryParams:
     ----------
     min_crop_fraction : float
         ``crop_seen`` needs at least this fraction of the image.
-    crop_height_m : float
-        Expected height of the standing crop, metres.
     end_distance_m : float
         End-of-field cue: the crop ahead ends closer than this, metres.
+    no_edge_end_m : float
+        Without a visible edge, the cue is on when the nearest crop right of straight ahead
+        stands farther than this (only the gap and a farther field are in view), metres.
     centre_band_fraction : float
         Width of the "straight ahead" column band, fraction of the image width.
     """
 
     min_crop_fraction: float = 0.005
-    crop_height_m: float = 0.9
     end_distance_m: float = 1.5
+    no_edge_end_m: float = 2.0
     centre_band_fraction: float = 0.1
 
 
@@ -240,8 +241,8 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
     }),
     "geometry": (GeometryParams, {
         "min_crop_fraction": (float, 0.0, 1.0, ""),
-        "crop_height_m": (float, 0.05, 5.0, "m"),
         "end_distance_m": (float, 0.1, 50.0, "m"),
+        "no_edge_end_m": (float, 0.1, 50.0, "m"),
         "centre_band_fraction": (float, 0.01, 1.0, ""),
     }),
 }
