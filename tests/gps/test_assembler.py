@@ -128,10 +128,13 @@ def test_cycle_end_learnt_then_fix_reported_without_waiting_for_next_epoch():
     assert s.finish() == []  # nothing new after the cycle end: no duplicate
 
 
-def test_report_repeated_when_a_later_sentence_corrects_the_epoch():
+def test_report_window_after_cycle_end_like_gpsd():
     s = NmeaStream()
-    s.feed(rmc("000001") + gga("000001") + rmc("000002") + gga("000002"))
-    out = s.feed(gga("000003", q=1, alt="") + rmc("000003"))  # GGA (ender) 2D
-    out += s.feed(gsa(3)) + s.finish()
-    # Reported 2D at the cycle end, then once more when the GSA upgrades it to 3D.
-    assert [(f.time.second, f.mode) for f in out if f.time.second == 3] == [(3, 2), (3, 3)]
+    s.feed(rmc("000001") + gga("000001") + rmc("000002") + gga("000002"))  # GGA ends cycles
+    # GGA (2D, no altitude) reports; the GSA right after it extends the report (now 3D).
+    out = s.feed(rmc("000003") + gga("000003", alt="") + gsa(3))
+    assert [(f.time.second, f.mode) for f in out] == [(3, 2), (3, 3)]
+    # A timed sentence closes the window: what comes after it in the same second
+    # (here a GSA saying 2D) is not reported, as in gpsd.
+    out = s.feed(rmc("000004") + gga("000004") + rmc("000004") + gsa(2)) + s.finish()
+    assert [(f.time.second, f.mode) for f in out] == [(4, 3)]

@@ -61,8 +61,13 @@ class _Epoch:
     gst: nmea.GST | None = None
     sentences: int = 0
     reported: object = None  # state already reported at a cycle end
+    report_open: bool = False  # after a cycle ender, until the next timed sentence
     when: object = None
     jump: float | None = None
+
+
+def _completes(reported: PositionState, state: PositionState) -> bool:
+    return (reported.time is None and state.time is not None) or (not reported.has_fix and state.has_fix)
 
 
 def _essentials(state: PositionState) -> tuple:
@@ -157,13 +162,22 @@ class EpochAssembler:
                 self._set_date(record.date, record.time_s)
                 ep.date = record.date
         if time_text and kind != "ZDA":
-            if self.report_at_cycle_end and kind in self._enders:
-                state = self._state(ep)
-                if ep.reported is None or _essentials(state) != _essentials(ep.reported):
-                    out.append(state)
-                    ep.reported = state
+            # gpsd: a timed sentence of a learnt ender type reports the cycle, and the
+            # untimed sentences right after it (GSA, VTG) extend that report; another
+            # timed sentence closes the report window.
+            ep.report_open = self.report_at_cycle_end and kind in self._enders
+            if ep.report_open:
+                self._report(ep, out)
             self._lasttag = kind
+        elif not time_text and ep.report_open:
+            self._report(ep, out)
         return out
+
+    def _report(self, ep: _Epoch, out: list) -> None:
+        state = self._state(ep)
+        if ep.reported is None or _essentials(state) != _essentials(ep.reported):
+            out.append(state)
+            ep.reported = state
 
     def _set_date(self, date: dt.date, time_s: float | None) -> None:
         self._date = date
@@ -274,9 +288,10 @@ class EpochAssembler:
             self.stats.fixes += 1
         else:
             self.stats.no_fixes += 1
-        if ep.reported is not None and _essentials(state) == _essentials(ep.reported):
-            # Reported at its cycle end; later sentences added detail only (speed, DOPs).
-            # A correction of time, position or mode is reported again.
+        if ep.reported is not None and not _completes(ep.reported, state):
+            # Reported at its cycle end, as gpsd does; timed sentences of the same second
+            # that come after the report window (a GGA stamped with the wrong second) are
+            # not reported. Only a report that lacked its time or its fix is completed.
             return []
         return [state]
 
