@@ -158,7 +158,12 @@ class Renderer:
         self._tile_m = 0.004
         tw = 2048  # powers of two: the kernel wraps texture coordinates with a bit mask
         tn = 512
-        stems_per_px = 0.55 + 0.25 * min(1.0, stems / 600.0)  # stems seen through the stand's depth
+        # appearance that varies with the seed within realistic ranges (the vision is judged on
+        # scenes it was not tuned on): camera exposure bias, sensor noise, stand density
+        vr = np.random.default_rng([int(scenario.seed), 0x5EED])
+        self._seed_ev = float(vr.uniform(-0.3, 0.3))
+        self._seed_noise = float(vr.uniform(0.7, 1.4))
+        stems_per_px = (0.55 + 0.25 * min(1.0, stems / 600.0)) * vr.uniform(0.85, 1.15)  # stems seen through the stand
         wall = stalk_wall_texture(rng, tw, 160, stems_per_px)
         stub = stubble_wall_texture(rng, tw, 48, 0.08 + 0.2 * scenario.stubble.density)
         # stubble is sparse: a tuft's cell has the ground's colour, so the stems get the straw
@@ -212,7 +217,7 @@ class Renderer:
              sun.ambient, 0.004 + 0.012 * haze, S_MAX_M], sun.sun_bgr, sun.sky_bgr, self._hz]).astype(np.float64)
         e = scenario.effects
         k = 0.25 * (1.0 - min(1.0, e.noon_overexposure * sin_el)) + 0.02
-        self._fx = np.array([k, 0.4 * e.noise, e.noise], np.float64)
+        self._fx = np.array([k, 0.4 * e.noise * self._seed_noise, e.noise * self._seed_noise], np.float64)
         n = 4096  # gamma 1/2.2 looked up at sqrt-spaced points (fine steps near black)
         self._lut = (((np.arange(n + 1) / n) ** 2) ** (1 / 2.2)).astype(np.float64)
         self._no_vmask = np.zeros((0, 0), np.uint8)
@@ -435,7 +440,7 @@ class Renderer:
             gain = 0.42 / max(scene, 0.05) if e.auto_exposure else 1.0
             # the phone meters the mean; a high sun's bright ground still clips: more gain near noon
             gain *= 1.0 + e.noon_overexposure * 1.3 * sin_el**4
-            gain *= 2.0 ** e.exposure_ev
+            gain *= 2.0 ** (e.exposure_ev + self._seed_ev)
             vig = T.vignette[..., None] ** (e.vignetting * 2.0)
             fac = np.ascontiguousarray(vig * (wb * gain).astype(np.float32), np.float32)
             T._fac = fac
