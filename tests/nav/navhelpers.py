@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from wheatnav.camera.model import CameraModel
 from wheatnav.interfaces import ActuatorState, Odometry
 from wheatnav.nav.config import load_nav_config
 from wheatnav.nav.navigator import Navigator, NavState
@@ -21,7 +22,7 @@ class Obs:
     centroid_x: float | None = 0.0
     apparent_height_px: float | None = 300.0
     crop_distance_m: float | None = 0.89
-    edge_offset_m: float | None = 0.5
+    edge_offset_m: float | None = 0.0  # the edge right under the camera: on target
     edge_angle_deg: float | None = 0.0
     end_of_field: bool = False
 
@@ -39,7 +40,7 @@ class Bench:
         self.cfg = load_nav_config(None, overrides)
         self.planner = RectSpiralPlanner(length_m, width_m, 2.0, self.vp, self.cfg.drive.overlap_m,
                                          self.cfg.turn.margin_m, self.cfg.turn.clearance_m)
-        self.nav = Navigator(self.planner, self.vp, self.cfg, camera_forward_m=0.5)
+        self.nav = Navigator(self.planner, self.vp, self.cfg, CameraModel(forward_m=0.5))
         self.t = 0.0
         self.cmd = None
         self.frame = 0

@@ -17,7 +17,7 @@ from wheatnav.nav.control import (
 )
 from wheatnav.sim.vehicle import Vehicle, VehicleParams, world_to_local
 
-VP = VehicleParams()
+VP = VehicleParams(cutter_left_m=0.0)  # bar centred: the edge target is +0.5 m
 
 
 def follower(**kw):
@@ -31,6 +31,17 @@ def test_line_round_trip_through_the_odometry_frame():
     assert math.degrees(rel) == pytest.approx(3.0)
     # Offset at the rear axle = offset at the camera foot minus 0.5 m * tan(angle).
     assert y0 == pytest.approx(0.42 - 0.5 * math.tan(math.radians(3.0)))
+
+
+def test_offset_camera_mount_is_accounted_for():
+    f = EdgeFollower(VehicleParams(cutter_left_m=-0.5), EdgeConfig(), 0.10, camera_forward_m=0.5,
+                     camera_left_m=0.0)
+    assert f.target_offset_m == pytest.approx(0.0)  # bar's left end - overlap = under the camera
+    f.measure(Pose2D(), 0.0, 0.0, 0.0)
+    assert f.steer(Pose2D(), 0.0, 0.0) == pytest.approx(0.0, abs=1e-9)
+    g = EdgeFollower(VP, EdgeConfig(), 0.10, camera_forward_m=0.5, camera_left_m=0.3)
+    g.measure(Pose2D(), 0.2, 0.0, 0.0)  # 0.2 m left of a camera mounted 0.3 m left: on target
+    assert g.lateral_error_m(Pose2D()) == pytest.approx(0.0)
 
 
 def test_on_target_gives_zero_steering():
@@ -72,7 +83,7 @@ def test_outliers_are_rejected():
 
 def _closed_loop(slip, start_offset_m, seed=1, distance_m=20.0, noise_m=0.0):
     """Follow a straight edge along +x at y = 0 with the vehicle model; returns bar errors (m)."""
-    vp = VehicleParams(slip=slip)
+    vp = VehicleParams(slip=slip, cutter_left_m=0.0)
     v = Vehicle(vp, Pose2D(0.0, -0.5 - start_offset_m, 0.0), seed=seed)
     f = EdgeFollower(vp, EdgeConfig(), 0.10, camera_forward_m=0.5)
     rng = np.random.default_rng(seed)

@@ -57,7 +57,7 @@ def test_turns_end_on_the_next_run_inside_field_and_gap(heading_offset_deg):
                    heading_offset_rad=math.radians(heading_offset_deg))
         assert m.inside, (i, m.name, m.outside_area_m2)
         q = _end_pose(m)
-        assert (q.x_m, q.y_m) == pytest.approx((m.end_local.x_m, m.end_local.y_m), abs=1e-6)
+        assert (q.x_m, q.y_m) == pytest.approx((m.end_local.x_m, m.end_local.y_m), abs=0.002)
         total = math.degrees(q.heading_rad) + heading_offset_deg
         assert total == pytest.approx(-90.0, abs=1e-6)
         # No uncut corner: the bar starts 15 cm back inside the strip just cut, its outer end
@@ -65,11 +65,11 @@ def test_turns_end_on_the_next_run_inside_field_and_gap(heading_offset_deg):
         psi = math.radians(heading_offset_deg)
         c, s = math.cos(psi), math.sin(psi)
         fx, ly = c * q.x_m - s * q.y_m, s * q.x_m + c * q.y_m
-        bar_f = fx  # next heading is -90 deg in the run frame: the bar's centre has the same f
+        bar_f = fx + VP.cutter_left_m  # heading -90 deg in the run frame: the vehicle's left is +f
         bar_l = ly - VP.cutter_forward_m
         end_line_f = VP.cutter_forward_m - 0.2
-        assert bar_f + 0.6 == pytest.approx(end_line_f + 0.1, abs=1e-6)
-        assert bar_l == pytest.approx(-0.6 + 0.15, abs=1e-6)
+        assert bar_f + 0.6 == pytest.approx(end_line_f + 0.1, abs=0.002)
+        assert bar_l == pytest.approx(VP.cutter_left_m - 0.6 + 0.15, abs=0.002)
 
 
 def test_narrow_gap_reports_outside():

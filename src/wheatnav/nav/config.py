@@ -36,11 +36,15 @@ class EdgeConfig:
     lookahead_m: float = 1.6
     k_i_deg_per_m_s: float = 6.0
     i_limit_deg: float = 8.0
+    i_band_m: float = 0.05
     filter_alpha: float = 0.5
     max_jump_m: float = 0.35
     max_angle_deg: float = 25.0
     max_angle_change_deg: float = 8.0
     hold_s: float = 1.5
+    min_edge_length_m: float = 1.0
+    max_initial_offset_m: float = 0.4
+    max_initial_angle_deg: float = 10.0
 
 
 @dataclass(frozen=True)
@@ -61,13 +65,15 @@ class EofConfig:
     plan_overrun_m: float = 1.0
     plan_overrun_frac: float = 0.12
     overrun_m: float = 0.25
+    fire_offset_m: float = 0.15
 
 
 @dataclass(frozen=True)
 class TurnConfig:
     margin_m: float = 0.15
     clearance_m: float = 0.3
-    steer_tolerance_deg: float = 3.0
+    steer_tolerance_deg: float = 1.0
+    max_heading_offset_deg: float = 6.0
 
 
 @dataclass(frozen=True)

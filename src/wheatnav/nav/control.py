@@ -29,23 +29,26 @@ class EdgeLine:
     angle_rad: float
 
 
-def edge_to_odom(pose: Pose2D, offset_m: float, angle_deg: float, camera_forward_m: float) -> EdgeLine:
-    """Vision edge (vehicle frame, at the camera's foot point) to a line in the odometry frame.
+def edge_to_odom(pose: Pose2D, offset_m: float, angle_deg: float, camera_forward_m: float,
+                 camera_left_m: float = 0.0) -> EdgeLine:
+    """Vision edge (at the camera's foot point) to a line in the odometry frame.
 
     Parameters
     ----------
     pose : Pose2D
         Odometry pose of the rear axle when the frame was taken.
     offset_m : float
-        Lateral offset of the edge at the camera's foot point, + left, metres.
+        Lateral offset of the edge from the camera's foot point, + left, metres
+        (`wheatnav.vision.CropObservation.edge_offset_m`).
     angle_deg : float
         Edge angle vs the heading, + CCW, degrees.
-    camera_forward_m : float
-        Camera mount ahead of the rear axle, metres.
+    camera_forward_m, camera_left_m : float
+        Camera mount relative to the rear axle centre, metres.
     """
     c, s = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
-    x = pose.x_m + c * camera_forward_m - s * offset_m
-    y = pose.y_m + s * camera_forward_m + c * offset_m
+    lat = camera_left_m + offset_m
+    x = pose.x_m + c * camera_forward_m - s * lat
+    y = pose.y_m + s * camera_forward_m + c * lat
     return EdgeLine(x, y, _wrap(pose.heading_rad + math.radians(angle_deg)))
 
 
@@ -69,16 +72,17 @@ class EdgeFollower:
     vehicle : VehicleParams
     config : EdgeConfig
     overlap_m : float
-    camera_forward_m : float
-        Camera mount ahead of the rear axle (where vision reports the edge offset).
+    camera_forward_m, camera_left_m : float
+        Camera mount relative to the rear axle (vision reports the edge relative to its foot point).
     """
 
     def __init__(self, vehicle: VehicleParams, config: EdgeConfig, overlap_m: float,
-                 camera_forward_m: float) -> None:
+                 camera_forward_m: float, camera_left_m: float = 0.0) -> None:
         self.v = vehicle
         self.c = config
         self.overlap_m = overlap_m
         self.camera_forward_m = camera_forward_m
+        self.camera_left_m = camera_left_m
         self.reset()
 
     @property
@@ -89,6 +93,7 @@ class EdgeFollower:
     def reset(self, line: EdgeLine | None = None) -> None:
         """Forget the edge (new run); optionally seed it with the planned edge line."""
         self.line = line
+        self.first_t: float | None = None
         self.integral_deg = 0.0
         self.last_seen_t: float | None = None
         self.rejected = 0
@@ -100,8 +105,20 @@ class EdgeFollower:
         if abs(angle_deg) > self.c.max_angle_deg:
             self.rejected += 1
             return False
-        meas = edge_to_odom(pose, offset_m, angle_deg, self.camera_forward_m)
+        meas = edge_to_odom(pose, offset_m, angle_deg, self.camera_forward_m, self.camera_left_m)
         if self.line is None:
+            # First sight of the edge in a run: the turn put the bar near its target, so an
+            # edge far from it or at a large angle is something else (a corner, a heap) --
+            # unless nothing better has come for a while (then the turn was off).
+            y_m, a_m = line_in_vehicle(meas, pose)
+            yb = y_m + self.v.cutter_forward_m * math.tan(a_m)
+            if self.first_t is None:
+                self.first_t = t_s
+            patient = t_s - self.first_t > self.c.hold_s
+            if ((abs(yb - self.target_offset_m) > self.c.max_initial_offset_m and not patient)
+                    or abs(math.degrees(a_m)) > self.c.max_initial_angle_deg):
+                self.rejected += 1
+                return False
             self.line = meas
             self.last_seen_t = t_s
             return True
@@ -133,20 +150,34 @@ class EdgeFollower:
         y, a = line_in_vehicle(self.line, pose)
         return y + self.v.cutter_forward_m * math.tan(a) - self.target_offset_m
 
-    def steer(self, pose: Pose2D, dt: float, t_s: float) -> float | None:
-        """Steering angle (deg, + left), or None when there is no usable edge."""
-        if self.line is None:
-            return None
-        if self.last_seen_t is not None and t_s - self.last_seen_t > self.c.hold_s:
-            return None
-        y, a = line_in_vehicle(self.line, pose)
+    def steer(self, pose: Pose2D, dt: float, t_s: float, fallback: EdgeLine | None = None) -> float | None:
+        """Steering angle (deg, + left), or None when there is no usable edge.
+
+        ``fallback``: an edge line (odometry frame) to follow when vision has none, e.g. the
+        planned one; then the integral term is left alone.
+        """
+        line = self.line
+        if line is not None and self.last_seen_t is not None and t_s - self.last_seen_t > self.c.hold_s:
+            line = None
+        if line is None:
+            if fallback is None:
+                return None
+            y, a = line_in_vehicle(fallback, pose)
+            ld = self.c.lookahead_m
+            y_l = y + ld * math.tan(a) - self.target_offset_m / max(math.cos(a), 0.3)
+            curv = 2.0 * y_l / (ld * ld + y_l * y_l)
+            return math.degrees(math.atan(self.v.wheelbase_m * curv))
+        y, a = line_in_vehicle(line, pose)
         ld = self.c.lookahead_m
         # Path for the rear axle: parallel to the edge, target_offset to its right.
         y_l = y + ld * math.tan(a) - self.target_offset_m / max(math.cos(a), 0.3)
         curv = 2.0 * y_l / (ld * ld + y_l * y_l)
         delta = math.degrees(math.atan(self.v.wheelbase_m * curv))
         err = self.lateral_error_m(pose) or 0.0
-        self.integral_deg += self.c.k_i_deg_per_m_s * err * dt
+        # Integrate only near the target: the integral is for steady side slip, not for the
+        # transient after a turn (it would wind up and overshoot).
+        if abs(err) < self.c.i_band_m:
+            self.integral_deg += self.c.k_i_deg_per_m_s * err * dt
         lim = self.c.i_limit_deg
         self.integral_deg = max(-lim, min(lim, self.integral_deg))
         return delta + self.integral_deg

@@ -16,7 +16,59 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wheatnav.camera.model import CameraModel
 from wheatnav.nav.config import EofConfig
+
+
+def bar_front_signal(obs, camera: CameraModel, lat_from_m: float, lat_to_m: float,
+                     ahead_m: float = 1.5, min_share: float = 0.3) -> tuple[float | None, float | None]:
+    """The paper's cue measured straight ahead of the cutter bar from the crop mask's columns.
+
+    Parameters
+    ----------
+    obs : CropObservation-like
+        Needs ``bottom_rows`` and ``top_rows`` (int arrays per column, -1 where no crop); without
+        them ``crop_distance_m`` and ``apparent_height_px`` are returned as they are.
+    camera : CameraModel
+        The camera the frame was taken with (its size must match the mask).
+    lat_from_m, lat_to_m : float
+        Lateral band (vehicle frame, + left, metres) whose columns are used, e.g. the part of the
+        cutter bar well inside the crop; columns are where the ground ``ahead_m`` in front of the
+        camera projects.
+    min_share : float
+        Fewer columns than this share holding crop means no crop ahead (None).
+
+    Returns
+    -------
+    (crop_front_distance_m, apparent_height_px) : floats or None
+        Ground distance camera -> foot of the nearest crop in the band (the image bottom's
+        distance when the crop reaches it); median crop height in the band, pixels.
+    """
+    bottom = getattr(obs, "bottom_rows", None)
+    top = getattr(obs, "top_rows", None)
+    if bottom is None or top is None:
+        return getattr(obs, "crop_distance_m", None), getattr(obs, "apparent_height_px", None)
+    bottom = np.asarray(bottom)
+    top = np.asarray(top)
+    cam = camera if camera.width == bottom.size else camera.scaled(bottom.size, camera.height)
+    lats = np.linspace(lat_from_m, lat_to_m, 9)
+    _, cols = cam.ground_to_pixel(np.full(lats.shape, cam.forward_m + ahead_m), lats)
+    cols = cols[np.isfinite(cols)]
+    if cols.size == 0:
+        return getattr(obs, "crop_distance_m", None), getattr(obs, "apparent_height_px", None)
+    c0 = int(np.clip(np.floor(cols.min()), 0, bottom.size - 1))
+    c1 = int(np.clip(np.ceil(cols.max()), 0, bottom.size - 1))
+    b = bottom[c0 : c1 + 1].astype(float)
+    t = top[c0 : c1 + 1].astype(float)
+    have = b >= 0
+    if have.mean() < min_share:
+        return None, None
+    r = float(np.median(b[have]))
+    c = float((c0 + c1) / 2.0)
+    gx, gy = cam.pixel_to_ground(np.array([r]), np.array([c]))
+    d = float(np.hypot(gx[0] - cam.forward_m, gy[0] - cam.left_m))
+    h = float(np.median(b[have] - t[have] + 1.0))
+    return (d if np.isfinite(d) else None), h
 
 
 @dataclass(frozen=True)
@@ -46,8 +98,9 @@ class EndOfFieldDetector:
     config : EofConfig
     """
 
-    def __init__(self, config: EofConfig | None = None) -> None:
+    def __init__(self, config: EofConfig | None = None, expected_distance_m: float | None = None) -> None:
         self.config = config or EofConfig()
+        self.expected_distance_m = expected_distance_m
         self.reset()
 
     def reset(self) -> None:
@@ -57,6 +110,9 @@ class EndOfFieldDetector:
         self._count = 0
         self._reason = ""
         self.fired: EofEvent | None = None
+        if self.expected_distance_m is not None:
+            # The camera geometry says where the crop in front of the bar is: seed the baseline.
+            self._d.extend([float(self.expected_distance_m)] * 3)
 
     def rearm(self) -> None:
         """After a rejected event: fire again later, keeping the learnt baseline."""
@@ -116,6 +172,10 @@ class EndOfFieldDetector:
 
     def _push(self, d: float | None, h: float | None) -> None:
         if d is not None:
+            # Only frames like the baseline update it, so that a slow creep (a thinning block of
+            # crop ahead) cannot lift the baseline until the real jump no longer stands out.
+            if len(self._d) >= 3 and abs(d - float(np.median(self._d))) > 0.5 * self.config.jump_m:
+                return
             self._d.append(float(d))
         if h is not None:
             self._h.append(float(h))

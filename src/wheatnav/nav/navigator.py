@@ -19,13 +19,14 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 from shapely.geometry import Point
 
-from wheatnav.camera.model import Pose2D
+from wheatnav.camera.model import CameraModel, Pose2D
 from wheatnav.interfaces import STOP, ActuatorState, DriveCommand, Odometry
 from wheatnav.nav.config import NavConfig
-from wheatnav.nav.control import CentroidController, EdgeFollower, line_in_vehicle
-from wheatnav.nav.eof import EndOfFieldDetector
+from wheatnav.nav.control import CentroidController, EdgeFollower, EdgeLine, line_in_vehicle
+from wheatnav.nav.eof import EndOfFieldDetector, bar_front_signal
 from wheatnav.nav.planner import Manoeuvre, RectSpiralPlanner
 from wheatnav.sim.vehicle import VehicleParams, arc_step
 
@@ -96,12 +97,12 @@ class Navigator:
     vehicle : VehicleParams
         Geometry and limits of the platform.
     config : NavConfig
-    camera_forward_m : float
-        Camera mount ahead of the rear axle (the edge offset is reported at its foot point).
+    camera : CameraModel
+        The camera (mount relative to the rear axle, intrinsics at the frames' size).
     """
 
     def __init__(self, planner: RectSpiralPlanner, vehicle: VehicleParams, config: NavConfig,
-                 camera_forward_m: float) -> None:
+                 camera: CameraModel) -> None:
         self.planner = planner
         self.vehicle = vehicle
         self.config = config
@@ -115,7 +116,15 @@ class Navigator:
         self.run_start_odo_m = 0.0
         self.log = NavLog()
         self.eof = EndOfFieldDetector(config.eof)
-        self.edge = EdgeFollower(vehicle, config.edge, config.drive.overlap_m, camera_forward_m)
+        self.camera = camera
+        self.edge = EdgeFollower(vehicle, config.edge, config.drive.overlap_m, camera.forward_m, camera.left_m)
+        # The end-of-field cue is read straight ahead of the bar, well inside the crop.
+        hw = vehicle.cutter_width_m / 2.0
+        self._cue_band = (vehicle.cutter_left_m + hw - 0.3, vehicle.cutter_left_m - hw + 0.15)
+        self.eof.expected_distance_m = self._expected_front_m(0.5 * (self._cue_band[0] + self._cue_band[1]))
+        self.eof.reset()
+        # Second opinion: vision's own straight-ahead cue (crop_distance_m, camera's centre line).
+        self.eof_ahead = EndOfFieldDetector(config.eof, self._expected_front_m(camera.left_m))
         self.centroid = CentroidController(config.centroid)
         self.stop_reason = ""
         self._t: float | None = None
@@ -132,6 +141,20 @@ class Navigator:
         self._odo_steer: float | None = None
         self._fence = planner.allowed.buffer(config.safety.geofence_margin_m)
         self._outside_fixes = 0
+        self.last_cue: tuple[float | None, float | None] = (None, None)
+
+    def _expected_front_m(self, lat: float) -> float | None:
+        """Camera -> crop front distance inside the field at lateral ``lat``: the crop stands right
+        at the bar, or the image bottom hides its foot (then the bottom row's distance is seen)."""
+        cam = self.camera
+        _, col = cam.ground_to_pixel(np.array([cam.forward_m + 1.5]), np.array([lat]))
+        col = float(np.clip(col[0], 0, cam.width - 1)) if np.isfinite(col[0]) else (cam.width - 1) / 2
+        gx, gy = cam.pixel_to_ground(np.array([cam.height - 1.0]), np.array([col]))
+        bar = math.hypot(self.vehicle.cutter_forward_m - cam.forward_m, lat - cam.left_m)
+        d_bottom = float(np.hypot(gx[0] - cam.forward_m, gy[0] - cam.left_m))
+        if not math.isfinite(d_bottom):
+            return None
+        return max(bar, d_bottom)
 
     # ------------------------------------------------------------------ state machine
     def fire(self, event: Event, t_s: float, **info: Any) -> bool:
@@ -279,19 +302,23 @@ class Navigator:
         self._run_t0 = t_s
         self._last_crop_t = None
         self.eof.reset()
+        self.eof_ahead.reset()
         self.edge.reset()
         self.centroid.reset()
 
     # ------------------------------------------------------------------ FOLLOW
-    def _steering(self, t_s: float, obs, frame_t_s: float | None) -> float:
+    def _steering(self, t_s: float, obs, frame_t_s: float | None, measure: bool = True) -> float:
         dt = 0.0 if self._history is None or len(self._history) < 2 else (
             self._history[-1][0] - self._history[-2][0])
         if self.config.steering.controller == "edge":
-            if obs is not None:
+            end = getattr(obs, "edge_end_m", None) if obs is not None else None
+            if end is not None and end < self.config.edge.min_edge_length_m:
+                measure = False  # the edge ends right ahead (field end, corner): keep the last line
+            if obs is not None and measure:
                 pose = self.pose_at(frame_t_s if frame_t_s is not None else t_s)
                 self.edge.measure(pose, getattr(obs, "edge_offset_m", None),
                                   getattr(obs, "edge_angle_deg", None), t_s)
-            d = self.edge.steer(self.pose, dt, t_s)
+            d = self.edge.steer(self.pose, dt, t_s, fallback=self.planned_edge())
         else:
             if obs is not None:
                 self.centroid.measure(getattr(obs, "steering_error", None), getattr(obs, "crop_seen", False))
@@ -305,14 +332,19 @@ class Navigator:
         travelled = self.travelled_m
         expected = self.expected_run_m()
         if obs is not None:
-            ev = self.eof.update(getattr(obs, "crop_distance_m", None),
-                                 getattr(obs, "apparent_height_px", None), travelled)
+            d, h = bar_front_signal(obs, self.camera, *self._cue_band)
+            self.last_cue = (d, h)
+            ev = self.eof.update(d, h, travelled)
+            ev2 = self.eof_ahead.update(getattr(obs, "crop_distance_m", None),
+                                        getattr(obs, "apparent_height_px", None), travelled)
+            ev = ev or ev2
             if ev is not None:
                 early = cfg.eof.plan_window_m > 0 and travelled < expected - cfg.eof.plan_window_m
                 if early:
                     self.log.rejected_eof.append({"t_s": round(t_s, 3), "run": self.run_index,
                                                   "travelled_m": round(travelled, 3), "reason": ev.reason})
                     self.eof.rearm()
+                    self.eof_ahead.rearm()
                 else:
                     return self._end_detected(t_s, travelled, ev.reason, "vision")
         late = expected * (1.0 + cfg.eof.plan_overrun_frac) + cfg.eof.plan_overrun_m
@@ -350,29 +382,49 @@ class Navigator:
         cfg = self.config
         done_m = self.odo_m - self._eof_odo_m
         if done_m < cfg.eof.overrun_m:
-            steer = self._steering(t_s, obs, frame_t_s)
+            # The edge ends here: steer on the line held from the run, no new measurements.
+            steer = self._steering(t_s, obs, frame_t_s, measure=False)
             return DriveCommand(steer, cfg.drive.eof_speed_mps, cutter_on=True)
         if self.run_index + 1 >= len(self.runs):
             self.fire(Event.FIELD_FINISHED, t_s, reason="last run finished")
             return STOP
-        # When the cue fired the bar had just cleared the end line.
-        end_ahead = self.vehicle.cutter_forward_m - done_m
-        m = self.planner.turn(self.run, self.runs[self.run_index + 1], end_ahead, self.heading_offset_rad())
+        # When the cue fired the bar had cleared the end line by about fire_offset_m.
+        end_ahead = self.vehicle.cutter_forward_m - cfg.eof.fire_offset_m - done_m
+        psi0 = self.heading_offset_rad()
+        m = self.planner.turn(self.run, self.runs[self.run_index + 1], end_ahead, psi0)
         self._turn = _TurnExec(m, start_odo_m=self.odo_m, phase_t_s=t_s)
         self.log.turns.append({"t_s": round(t_s, 3), "run": self.run_index, "name": m.name,
+                               "heading_offset_deg": round(math.degrees(psi0), 2),
+                               "end_ahead_m": round(end_ahead, 3),
                                "inside": m.inside, "segments": [[round(s.steer_deg, 1), round(s.distance_m, 3)]
                                                                 for s in m.segments]})
         self.fire(Event.RUN_FINISHED, t_s, turn=m.name)
         return DriveCommand(0.0, 0.0, cutter_on=False)
 
+    def planned_edge(self) -> EdgeLine:
+        """The current run's cut/uncut edge as planned, in the odometry frame (dead reckoning):
+        followed when vision sees no edge."""
+        r = self.run
+        # The edge is the run's outer edge line, on the left of the bar.
+        if r.side in ("south", "north"):
+            x, y = r.start_xy[0], r.outer_edge
+        else:
+            x, y = r.outer_edge, r.start_xy[1]
+        return EdgeLine(x, y, r.heading_rad)
+
     def heading_offset_rad(self) -> float:
         """Vehicle heading minus the run direction (+ CCW): from the edge line when it is known
         (the edge is parallel to the run), else from odometry."""
+        lim = math.radians(self.config.turn.max_heading_offset_deg)
         if self.config.steering.controller == "edge" and self.edge.line is not None:
             _, rel = line_in_vehicle(self.edge.line, self.pose)
-            return -rel
-        d = self.pose.heading_rad - self.run.heading_rad
-        return (d + math.pi) % (2 * math.pi) - math.pi
+            # A long straight run leaves the vehicle nearly parallel to the edge: a large value
+            # is a bad last measurement (the edge ends at the field end), not the vehicle.
+            if abs(rel) <= lim:
+                return -rel
+        # Odometry heading against the planned run direction.
+        d = (self.pose.heading_rad - self.run.heading_rad + math.pi) % (2 * math.pi) - math.pi
+        return d if abs(d) <= lim else math.copysign(lim, d)
 
     # ------------------------------------------------------------------ TURN_RIGHT
     def _turning(self, t_s: float) -> DriveCommand:

@@ -248,10 +248,10 @@ class RectSpiralPlanner:
                     s2 = dy / math.sin(th_f)
                     s1 = dx - s2 * math.cos(th_f)
                     segs = []
-                    if abs(s1) > 0.01:
+                    if abs(s1) > 0.002:
                         segs.append(Segment(0.0, s1, False))
                     segs.extend(arcs)
-                    if abs(s2) > 0.01:
+                    if abs(s2) > 0.002:
                         segs.append(Segment(0.0, s2, False))
                     outside = self._outside_area(segs, allowed_local)
                     length = sum(abs(s.distance_m) for s in segs)

@@ -256,7 +256,8 @@ class GroundTruthObserver:
     """
 
     def __init__(self, world, camera: CameraModel, noise_m: float = 0.01, noise_deg: float = 0.5,
-                 seed: int = 0) -> None:
+                 seed: int = 0, ahead_lateral_m: float = 0.0) -> None:
+        self.ahead_lateral_m = ahead_lateral_m
         self.raster = _Raster(world)
         self.camera = camera
         self.crop_h = float(world.scenario.crop.height_min_m + world.scenario.crop.height_max_m) / 2.0
@@ -271,7 +272,7 @@ class GroundTruthObserver:
     def observe(self, pose: Pose2D) -> TruthObservation:
         cam = self.camera
         ahead = np.arange(0.0, 12.0, 0.02)
-        lat = np.linspace(-0.15, 0.15, 5)
+        lat = np.linspace(-0.15, 0.15, 5) + self.ahead_lateral_m
         F, La = np.meshgrid(cam.forward_m + ahead, cam.left_m + lat, indexing="ij")
         x, y = local_to_world(pose, F, La)
         ripe = self.raster.ripe(x, y).mean(axis=1) >= 0.5
@@ -289,7 +290,7 @@ class GroundTruthObserver:
         ok = np.isfinite(lats)
         off = ang = None
         if ok.sum() >= 3:
-            b, a = np.polyfit(fwd[ok] - cam.forward_m, lats[ok], 1)
+            b, a = np.polyfit(fwd[ok] - cam.forward_m, lats[ok] - cam.left_m, 1)
             off = float(a + self.rng.normal(0, self.noise_m))
             ang = float(math.degrees(math.atan(b)) + self.rng.normal(0, self.noise_deg))
         seen = bool(own.any() or ok.any())
@@ -379,7 +380,7 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
     L, W = (world.length_m, world.width_m) if field_size is None else field_size
     planner = RectSpiralPlanner(L, W, world.gap_m, vp, overlap_m=nav_config.drive.overlap_m,
                                 margin_m=nav_config.turn.margin_m, clearance_m=nav_config.turn.clearance_m)
-    nav = Navigator(planner, vp, nav_config, camera_forward_m=camera.forward_m)
+    nav = Navigator(planner, vp, nav_config, camera)
     vehicle = Vehicle(vp, planner.start_pose(), seed=int(scn.seed) + seed_offset)
     actuator = SimVehicleActuator(vehicle, world)
     raster = _Raster(world)
@@ -403,10 +404,14 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
         vision_observe = observe
         cam_src = SimCamera(renderer, vehicle, camera, clock=lambda: vehicle.state.t_s)
     elif observer == "truth":
-        truth_obs = GroundTruthObserver(world, camera, seed=int(scn.seed))
+        truth_obs = GroundTruthObserver(world, camera, seed=int(scn.seed),
+                                        ahead_lateral_m=vp.cutter_left_m - camera.left_m)
     else:
         raise ValueError(f"observer={observer!r}: must be 'vision' or 'truth'")
 
+    import os
+
+    debug_dir = os.environ.get("WHEATNAV_DEBUG_FRAMES")
     allowed = prepared.prep(planner.allowed)
     dt = 1.0 / control_hz
     frame_period = 1.0 / fps
@@ -416,6 +421,8 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
                                             "speed", "run")}
     lat_rec: dict[str, list] = {"t": [], "err_m": [], "est_m": [], "run": []}
     violations = 0
+    gps_err: list[float] = []
+    fused_err: list[float] = []
     violation_log: list[dict[str, Any]] = []
     max_outside_m = 0.0
     inside_prev = True
@@ -444,6 +451,8 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
                 last_image = frame.image
                 obs = vision_observe(frame.image, camera, profile)
                 frame_t = frame.t_s
+                if debug_dir and st is not NavState.START and nav.travelled_m > nav.expected_run_m() - 1.5:
+                    _dump_frame(debug_dir, nav, frame.image, obs, t)
             else:
                 obs = truth_obs.observe(vehicle.pose)
                 frame_t = t
@@ -476,8 +485,12 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
             if fx is not None:
                 fusion.update_gps(t, fx[0], fx[1], gps.sigma)
             est = fusion.estimate()
-            if est is not None and fx is not None:
-                gps_xy = (est.x_m, est.y_m)
+            if est is not None:
+                fused_err.append(math.hypot(est.x_m - vehicle.pose.x_m, est.y_m - vehicle.pose.y_m))
+            if fx is not None:
+                # The geofence takes the raw fixes (it debounces them); the filter is logged.
+                gps_xy = fx
+                gps_err.append(math.hypot(fx[0] - vehicle.pose.x_m, fx[1] - vehicle.pose.y_m))
         n_eof = len(nav.log.eof_events)
         cmd = nav.step(t, obs, frame_t, actuator.odometry(), actuator.state(), gps_xy)
         if len(nav.log.eof_events) > n_eof:
@@ -534,10 +547,27 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
         progress(1.0, nav.state.value)
     metrics = _metrics(world, initial_standing, crop_area0, lat_rec, nav, eof_errors, false_eof,
                        violations, max_outside_m, t, time.perf_counter() - wall0, frames, last_obs)
+    metrics["gps_error_p95_m"] = round(float(np.percentile(gps_err, 95)), 2) if gps_err else None
+    metrics["gps_fused_error_p95_m"] = round(float(np.percentile(fused_err, 95)), 2) if fused_err else None
     metrics["boundary_violation_events"] = violation_log[:20]
     log = {k: np.asarray(v) for k, v in rec.items()}
     log.update({f"lat_{k}": np.asarray(v) for k, v in lat_rec.items()})
     return SimResult(metrics, log, nav, world, initial_standing, field_mask, eof_figures, scn)
+
+
+def _dump_frame(folder: str, nav, image, obs, t: float) -> None:
+    """Development aid (WHEATNAV_DEBUG_FRAMES=DIR): frame | mask with the end-of-field cue."""
+    from pathlib import Path
+
+    import cv2
+
+    m = cv2.cvtColor(obs.mask, cv2.COLOR_GRAY2BGR)
+    d, h = nav.last_cue
+    txt = f"run {nav.run_index} trav {nav.travelled_m:.2f}/{nav.expected_run_m():.2f} cue d={d} h={h}"
+    img = np.concatenate([image, m], axis=1)
+    cv2.putText(img, txt[:80], (4, 12), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (0, 0, 255), 1)
+    Path(folder).mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(Path(folder) / f"r{nav.run_index:02d}_t{t:07.2f}.png"), img)
 
 
 def _vision_stages(observe_fn, image, camera, profile, event) -> dict[str, Any]:

@@ -123,7 +123,7 @@ SCHEMA: tuple[Key, ...] = (
     Key("vehicle", "slip", "float", 0.0, (0.0, 0.1), "", "Wheel slip / side slip magnitude (fraction, seeded slowly varying): ground speed up to this much below wheel speed, lateral drift up to this times speed."),
     Key("vehicle", "cutter_width_m", "float", 1.2, (0.3, 6.0), "m", "Cutter bar width."),
     Key("vehicle", "cutter_forward_m", "float", 1.4, (0.0, 6.0), "m", "Cutter bar ahead of the rear axle."),
-    Key("vehicle", "cutter_left_m", "float", 0.0, (-2.0, 2.0), "m", "Lateral offset of the cutter bar's centre, + left."),
+    Key("vehicle", "cutter_left_m", "float", -0.5, (-2.0, 2.0), "m", "Lateral offset of the cutter bar's centre, + left. Default: the bar reaches 0.6 m right of the body, so that the cut/uncut edge (bar's left end - overlap) runs right under the camera."),
     # nav and gps (navigation helper extends)
     Key("nav", "enabled", "bool", True, None, "", "Placeholder; the navigation helper adds its keys here."),
     Key("nav", "config", "str", "", None, "", "Navigation config TOML (gains, thresholds); empty = the packaged nav_default.toml."),

@@ -72,7 +72,7 @@ class VehicleParams:
     slip_tau_s: float = 4.0
     cutter_width_m: float = 1.2
     cutter_forward_m: float = 1.4
-    cutter_left_m: float = 0.0
+    cutter_left_m: float = -0.5
 
     def __post_init__(self) -> None:
         checks = {

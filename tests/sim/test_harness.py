@@ -1,0 +1,117 @@
+"""Closed loop on the simulator: actuator/camera interfaces, cutting, a short harvest with numbers."""
+
+import math
+
+import numpy as np
+import pytest
+
+from wheatnav.camera.model import Pose2D
+from wheatnav.interfaces import Actuator, ActuatorState, CameraSource, DriveCommand
+from wheatnav.sim.harness import (
+    SimCamera,
+    SimGps,
+    SimVehicleActuator,
+    simulate,
+    vehicle_params_from_scenario,
+)
+from wheatnav.sim.scenario import load_scenario
+from wheatnav.sim.vehicle import Vehicle, VehicleParams
+from wheatnav.sim.world import World
+
+SMALL = {"field.length_m": 8.0, "field.width_m": 5.0, "field.neighbour_depth_m": 2.0,
+         "crop.unripe_patch": False, "weeds.patches": 0}
+
+
+@pytest.fixture(scope="module")
+def small_world():
+    scn = load_scenario(None, SMALL)
+    return scn, World.from_scenario(scn)
+
+
+def test_actuator_implements_the_interface_and_cuts_the_swept_strip(small_world):
+    scn, world = small_world
+    vp = VehicleParams(max_accel_mps2=20.0, delay_s=0.0, max_steer_rate_dps=1000.0)
+    v = Vehicle(vp, Pose2D(8.0 + vp.cutter_forward_m, 2.5, math.pi))
+    act = SimVehicleActuator(v, world)
+    assert isinstance(act, Actuator)
+    assert act.state() is ActuatorState.READY
+    before = world.standing_area_m2()
+    act.send(DriveCommand(0.0, 0.5, cutter_on=True))
+    for _ in range(80):  # 4 s at 0.5 m/s: 2 m of a 1.2 m bar
+        act.step(0.05)
+    cut = before - world.standing_area_m2()
+    assert act.area_cut_m2 == pytest.approx(cut, rel=1e-6)
+    assert cut == pytest.approx(1.2 * (v.pose.x_m - vp.cutter_forward_m - 8.0) * -1, rel=0.06)
+    # Reverse with the cutter: nothing is cut (cutting only when moving forward).
+    act.send(DriveCommand(0.0, -0.5, cutter_on=True))
+    n = world.standing_area_m2()
+    for _ in range(20):
+        act.step(0.05)
+    assert world.standing_area_m2() == n
+    act.send(DriveCommand(stop=True))
+    assert act.state() is ActuatorState.STOPPED
+    act.close()
+    assert act.state() is ActuatorState.NOT_CONNECTED
+
+
+def test_not_connected_actuator_ignores_commands():
+    v = Vehicle(VehicleParams(), Pose2D())
+    act = SimVehicleActuator(v, None, connected=False)
+    act.send(DriveCommand(0.0, 1.0))
+    for _ in range(10):
+        act.step(0.1)
+    assert v.pose.x_m == 0.0 and act.odometry() is None
+    assert act.state() is ActuatorState.NOT_CONNECTED
+
+
+def test_sim_camera_is_a_camera_source(small_world):
+    from wheatnav.sim.render import Renderer
+
+    scn, world = small_world
+    cam = scn.camera_model().scaled(160, 120)
+    v = Vehicle(vehicle_params_from_scenario(scn), Pose2D(9.4, 0.5, math.pi))
+    src = SimCamera(Renderer(world, scn), v, cam, clock=lambda: 1.25)
+    assert isinstance(src, CameraSource)
+    fr = src.read()
+    assert fr.image.shape == (120, 160, 3) and fr.image.dtype == np.uint8 and fr.t_s == 1.25
+
+
+def test_sim_gps_error_statistics():
+    g = SimGps(error_m=3.0, rate_hz=1.0, seed=5)
+    errs = []
+    for k in range(3000):
+        fx = g.fix(float(k), 10.0, 20.0)
+        assert fx is not None
+        errs.append(math.hypot(fx[0] - 10.0, fx[1] - 20.0))
+        assert g.fix(k + 0.5, 10.0, 20.0) is None  # 1 Hz
+    p95 = float(np.percentile(errs, 95))
+    assert 2.0 < p95 < 4.5
+    with pytest.raises(ValueError, match="error_m"):
+        SimGps(error_m=0.0)
+
+
+def test_short_closed_loop_harvest_truth_observer():
+    # Small field, ideal observer: the navigation loop alone (fast, deterministic).
+    scn = load_scenario(None, SMALL)
+    res = simulate(scn, observer="truth", stop_after_runs=4)
+    m = res.metrics
+    assert m["turns"] == 4 and m["boundary_violations"] == 0
+    assert m["lateral_error_rms_cm"] is not None and m["lateral_error_rms_cm"] < 3.0
+    assert all(abs(e) <= 0.5 for e in m["end_of_field_errors_m"])
+    assert m["false_end_of_field"] == 0
+    # After one lap the outer ring (swath 1.1 m on every side) is harvested: ~ 1 - 5.8*2.8/40.
+    assert 0.55 < m["harvested_fraction"] < 0.66
+
+
+def test_short_closed_loop_with_rendered_frames_and_vision():
+    # One straight run on the real pipeline: render -> vision -> navigator -> vehicle -> cut.
+    scn = load_scenario(None, {**SMALL, "field.length_m": 6.0})
+    res = simulate(scn, observer="vision", stop_after_runs=1)
+    m = res.metrics
+    assert m["frames"] > 40
+    ev = res.nav.log.eof_events
+    assert len(ev) == 1
+    assert ev[0]["truth_error_m"] is not None and abs(ev[0]["truth_error_m"]) <= 0.5
+    assert m["boundary_violations"] == 0
+    # The first strip (1.1 m of 5 m) is cut over the whole run.
+    assert m["harvested_fraction"] > 0.2
