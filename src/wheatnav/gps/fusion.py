@@ -126,7 +126,8 @@ class PositionFilter:
         if dt < 0:
             raise ValueError(f"time {t_s!r} goes back before {self.t_s!r}")
         # Sub-steps keep the linearisation good through long outages and tight turns.
-        steps = max(1, math.ceil(dt / 0.1))
+        # (capped: a long pause must not cost unbounded time).
+        steps = min(200, max(1, math.ceil(dt / 0.1)))
         h = dt / steps
         for _ in range(steps):
             self._predict_step(h)
