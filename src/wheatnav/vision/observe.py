@@ -317,6 +317,16 @@ def observation_from_mask(mask: np.ndarray, camera: CameraModel, profile: Profil
     return _measure(mask, mask, camera, profile or load_profile(None), soil_threshold)
 
 
+@lru_cache(maxsize=64)
+def _footprint_centre(n_work: int, n_in: int) -> np.ndarray:
+    # centre (input coordinates) of each working pixel's footprint in the upscaled mask
+    idx = stages.source_index(n_work, n_in)
+    k = np.arange(n_work)
+    out = (np.searchsorted(idx, k, "left") + np.searchsorted(idx, k, "right") - 1) / 2.0
+    out.setflags(write=False)
+    return out
+
+
 def _measure(mask, region, camera, prof, thr) -> CropObservation:
     """Measure on the working-resolution ``region``; ``mask`` is its nearest-neighbour upscale."""
     g = prof.geometry
@@ -324,9 +334,7 @@ def _measure(mask, region, camera, prof, thr) -> CropObservation:
     h, w = region.shape
     ri = stages.source_index(h, rows)
     ci = stages.source_index(w, cols)
-    # centre (input coordinates) of each working pixel's footprint
-    row_c = (np.searchsorted(ri, np.arange(h), "left") + np.searchsorted(ri, np.arange(h), "right") - 1) / 2.0
-    col_c = (np.searchsorted(ci, np.arange(w), "left") + np.searchsorted(ci, np.arange(w), "right") - 1) / 2.0
+    row_c, col_c = _footprint_centre(h, rows), _footprint_centre(w, cols)
     count = cv2.countNonZero(mask)
     frac = count / float(mask.size)
     seen = count > 0 and frac >= g.min_crop_fraction

@@ -539,21 +539,21 @@ def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, s
     keep = (seeds >= np.maximum(1.0, params.min_seed_fraction * area)) & (area >= params.min_area_fraction * small.size)
     keep[0] = False
     lut = np.where(keep, 255, 0).astype(np.uint8)
-    kept = cv2.resize(lut[lab], (joined.shape[1], joined.shape[0]), interpolation=cv2.INTER_NEAREST)
+    kept_small = lut[lab]
+    # A stand rises from the ground: in each column it lies at and above its lowest stalk
+    # (canopy, farther crop), never below it (that is the ground in front: stubble, straw).
+    seeds_kept = cv2.bitwise_and(cv2.threshold(seeds_small, 0, 255, cv2.THRESH_BINARY)[1], kept_small)
+    kh = max(1, int(round(params.foot_width_px * scale / 2)) | 1)
+    if kh > 1:
+        seeds_kept = cv2.dilate(seeds_kept, cv2.getStructuringElement(cv2.MORPH_RECT, (kh, 1)))
+    low = h2 - 1 - np.argmax(seeds_kept[::-1], axis=0)
+    low = np.where(seeds_kept[low, np.arange(w2)] > 0, low, -1)
+    allowed = np.arange(h2, dtype=np.int32)[:, None] <= low[None, :]
+    kept_small = np.where(allowed, kept_small, np.uint8(0))
+    kept = cv2.resize(kept_small, (joined.shape[1], joined.shape[0]), interpolation=cv2.INTER_NEAREST)
     # the half-resolution labels may bridge thin gaps: dilate the decision, cut by the regions
     kept = cv2.dilate(kept, cv2.getStructuringElement(cv2.MORPH_RECT, (3, 3)))
     region = cv2.bitwise_and(kept, joined)
-    # A stand rises from the ground: in each column it lies at and above its lowest stalk
-    # (canopy, farther crop), never below it (that is the ground in front: stubble, straw).
-    seeds_kept = cv2.bitwise_and(stalks, region)
-    kh = max(1, int(round(params.foot_width_px * scale)) | 1)
-    if kh > 1:
-        seeds_kept = cv2.dilate(seeds_kept, cv2.getStructuringElement(cv2.MORPH_RECT, (kh, 1)))
-    rows = seeds_kept.shape[0]
-    low = rows - 1 - np.argmax(seeds_kept[::-1], axis=0)
-    low = np.where(seeds_kept[low, np.arange(seeds_kept.shape[1])] > 0, low, -1)
-    allowed = np.arange(rows, dtype=np.int32)[:, None] <= (low + 1)[None, :]
-    region = np.where(allowed, region, np.uint8(0))
     if debug is not None:
         debug("joined", joined)
     kc = kernel(params.close_width_px, params.close_height_px)
