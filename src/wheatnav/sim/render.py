@@ -198,10 +198,22 @@ class Renderer:
         self._tex_lut = (((np.arange(256) / 127.5) ** 2.2) * 1.25).astype(np.float32)
         # distant tree line: elevation tangent per world azimuth bin (4096 bins)
         if scenario.field.treeline:
+            # crowns of trees 80-300 m away along field boundaries: rounded bumps of 0.5-3 deg
+            # (tangent of the elevation per azimuth bin), in groups with open stretches between
             n = 4096
-            prof = value_noise(rng, (1, n), 40)[0] * 0.6 + value_noise(rng, (1, n), 7)[0] * 0.4
-            gaps = value_noise(rng, (1, n), 120)[0]
-            self._trees = np.where(gaps > 0.3, (prof * 11.0 + 3.0) / 180.0, 1.0 / 180.0).astype(np.float32)
+            az = np.arange(n) * (360.0 / n)
+            prof = np.full(n, 0.15, np.float64)
+            groups = value_noise(rng, (1, n), 160)[0] > 0.35
+            for _ in range(260):
+                c = rng.uniform(0, 360)
+                if not groups[int(c / 360.0 * n) % n]:
+                    continue
+                wdt = rng.uniform(0.4, 2.2)
+                hgt = rng.uniform(0.8, 3.2) * (0.6 + 0.4 * wdt / 2.2)
+                d = (az - c + 180.0) % 360.0 - 180.0
+                bump = hgt * np.sqrt(np.clip(1.0 - (d / wdt) ** 2, 0, 1)) ** 0.7
+                prof = np.maximum(prof, bump)
+            self._trees = np.tan(np.radians(prof)).astype(np.float32)
         else:
             self._trees = None
         self._noise_tiles: dict = {}
