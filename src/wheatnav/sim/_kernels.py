@@ -328,6 +328,10 @@ def shade_pixels(first, jpix, ipix, S, Hh, Cl, tan_e, ground_s, far_s, cos_phi, 
                 # texture coordinates by surface kind
                 tall = h_at > 0.25
                 far_t = s_hit > tex[2]
+                if wall and tall and h_at - z < 0.06:
+                    # the few-cm steps between neighbouring plants' tops shade like the top
+                    # surface (ears), not as walls: no blocky look on the stand's top
+                    wall = False
                 if wall:
                     u = (x + y) * inv_tex
                     vn = 1.0 - z / max(h_at, 0.03)

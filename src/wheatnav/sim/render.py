@@ -155,7 +155,7 @@ class Renderer:
         # at 4 mm/texel seen from above (ears, soil, straw) and pre-filtered 128 x 128 tiles at
         # 16 mm/texel (ears, straw) for distant hits.
         self._tex_m = 0.0025
-        self._tile_m = 0.004
+        self._tile_m = 0.003
         tw = 2048  # powers of two: the kernel wraps texture coordinates with a bit mask
         tn = 512
         # appearance that varies with the seed within realistic ranges (the vision is judged on

@@ -454,11 +454,13 @@ def _appearance(scn, rng: np.random.Generator) -> Appearance:
     soil_h0 = rng.uniform(22, 36)
     soil_s0 = rng.uniform(0.22, 0.38)
     soil_v0 = rng.uniform(0.55, 0.72)
+    # the crop's rendered mean is darker than its cell colour (shade between ears and stems),
+    # so similarity 1 aims at that mean rather than at the ear colour itself
     soil_h = soil_h0 + (crop_h - 2 - soil_h0) * sim
-    soil_s = soil_s0 + (crop_s * 0.85 - soil_s0) * sim
-    soil_v = soil_v0 + (crop_v * 0.95 - soil_v0) * sim
+    soil_s = soil_s0 + (crop_s * 0.95 - soil_s0) * sim
+    soil_v = soil_v0 + (crop_v * 0.8 - soil_v0) * sim
     soil = hsv_to_bgr(soil_h, soil_s, soil_v)
-    path = hsv_to_bgr(soil_h + 2, soil_s * 0.8, min(1.0, soil_v * 1.1))
+    path = hsv_to_bgr(soil_h + 2 * (1 - sim), soil_s * (0.8 + 0.2 * sim), min(1.0, soil_v * (1.1 - 0.1 * sim)))
     straw = hsv_to_bgr(crop_h + rng.uniform(0, 6), crop_s * 0.6, min(1.0, crop_v * 1.08))
     weed = hsv_to_bgr(rng.uniform(70, 100), rng.uniform(0.45, 0.7), rng.uniform(0.35, 0.55))
     unripe = hsv_to_bgr(rng.uniform(62, 85), rng.uniform(0.45, 0.65), rng.uniform(0.5, 0.7))
