@@ -154,7 +154,8 @@ def test_end_of_field_to_turn_right_after_the_overrun():
     b = Bench().to_end_of_field()
     odo0 = b.nav.odo_m
     cmd = b.step(FIELD_END)
-    assert cmd.cutter_on and cmd.speed_mps == pytest.approx(b.cfg.drive.eof_speed_mps)
+    assert cmd.cutter_on == b.cfg.eof.cut_during_overrun
+    assert cmd.speed_mps == pytest.approx(b.cfg.drive.eof_speed_mps)
     assert b.until(NavState.TURN_RIGHT, FIELD_END, max_steps=400)
     assert b.nav.odo_m - odo0 == pytest.approx(b.cfg.eof.overrun_m, abs=0.03)
     assert b.nav.log.turns[-1]["inside"]

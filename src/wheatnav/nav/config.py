@@ -64,8 +64,9 @@ class EofConfig:
     plan_window_m: float = 1.0
     plan_overrun_m: float = 1.0
     plan_overrun_frac: float = 0.12
-    overrun_m: float = 0.25
+    overrun_m: float = 0.1
     fire_offset_m: float = 0.15
+    cut_during_overrun: bool = False
 
 
 @dataclass(frozen=True)
@@ -73,6 +74,7 @@ class TurnConfig:
     margin_m: float = 0.15
     clearance_m: float = 0.3
     steer_tolerance_deg: float = 1.0
+    cutter_lead_m: float = 0.05
     max_heading_offset_deg: float = 6.0
 
 

@@ -358,7 +358,10 @@ class Navigator:
         if t_s - since >= cfg.safety.no_crop_timeout_s:
             self.fire(Event.NO_CROP, t_s)
             return STOP
-        return DriveCommand(steer, cfg.drive.speed_mps, cutter_on=True)
+        # The run starts with the bar margin_m back inside the strip just cut: the cutter
+        # starts just before the crop.
+        cutter = self.run.index == 0 or travelled >= cfg.turn.margin_m - cfg.turn.cutter_lead_m
+        return DriveCommand(steer, cfg.drive.speed_mps, cutter_on=cutter)
 
     def _plan_nearly_done(self) -> bool:
         if self.run_index == 0:
@@ -375,7 +378,8 @@ class Navigator:
                                     "reason": reason, "source": source,
                                     "pose": [round(self.pose.x_m, 3), round(self.pose.y_m, 3)]})
         self.fire(Event.END_DETECTED, t_s, reason=reason, source=source)
-        return DriveCommand(self.steer_deg, self.config.drive.eof_speed_mps, cutter_on=True)
+        return DriveCommand(self.steer_deg, self.config.drive.eof_speed_mps,
+                            cutter_on=self.config.eof.cut_during_overrun)
 
     # ------------------------------------------------------------------ END_OF_FIELD
     def _end_of_field(self, t_s: float, obs, frame_t_s: float | None) -> DriveCommand:
@@ -383,8 +387,10 @@ class Navigator:
         done_m = self.odo_m - self._eof_odo_m
         if done_m < cfg.eof.overrun_m:
             # The edge ends here: steer on the line held from the run, no new measurements.
+            # The cue means no crop is left in front of the bar: the cutter stops (cutting
+            # stubble would only count as cut twice).
             steer = self._steering(t_s, obs, frame_t_s, measure=False)
-            return DriveCommand(steer, cfg.drive.eof_speed_mps, cutter_on=True)
+            return DriveCommand(steer, cfg.drive.eof_speed_mps, cutter_on=cfg.eof.cut_during_overrun)
         if self.run_index + 1 >= len(self.runs):
             self.fire(Event.FIELD_FINISHED, t_s, reason="last run finished")
             return STOP
