@@ -1,0 +1,165 @@
+"""``wheatnav run``: the same navigator on the real robot (phone camera, GPS, motor controller).
+
+    wheatnav run --camera 0 --controller arduino:/dev/ttyUSB0 --field 20x12 [--gps gpsd:// --origin LAT,LON]
+
+The camera is read with OpenCV (`cv2.VideoCapture`: a device number or a stream URL such as a
+phone's ``http://.../video``), frames go through `wheatnav.vision.observe`, the navigator
+(`wheatnav.nav`) produces drive commands for `wheatnav.motor.open_actuator`. GPS
+(`wheatnav.gps.open_source`, optional) feeds the geofence: positions are converted to field
+metres with the field's lower-left corner ``--origin`` (field x axis east, y north). Camera
+intrinsics/mount and the platform come from a scenario file's [camera] and [vehicle] sections
+(``--scenario``, default: the packaged defaults). Ctrl-C stops the motors.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from pathlib import Path
+
+
+def _parse_field(text: str) -> tuple[float, float]:
+    try:
+        a, b = (float(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"--field {text!r}: expected LENGTHxWIDTH in metres, e.g. 20x12") from None
+    if a <= 0 or b <= 0:
+        raise ValueError(f"--field {text!r}: both sides must be > 0 m")
+    return a, b
+
+
+class _GpsThread(threading.Thread):
+    """Reads a GPS source in the background; keeps the latest fix in field metres."""
+
+    def __init__(self, spec: str, origin) -> None:
+        super().__init__(daemon=True)
+        from wheatnav.gps import open_source
+
+        self.source = open_source(spec)
+        self.origin = origin
+        self.latest: tuple[float, float, float] | None = None  # (t, x, y)
+        self.error: str | None = None
+
+    def run(self) -> None:
+        from wheatnav.field.enu import geodetic_to_enu
+        from wheatnav.gps import Fix
+
+        try:
+            for st in self.source.states():
+                if isinstance(st, Fix):
+                    e, n, _u = geodetic_to_enu(st.lat_deg, st.lon_deg, st.alt_m or 0.0, self.origin)
+                    self.latest = (time.monotonic(), float(e), float(n))
+        except (OSError, ValueError) as exc:
+            self.error = str(exc)
+
+    def take(self) -> tuple[float, float] | None:
+        """The newest fix once (None when there is no new one)."""
+        v = self.latest
+        self.latest = None
+        return None if v is None else (v[1], v[2])
+
+
+def cmd_run(args) -> int:
+    import cv2
+
+    from wheatnav.motor import open_actuator
+    from wheatnav.nav.config import load_nav_config
+    from wheatnav.nav.navigator import Navigator, NavState
+    from wheatnav.nav.planner import RectSpiralPlanner
+    from wheatnav.sim.harness import vehicle_params_from_scenario
+    from wheatnav.sim.scenario import load_scenario
+    from wheatnav.vision import load_profile, observe
+
+    L, W = _parse_field(args.field)
+    scn = load_scenario(args.scenario)
+    vp = vehicle_params_from_scenario(scn)
+    cfg = load_nav_config(args.nav_config)
+    if args.steering:
+        cfg = cfg.with_values({"steering.controller": args.steering})
+    profile = load_profile(args.profile)
+    cam_spec = int(args.camera) if args.camera.isdigit() else args.camera
+    cap = cv2.VideoCapture(cam_spec)
+    if not cap.isOpened():
+        raise OSError(f"camera {args.camera!r}: cannot open (no such device or stream)")
+    gps = None
+    if args.gps:
+        if not args.origin:
+            raise ValueError("--gps needs --origin LAT,LON (the field's lower-left corner)")
+        from wheatnav.field.enu import Origin
+
+        try:
+            lat, lon = (float(v) for v in args.origin.split(","))
+        except ValueError:
+            raise ValueError(f"--origin {args.origin!r}: expected LAT,LON in degrees") from None
+        gps = _GpsThread(args.gps, Origin(lat, lon, 0.0))
+        gps.start()
+    actuator = open_actuator(args.controller)
+    planner = RectSpiralPlanner(L, W, args.gap, vp, cfg.drive.overlap_m, cfg.turn.margin_m, cfg.turn.clearance_m)
+    camera = None
+    nav = None
+    t0 = time.monotonic()
+    period = 1.0 / args.fps
+    try:
+        while True:
+            t = time.monotonic() - t0
+            ok, frame = cap.read()
+            if not ok:
+                print("wheatnav run: camera gave no frame", file=sys.stderr)
+                frame = None
+            if frame is not None and (camera is None or (camera.width, camera.height) != frame.shape[1::-1]):
+                camera = scn.camera_model().scaled(frame.shape[1], frame.shape[0])
+                if nav is None:
+                    nav = Navigator(planner, vp, cfg, camera)
+            if nav is None:
+                time.sleep(0.1)
+                if t > 10.0:
+                    raise OSError(f"camera {args.camera!r}: no frame in 10 s")
+                continue
+            obs = observe(frame, camera, profile) if frame is not None else None
+            cmd = nav.step(t, obs, t if obs is not None else None, actuator.odometry(), actuator.state(),
+                           gps.take() if gps is not None else None)
+            actuator.send(cmd)
+            if nav.state in (NavState.DONE, NavState.STOPPED):
+                break
+            if args.max_time and t > args.max_time:
+                nav.request_stop(t)
+                break
+            time.sleep(max(0.0, period - (time.monotonic() - t0 - t)))
+    except KeyboardInterrupt:
+        if nav is not None:
+            nav.request_stop(time.monotonic() - t0)
+        print("wheatnav run: stopped by the operator", file=sys.stderr)
+    finally:
+        actuator.close()
+        cap.release()
+    if nav is not None and args.log:
+        import json
+
+        from wheatnav.atomic import write_text_atomic
+
+        log = {"transitions": nav.log.transitions, "end_of_field": nav.log.eof_events, "turns": nav.log.turns}
+        write_text_atomic(Path(args.log), json.dumps(log, indent=1, default=str) + "\n")
+    state = nav.state.value if nav is not None else "no frames"
+    print(f"wheatnav run: {state}" + (f" ({nav.stop_reason})" if nav is not None and nav.stop_reason else ""))
+    return 0 if nav is not None and nav.state is NavState.DONE else 1
+
+
+def register(sub) -> None:
+    p = sub.add_parser("run", help="drive the real robot (camera + GPS + motor controller)",
+                       description=__doc__.split("\n\n", 1)[1] if __doc__ else None)
+    p.add_argument("--camera", required=True, metavar="N|URL", help="camera device number or stream URL")
+    p.add_argument("--controller", required=True, metavar="SPEC",
+                   help="motor controller, e.g. arduino:/dev/ttyUSB0 or mavlink:udpout:127.0.0.1:14550")
+    p.add_argument("--field", required=True, metavar="LxW", help="field size in metres, e.g. 20x12")
+    p.add_argument("--gap", type=float, default=1.0, help="free strip around the field, metres (default 1)")
+    p.add_argument("--gps", metavar="SOURCE", help="GPS source (file, -, tcp://, udp://, gpsd://, serial)")
+    p.add_argument("--origin", metavar="LAT,LON", help="geodetic position of the field's lower-left corner")
+    p.add_argument("--scenario", metavar="FILE", help="camera and vehicle keys (default: packaged)")
+    p.add_argument("--nav-config", metavar="FILE", help="navigation config TOML (default: packaged)")
+    p.add_argument("--steering", choices=("edge", "centroid"), help="steering controller (default: config)")
+    p.add_argument("--profile", metavar="NAME|FILE", help="vision profile (default: packaged)")
+    p.add_argument("--fps", type=float, default=5.0, help="frames per second processed (default 5)")
+    p.add_argument("--max-time", type=float, default=0.0, help="stop after this many seconds (0: no limit)")
+    p.add_argument("--log", metavar="FILE", help="write the navigator's events as JSON")
+    p.set_defaults(func=cmd_run)
