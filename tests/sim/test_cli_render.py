@@ -81,3 +81,13 @@ def test_bad_set_and_preset_nothing_written(tmp_path, capsys):
     assert not out.exists()
     assert main(["render", "--list-presets"]) == 0
     assert "similar-soil" in capsys.readouterr().out
+
+
+def test_every_preset_is_a_valid_scenario_and_changes_it():
+    from wheatnav.sim.dataset import PRESETS
+    from wheatnav.sim.scenario import load_scenario
+
+    base = load_scenario()
+    for name, ov in PRESETS.items():
+        scn = load_scenario(overrides=ov)
+        assert scn != base, name

@@ -172,6 +172,15 @@ def _surface(img, u, v, lut):
 
 
 @njit(cache=True, nogil=True, inline="always")
+def _tex8n(img, t, u, v, lut):
+    """Nearest sample of a pre-filtered, wrapping uint8 texture (distant hits)."""
+    R, C = img.shape[1], img.shape[2]
+    u0 = int(math.floor(u + 0.5)) & (C - 1)
+    v0 = int(math.floor(v + 0.5)) & (R - 1)
+    return lut[img[t, v0, u0, 0]], lut[img[t, v0, u0, 1]], lut[img[t, v0, u0, 2]]
+
+
+@njit(cache=True, nogil=True, inline="always")
 def _tex8(img, t, u, v, r0, nr, wrap_v, lut):
     """Bilinear sample of uint8 texture ``img[t]`` made linear by ``lut``; u wraps, v wraps or is
     clamped to rows [r0, r0 + nr)."""
@@ -350,11 +359,11 @@ def shade_pixels(first, jpix, ipix, S, Hh, Cl, tan_e, ground_s, far_s, cos_phi, 
                     u = x * inv_tile
                     v = y * inv_tile
                     if tall and far_t:
-                        t0, t1, t2 = _tex8(tiles_far, 0, u * 0.25, v * 0.25, 0, 0, True, tex_lut)
+                        t0, t1, t2 = _tex8n(tiles_far, 0, u * 0.25, v * 0.25, tex_lut)
                     elif tall:
                         t0, t1, t2 = _tex8(tiles, 0, u, v, 0, 0, True, tex_lut)
                     elif kl == STRAW and far_t:
-                        t0, t1, t2 = _tex8(tiles_far, 1, u * 0.25, v * 0.25, 0, 0, True, tex_lut)
+                        t0, t1, t2 = _tex8n(tiles_far, 1, u * 0.25, v * 0.25, tex_lut)
                     elif kl == STRAW:
                         t0, t1, t2 = _tex8(tiles, 2, u, v, 0, 0, True, tex_lut)
                     else:
