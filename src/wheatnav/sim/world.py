@@ -444,16 +444,16 @@ def _appearance(scn, rng: np.random.Generator) -> Appearance:
     j = scn.crop.hue_jitter
     ripe = scn.crop.ripeness
     # ripe wheat: golden (hue ~40 deg); less ripe -> toward yellow-green
-    crop_h = 41.0 + rng.uniform(-5, 4) * j + (1 - ripe) * 25
-    crop_s = 0.47 + rng.uniform(-0.1, 0.1) * j + (1 - ripe) * 0.1
-    crop_v = 0.84 + rng.uniform(-0.08, 0.06) * j
+    crop_h = 41.0 + rng.uniform(-7, 7) * j + (1 - ripe) * 25
+    crop_s = 0.47 + rng.uniform(-0.16, 0.12) * j + (1 - ripe) * 0.1
+    crop_v = 0.84 + rng.uniform(-0.12, 0.08) * j
     crop = hsv_to_bgr(crop_h, crop_s, crop_v)
     nb = hsv_to_bgr(crop_h + rng.uniform(-4, 4), crop_s * rng.uniform(0.9, 1.1), crop_v * rng.uniform(0.92, 1.05))
     sim = scn.soil.similarity
     # dry loess/loam: brown-grey; similarity pulls hue/sat/value toward the crop
-    soil_h0 = rng.uniform(22, 36)
-    soil_s0 = rng.uniform(0.22, 0.38)
-    soil_v0 = rng.uniform(0.55, 0.72)
+    soil_h0 = rng.uniform(18, 38)
+    soil_s0 = rng.uniform(0.18, 0.42)
+    soil_v0 = rng.uniform(0.5, 0.75)
     # the crop's rendered mean is darker than its cell colour (shade between ears and stems),
     # so similarity 1 aims at that mean rather than at the ear colour itself
     soil_h = soil_h0 + (crop_h - 2 - soil_h0) * sim
