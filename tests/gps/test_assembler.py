@@ -138,3 +138,28 @@ def test_report_window_after_cycle_end_like_gpsd():
     # (here a GSA saying 2D) is not reported, as in gpsd.
     out = s.feed(rmc("000004") + gga("000004") + rmc("000004") + gsa(2)) + s.finish()
     assert [(f.time.second, f.mode) for f in out] == [(4, 3)]
+
+
+def gll(t, lat, lon="01131.000"):
+    return nmea.encode_sentence("GP", "GLL", [lat, "N", lon, "E", t, "A", "A"])
+
+
+def test_gll_opening_a_cycle_does_not_make_an_ender_like_gpsd():
+    # gpsd flags GLL as a cycle-continuation sentence: when a GLL carries a new time
+    # (a receiver that stamps GLL with the next second) it opens the cycle but does not
+    # tag the sentence before it (GGA) as a cycle ender. The report for that second is
+    # the GLL's; the same-second RMC/GGA after it are not reported.
+    s = NmeaStream()
+    out = s.feed(rmc("000001", lat="4807.000") + gga("000001", lat="4807.001") + gll("000001", "4807.002")
+                 + rmc("000002", lat="4807.010") + gga("000002", lat="4807.011") + gll("000002", "4807.012"))
+    # GLL ends cycles (learnt when RMC 2 opened cycle 2): second 2 reported at its GLL.
+    assert [(f.time.second, round(f.lat_deg * 60 - 48 * 60, 3)) for f in out] == [(1, 7.002), (2, 7.012)]
+    # Receiver now stamps GLL one second ahead.
+    out = s.feed(rmc("000003", lat="4807.020") + gga("000003", lat="4807.021") + gll("000004", "4807.022")
+                 + rmc("000004", lat="4807.030") + gga("000004", lat="4807.031") + gll("000005", "4807.032"))
+    out += s.finish()
+    got = [(f.time.second, round(f.lat_deg * 60 - 48 * 60, 3)) for f in out]
+    # Second 3 (never closed by its GLL) comes out when GLL 4 closes it; seconds 4 and 5
+    # are reported once each, at the GLL that opened them: GGA never became an ender
+    # (it would have re-reported second 4 with the GGA's 7.031).
+    assert got == [(3, 7.021), (4, 7.022), (5, 7.032)], got

@@ -35,11 +35,12 @@ def test_match_gpsd_tpv_overall_and_per_file():
     total = sum(r.gpsd_fixes for r in in_scope)
     matched = sum(r.matched for r in in_scope)
     assert total > 2500
-    assert matched / total >= 0.98, f"{matched}/{total}"
+    assert matched / total >= 0.99, f"{matched}/{total}"
     # Files that matter for this project (RTK, phones, u-blox, Quectel) match exactly.
     by_name = {r.name: r for r in results}
     for name in ("nmea-rtk.log", "ublox-zed-f9p-nmea.log", "ublox-neo-m9n-nmea.log", "quectel-eg25-g.log",
-                 "quectel-l76k-nmea.log", "telit-he910.log", "nmea-fuzzy-cases.log", "rst39.log"):
+                 "quectel-l76k-nmea.log", "telit-he910.log", "nmea-fuzzy-cases.log", "rst39.log",
+                 "bundg_zeus_9.log"):
         assert by_name[name].rate == 1.0, (name, by_name[name].mismatches[:2])
     excluded = sorted(r.name for r in results if r.binary)
     assert {"sirf2.log", "greis-raw-2m.log", "ublox-zed-f9p-rtk.log"} <= set(excluded)

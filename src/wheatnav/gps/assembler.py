@@ -7,6 +7,9 @@ epoch of the same time).
 When a state is reported follows gpsd's end-of-cycle detector: the last timed sentence
 type seen before the time changes is learnt as a cycle ender, and from then on the
 epoch is reported as soon as that sentence arrives (no waiting for the next epoch).
+GLL is, as in gpsd's sentence table, a cycle-continuation sentence: a GLL that opens
+a new cycle (a receiver that stamps GLL with the next second) does not make the
+sentence before it an ender, so the report for that second stays the GLL's.
 Until an ender is known -- and for an epoch whose later sentences correct its time,
 position or mode -- the state is reported when the epoch closes: a sentence with a new
 time, or `flush` (end of a file, or an idle link).
@@ -35,6 +38,7 @@ _KNOTS_TO_MPS = 1852.0 / 3600.0
 # gpsd's range errors for its HDOP-based eph (metres, 1 sigma), so that our eph is
 # comparable with gpsd's TPV eph when no GST is given.
 _GPSD_H_UERE = {False: 15.0 / 1.5811, True: 3.75 / 1.5811}
+_CYCLE_CONTINUE = frozenset({"GLL"})
 _RMC_FAA_QUALITY = {"A": 1, "D": 2, "P": 3, "R": 4, "F": 5, "E": 6, "M": 7, "S": 8}
 
 
@@ -126,7 +130,9 @@ class EpochAssembler:
         kind = type(record).__name__
         if time_text:
             if self._epoch is not None and self._epoch.time_text and time_text != self._epoch.time_text:
-                if self._lasttag:
+                # gpsd flags GLL as a cycle-continuation sentence: a GLL that opens a new
+                # cycle does not make the sentence before it a cycle ender.
+                if self._lasttag and kind not in _CYCLE_CONTINUE:
                     self._enders.add(self._lasttag)
                 out.extend(self.flush())
             if self._epoch is None:
