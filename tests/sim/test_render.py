@@ -172,3 +172,15 @@ def test_camera_sizes_and_bad_pose(small_scenario):
     assert set(np.unique(res.mask)) <= {0, 255}
     with pytest.raises(ValueError, match="pose"):
         r.render(Pose2D(float("nan"), 0, 0))
+
+
+def test_low_camera_inside_the_stand_sees_crop_everywhere(small_scenario):
+    scn = small_scenario.with_overrides({**PLAIN, "camera.height_m": 0.7, "camera.pitch_deg": -5.0})
+    w = World.from_scenario(scn)
+    res = Renderer(w, scn).render(Pose2D(4.0, 3.0, 0.3))
+    assert res.mask.mean() / 255 > 0.99
+    # and from the gap it sees the stand's wall rise above the horizon
+    res = Renderer(w, scn).render(Pose2D(4.0, -1.5, math.pi / 2))
+    cam = scn.camera_model()
+    rows = np.nonzero(res.mask[:, cam.width // 2])[0]
+    assert rows.size and rows.min() < cam.horizon_row()

@@ -112,10 +112,8 @@ class _CameraTables:
         self.ipix = ipix.astype(np.int32)
         self.tan_rows = np.tan(self.e0 + self.de * np.arange(self.n_e)).astype(np.float64)
         # sample distances along each column
-        hcam = cam.height_m
-        emin = float(e.min())
-        s0 = 0.9 * hcam / math.tan(-emin) if emin < -1e-3 else 0.05
-        s0 = max(0.05, min(s0, 5.0))
+        # start next to the camera: a low camera may look at (or stand in) a stand taller than it
+        s0 = 0.05
         s = [s0]
         while s[-1] < S_MAX_M:
             s.append(s[-1] + max(min(STEP_NEAR_M, cell_m), STEP_FRAC * s[-1]))
