@@ -71,7 +71,7 @@ class ColourParams:
     """
 
     hue_min_deg: float = 18.0
-    hue_max_deg: float = 55.0
+    hue_max_deg: float = 50.0
     plane_a: float = 1.0
     plane_b: float = 0.3
     plane_side: str = "above"
