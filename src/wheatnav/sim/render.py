@@ -515,7 +515,7 @@ class Renderer:
             "edge_lateral_m": edge_off,
             "edge_angle_deg": edge_ang,
             "edge_points_m": pts,
-            "standing_area_m2": w.standing_area_m2(),
+            "standing_area_m2": self._standing_area(),
             "time": self.scn.sun.time,
             "date": self.scn.sun.date,
             "sun_elevation_deg": round(sun.elevation_deg, 3),
@@ -524,6 +524,14 @@ class Renderer:
             "camera": cam.to_dict(),
             "seed": self.seed,
         }
+
+    def _standing_area(self) -> float:
+        # summing the standing raster costs ~1 ms: redo it only when the world was cut
+        key = (id(self.world), self.world.version, len(self.world.changes))
+        if getattr(self, "_area_key", None) != key:
+            self._area_key = key
+            self._area = self.world.standing_area_m2()
+        return self._area
 
     def _edge_line(self, cpos, pose, ch, sh):
         w = self.world
