@@ -1,4 +1,5 @@
 import math
+from dataclasses import replace
 
 import cv2
 import numpy as np
@@ -243,3 +244,19 @@ def test_bridging_gaps_along_a_stalk():
     out = stages.banded_vertical_lines(m, limits, 0.0, gap_px=1)
     assert (out > 0).sum() == 48                   # the stalk, without inventing the gaps
     assert (out[20, 2] == 0) and (out[35, 2] == 0)
+
+
+def test_stand_foot_bound_and_margin():
+    colour = np.zeros((80, 40), np.uint8)
+    colour[10:80, 10:30] = 255          # a stand whose lowest 30 rows carry no full-length stalk
+    stalks = np.zeros_like(colour)
+    stalks[10:50, 10:30:2] = 255
+    p = RegionParams(join_width_px=0, join_height_px=0, min_seed_fraction=0.05, foot_width_px=0,
+                     close_width_px=0, close_height_px=0, min_area_fraction=0.0)
+    out = stages.stand_region(colour, stalks, p)
+    rows = np.flatnonzero(out[:, 20])
+    assert rows.min() == 10 and 48 <= rows.max() <= 51      # cut at the lowest stalk
+    lim = np.full(80, 20)
+    out2 = stages.stand_region(colour, stalks, replace(p, foot_margin=1.0), limits_px=lim)
+    rows2 = np.flatnonzero(out2[:, 20])
+    assert 67 <= rows2.max() <= 71                            # + 1.0 x the 20-row minimum length

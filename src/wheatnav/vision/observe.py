@@ -102,6 +102,7 @@ def _segment(image_bgr, camera, prof, debug, use_lines=True):
         debug("work_image", work)
     hsv = stages.bgr_to_hsv(work)
     colour, thr = stages.colour_mask(hsv, prof.colour, debug)
+    limits = None
     if use_lines:
         limits = stages.length_limits_px(cam, work.shape[0], work.shape[1], prof.lines)
         stalks = stages.banded_vertical_lines(colour, limits, prof.lines.tilt_deg, prof.lines.gap_px)
@@ -109,7 +110,8 @@ def _segment(image_bgr, camera, prof, debug, use_lines=True):
         stalks = colour
     if debug is not None:
         debug("stalks", stalks)
-    region = stages.stand_region(colour, stalks, prof.region, scale, debug)
+    region = stages.stand_region(colour, stalks, prof.region, scale, debug,
+                                 limits if use_lines else None)
     if debug is not None:
         debug("region", region)
     mask = stages.work_to_input(region, rows, cols)

@@ -142,6 +142,9 @@ class RegionParams:
         A region is standing crop when this share of it is stalk pixels, [0, 1].
     foot_width_px : float
         Width (input pixels) over which a column's lowest stalk bounds the stand from below.
+    foot_margin : float
+        The stand may reach this share of the row's minimum stalk length below its lowest
+        detected stalk (the broken lowest stretch of a stalk), [0, 2].
     close_width_px, close_height_px : float
         Final closing of the stand across the gaps between stalks, pixels of the input image.
     min_area_fraction : float
@@ -154,6 +157,7 @@ class RegionParams:
     join_height_px: float = 5.0
     min_seed_fraction: float = 0.05
     foot_width_px: float = 9.0
+    foot_margin: float = 0.0
     close_width_px: float = 9.0
     close_height_px: float = 9.0
     min_area_fraction: float = 0.002
@@ -235,6 +239,7 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
         "join_height_px": (float, 0.0, 200.0, "px"),
         "min_seed_fraction": (float, 0.0, 1.0, ""),
         "foot_width_px": (float, 0.0, 200.0, "px"),
+        "foot_margin": (float, 0.0, 2.0, ""),
         "close_width_px": (float, 0.0, 200.0, "px"),
         "close_height_px": (float, 0.0, 200.0, "px"),
         "min_area_fraction": (float, 0.0, 0.5, ""),

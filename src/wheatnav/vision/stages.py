@@ -494,7 +494,7 @@ def length_limits_px(camera: CameraModel, rows: int, cols: int, params: LinePara
 
 # ----------------------------------------------------------------------------- region
 def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, scale: float = 1.0,
-                 debug=None) -> np.ndarray:
+                 debug=None, limits_px: np.ndarray | None = None) -> np.ndarray:
     """The standing crop as a region: colour regions anchored by stalks, gaps closed.
 
     The crop-coloured mask is closed into regions (``join_*`` kernel); a region is standing
@@ -512,6 +512,9 @@ def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, s
         Output of `colour_mask` and of the vertical-line stage.
     scale : float
         Working pixels per input pixel (kernel sizes are in input pixels).
+    limits_px : ndarray (rows,), optional
+        The vertical-line stage's minimum stalk length per row (working pixels): the stand may
+        reach ``foot_margin`` of it below its lowest stalk.
     """
     _check_mask(colour, "colour")
     _check_mask(stalks, "stalks")
@@ -547,7 +550,13 @@ def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, s
     if kh > 1:
         seeds_kept = cv2.dilate(seeds_kept, cv2.getStructuringElement(cv2.MORPH_RECT, (kh, 1)))
     low = h2 - 1 - np.argmax(seeds_kept[::-1], axis=0)
-    low = np.where(seeds_kept[low, np.arange(w2)] > 0, low, -1)
+    has = seeds_kept[low, np.arange(w2)] > 0
+    if limits_px is not None and params.foot_margin > 0:
+        # the lowest stretch of a stalk may be too broken to count as a full-length run:
+        # allow a share of the row's minimum stalk length below the lowest detected stalk
+        lim = np.asarray(limits_px)[np.clip(2 * low, 0, len(limits_px) - 1)]
+        low = low + np.floor(lim * (params.foot_margin / 2.0)).astype(np.int64)
+    low = np.where(has, low, -1)
     allowed = np.arange(h2, dtype=np.int32)[:, None] <= low[None, :]
     kept_small = np.where(allowed, kept_small, np.uint8(0))
     kept = cv2.resize(kept_small, (joined.shape[1], joined.shape[0]), interpolation=cv2.INTER_NEAREST)
