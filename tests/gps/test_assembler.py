@@ -9,8 +9,8 @@ from wheatnav.gps.fix import Fix, FixMonitor, NoFix, NoFixReason
 from wheatnav.gps.reader import NmeaStream, read_nmea_bytes
 
 
-def gga(t, q=1, alt="545.4", lat="4807.038", lon="01131.000", talker="GP"):
-    return nmea.encode_sentence(talker, "GGA", [t, lat, "N", lon, "E", str(q), "08", "0.9", alt, "M", "46.9", "M", "", ""])
+def gga(t, q=1, alt="545.4", lat="4807.038", lon="01131.000", talker="GP", sats="08"):
+    return nmea.encode_sentence(talker, "GGA", [t, lat, "N", lon, "E", str(q), sats, "0.9", alt, "M", "46.9", "M", "", ""])
 
 
 def rmc(t, status="A", date="191194", lat="4807.038", lon="01131.000"):
@@ -38,8 +38,23 @@ def test_one_fix_per_epoch_with_time_and_mode():
 
 def test_gga_without_altitude_is_2d_and_rmc_only_is_2d():
     states, _ = read_nmea_bytes(rmc("000001") + gga("000001", alt="") + rmc("000002"))
-    assert [s.mode for s in states] == [2, 2]
+    # gpsd: an RMC-only cycle is 3D once a GGA said more than 3 satellites are used.
+    assert [s.mode for s in states] == [2, 3]
     assert states[0].alt_m is None
+    states, _ = read_nmea_bytes(rmc("000001") + rmc("000002"))
+    assert [s.mode for s in states] == [2, 2]
+
+
+def test_first_fix_gga_with_3_satellites_and_gsa_2_stays_2d_like_gpsd():
+    # garmin25lp/sl869 in gpsd's regression logs: the first fix after acquisition has a
+    # GGA altitude but only 3 satellites and a "GSA 2": gpsd reports 2D; the next cycle
+    # is 3D because the previous cycle gave an altitude. A GGA with under 3 satellites
+    # is no fix.
+    data = (rmc("000001") + gga("000001", sats="03") + gsa(2)
+            + rmc("000002") + gga("000002", sats="03") + gsa(2)
+            + rmc("000003") + gga("000003", sats="02"))
+    states, _ = read_nmea_bytes(data)
+    assert [(s.time.second, s.mode) for s in states] == [(1, 2), (2, 3), (3, 1)]
 
 
 def test_quality_zero_is_a_no_fix_state_not_an_exception():
@@ -130,9 +145,10 @@ def test_cycle_end_learnt_then_fix_reported_without_waiting_for_next_epoch():
 
 def test_report_window_after_cycle_end_like_gpsd():
     s = NmeaStream()
-    s.feed(rmc("000001") + gga("000001") + rmc("000002") + gga("000002"))  # GGA ends cycles
+    s.feed(rmc("000001") + gga("000001", alt="", sats="03") + rmc("000002")
+           + gga("000002", alt="", sats="03"))  # GGA ends cycles
     # GGA (2D, no altitude) reports; the GSA right after it extends the report (now 3D).
-    out = s.feed(rmc("000003") + gga("000003", alt="") + gsa(3))
+    out = s.feed(rmc("000003") + gga("000003", alt="", sats="03") + gsa(3))
     assert [(f.time.second, f.mode) for f in out] == [(3, 2), (3, 3)]
     # A timed sentence closes the window: what comes after it in the same second
     # (here a GSA saying 2D) is not reported, as in gpsd.

@@ -17,13 +17,18 @@ time, or `flush` (end of a file, or an idle link).
 The fix mode follows gpsd's NMEA driver, applied sentence by sentence in arrival order
 within the epoch:
 
-* RMC/GLL status ``A`` raise the mode to at least 2D; status ``V`` (or FAA mode ``N``)
-  drops it to no fix;
-* GGA quality 0 means no fix; a GGA with quality > 0 raises the mode to 3D when it
-  has an altitude, or caps it at 2D without one; a GGA whose time equals the previous
-  GGA's is a receiver that lost lock but repeats itself: no fix, and the GSA that
-  follows it is not trusted (gpsd's "latch");
-* GSA sets the mode from its fix-type field.
+* RMC/GLL status ``A`` give 3D when an altitude is known (this cycle's, or the previous
+  cycle's for the sentence that opens a cycle: gpsd clears its fix only after it) or
+  the last GGA/GSA used more than 3 satellites; otherwise 2D (RMC: 3D after a 3D
+  cycle; GLL: keeps a 3D held with an altitude); status ``V`` (or FAA mode ``N``) is no
+  fix;
+* GGA quality 0 means no fix; a GGA with quality > 0 gives 2D, 3D when it has an
+  altitude and at least 4 satellites, no fix with fewer than 3; a GGA whose time equals
+  the previous GGA's is a receiver that lost lock but repeats itself: no fix, and the
+  GSA that follows it is not trusted (gpsd's "latch");
+* GSA sets the mode from its fix-type field;
+* no 2D (RMC, GLL, GGA, GSA) lowers a 3D once an altitude has been seen (gpsd's "don't
+  downgrade"; Garmin and SiRF send "GSA 2" with a GGA altitude).
 """
 
 from __future__ import annotations
@@ -64,6 +69,7 @@ class _Epoch:
     track: float | None = None
     gst: nmea.GST | None = None
     sentences: int = 0
+    timed: int = 0  # timed sentences so far (the first one opened the cycle)
     reported: object = None  # state already reported at a cycle end
     report_open: bool = False  # after a cycle ender, until the next timed sentence
     when: object = None
@@ -117,6 +123,10 @@ class EpochAssembler:
         # Like gpsd, the fix mode carries over from one cycle to the next: a GLL-only
         # cycle after a 3D cycle stays 3D until something lowers it.
         self._mode = 1
+        # gpsd's memory used by its mode rules: did the previous cycle give an altitude
+        # (its oldfix/lastfix), and how many satellites the last GSA used.
+        self._prev_alt = False
+        self._sats_used = 0
 
     # ------------------------------------------------------------------ feeding
 
@@ -144,6 +154,8 @@ class EpochAssembler:
             self._epoch = _Epoch(mode=self._mode)
         ep = self._epoch
         ep.sentences += 1
+        if time_text:
+            ep.timed += 1
         if isinstance(record, nmea.GGA):
             self._apply_gga(ep, record)
         elif isinstance(record, nmea.RMC):
@@ -152,7 +164,7 @@ class EpochAssembler:
             self._apply_gsa(ep, record, talker)
         elif isinstance(record, nmea.GLL):
             self._apply_status_position(ep, record.status, record.faa_mode, record.lat_deg,
-                                        record.lon_deg)
+                                        record.lon_deg, "GLL")
         elif isinstance(record, nmea.GNS):
             self._apply_gns(ep, record)
         elif isinstance(record, nmea.VTG):
@@ -194,10 +206,30 @@ class EpochAssembler:
         # Last position of the epoch wins, as in gpsd (sentences of a sane receiver agree).
         ep.lat, ep.lon = lat, lon
 
-    def _apply_status_position(self, ep, status, faa, lat, lon) -> None:
+    def _alt_known(self, ep: _Epoch) -> bool:
+        # gpsd tests the fix it holds: this cycle's so far, or for the sentence that opens
+        # a cycle, the previous cycle's (the fix is cleared only after that sentence).
+        return ep.alt is not None or (ep.timed <= 1 and self._prev_alt)
+
+    def _set_mode(self, ep: _Epoch, mode: int) -> None:
+        # gpsd's "don't downgrade": a 2D from RMC/GLL/GGA/GSA does not lower a 3D fix once
+        # an altitude has been seen (Garmin, SiRF send "GSA 2" with a GGA altitude).
+        if mode >= 2 and ep.mode == 3 and (self._prev_alt or ep.alt is not None):
+            mode = 3
+        ep.mode = mode
+
+    def _apply_status_position(self, ep, status, faa, lat, lon, kind="RMC") -> None:
         if status == "A" and faa != "N" and lat is not None:
             self._set_position(ep, lat, lon)
-            ep.mode = max(ep.mode, 2)
+            if self._alt_known(ep) or self._sats_used > 3:
+                mode = 3
+            elif kind == "RMC":
+                mode = 3 if self._mode == 3 else 2
+            elif ep.mode < 2 or not self._prev_alt:
+                mode = 2
+            else:
+                mode = ep.mode
+            self._set_mode(ep, mode)
             if faa in _RMC_FAA_QUALITY:
                 ep.faa_quality = _RMC_FAA_QUALITY[faa]
         elif status in ("V", "A"):
@@ -230,11 +262,19 @@ class EpochAssembler:
             return
         ep.quality = g.quality
         self._set_position(ep, g.lat_deg, g.lon_deg)
-        if g.alt_m is None:
-            ep.mode = min(max(ep.mode, 2), 2)
-        else:
+        # gpsd: 2D; 3D with an altitude and at least 4 satellites; fewer than 3 is no fix.
+        sats = g.satellites or 0
+        self._sats_used = sats
+        mode = 2
+        if g.alt_m is not None:
             ep.alt = g.alt_m
-            ep.mode = 3
+            if sats >= 4:
+                mode = 3
+        if sats < 3:
+            ep.mode = 1
+            ep.no_fix_reason = NoFixReason.NO_FIX
+        else:
+            self._set_mode(ep, mode)
         if g.geoid_sep_m is not None:
             ep.geoid_sep = g.geoid_sep_m
 
@@ -261,9 +301,11 @@ class EpochAssembler:
             ep.hdop = ep.hdop if ep.hdop is not None else g.hdop
         if g.vdop is not None:
             ep.vdop = g.vdop
+        if ep.gsa_prns:
+            self._sats_used = len(ep.gsa_prns)
         if self._latch or g.fix_type is None or not g.complete:
             return
-        ep.mode = g.fix_type
+        self._set_mode(ep, g.fix_type)
 
     def _feed_gst(self, g: nmea.GST) -> None:
         ep = self._epoch
@@ -287,7 +329,8 @@ class EpochAssembler:
             self._pending_gst = None
         self.stats.epochs += 1
         state = self._state(ep)
-        self._mode = 3 if ep.mode == 2 and ep.alt is not None else ep.mode
+        self._mode = ep.mode
+        self._prev_alt = ep.alt is not None
         if ep.when is None and ep.time_s is not None:
             self.stats.dateless_epochs += 1
         if isinstance(state, Fix):
@@ -319,7 +362,7 @@ class EpochAssembler:
         when, jump = ep.when, ep.jump or 0.0
         # gpsd reports 3D whenever the cycle gave an altitude, even after a GSA that says
         # 2D (Garmin, SiRF and others send "GSA 2" with a GGA altitude).
-        mode = 3 if ep.mode == 2 and ep.alt is not None else ep.mode
+        mode = ep.mode
         sats = ep.satellites if ep.satellites is not None else (len(ep.gsa_prns) or None)
         if mode < 2 or ep.lat is None or ep.lon is None:
             return NoFix(ep.no_fix_reason if mode < 2 else NoFixReason.NO_FIX, when, sats)
