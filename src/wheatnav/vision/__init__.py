@@ -20,9 +20,11 @@ from wheatnav.vision.profile import (
     profile_from_dict,
     profile_to_dict,
 )
+from wheatnav.vision.tracker import TrackerParams, VisionTracker
 
 __all__ = [
     "STAGE_NAMES", "CropObservation", "column_extents", "fit_edge", "observation_from_mask",
     "observe", "segment", "ColourParams", "GeometryParams", "LineParams", "Profile", "ProfileError",
-    "RegionParams", "load_profile", "profile_from_dict", "profile_to_dict",
+    "RegionParams", "load_profile", "profile_from_dict", "profile_to_dict", "TrackerParams",
+    "VisionTracker",
 ]
