@@ -360,8 +360,7 @@ class EpochAssembler:
                 self._last_time = when
                 ep.jump = jump
         when, jump = ep.when, ep.jump or 0.0
-        # gpsd reports 3D whenever the cycle gave an altitude, even after a GSA that says
-        # 2D (Garmin, SiRF and others send "GSA 2" with a GGA altitude).
+        # The mode rules (gpsd's, sentence by sentence) already ran in _apply_*.
         mode = ep.mode
         sats = ep.satellites if ep.satellites is not None else (len(ep.gsa_prns) or None)
         if mode < 2 or ep.lat is None or ep.lon is None:
