@@ -40,7 +40,7 @@ def test_match_gpsd_tpv_overall_and_per_file():
     by_name = {r.name: r for r in results}
     for name in ("nmea-rtk.log", "ublox-zed-f9p-nmea.log", "ublox-neo-m9n-nmea.log", "quectel-eg25-g.log",
                  "quectel-l76k-nmea.log", "telit-he910.log", "nmea-fuzzy-cases.log", "rst39.log",
-                 "bundg_zeus_9.log"):
+                 "bundg_zeus_9.log", "garmin25lp.log", "sl869.log", "humminbird-M37.log"):
         assert by_name[name].rate == 1.0, (name, by_name[name].mismatches[:2])
     excluded = sorted(r.name for r in results if r.binary)
     assert {"sirf2.log", "greis-raw-2m.log", "ublox-zed-f9p-rtk.log"} <= set(excluded)
