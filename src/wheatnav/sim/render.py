@@ -1,26 +1,27 @@
 """Camera renderer of the field world, with a ground-truth mask and labels.
 
-Algorithm (designed for one CPU core, float32, cv2)
---------------------------------------------------
+Algorithm (designed for one CPU core; inner loops in `wheatnav.sim._kernels`, numba)
+-------------------------------------------------------------------------------------
 The camera has no roll, so every vertical plane through the optical centre holds a fan of
 lines of sight, and the world seen in it is a 1-D height profile along the ground. The
 renderer works on an angular grid (azimuth columns x elevation rows):
 
 1. For each azimuth column, sample the world's height raster at ground distances ``s_k``
-   (2 cm steps near the camera, growing in proportion to the distance far away). Where the
+   (2.5 cm steps near the camera, growing in proportion to the distance far away). Where the
    height jumps (a crop wall), bisect the sample interval on the raster so walls sit at the
    exact cell boundary.
-2. Each sample k covers the elevations up to that of its top edge; the running maximum over
-   k (front to back) gives, per elevation row, the first sample the line of sight meets
-   (a bincount + cumsum, no per-pixel marching).
+2. Each sample k covers the elevations up to that of its top edge; walking front to back, the
+   rows newly covered by sample k get k: the first sample each line of sight meets, with no
+   per-pixel marching. A column stops once all its rows are covered.
 3. Each image pixel looks up its column and row, then intersects its own exact ray with
-   that sample: a vertical wall at ``s_k`` or the flat top of the volume (ground = height 0).
-   This yields the 3-D hit point, the class (mask) and the surface to shade, all from the
-   same hit, so mask and pixels are aligned by construction.
-4. Shading: cell colours (cv2.remap of world rasters), a stalk/ear texture on walls indexed
-   by (position along the wall, height / plant height), sun and sky light, crop-cast shadows
-   (a shadow raster updated where the world was cut) and the harvester's own shadow; sky,
-   haze and a distant tree line; then camera effects (exposure, noise, motion blur, JPEG).
+   that sample: a vertical wall at ``s_k`` or the flat top of the volume (bare ground is
+   intersected analytically). This yields the 3-D hit point, the class (mask) and the surface
+   to shade, all from the same hit, so mask and pixels are aligned by construction.
+4. Shading: cell colours and the lit fraction (a packed raster), a stalk/ear texture on walls
+   indexed by (position along the wall, height / plant height), ear/soil/straw tiles on tops,
+   sun and sky light, crop-cast shadows (updated where the world was cut), the harvester's own
+   shadow, sky, haze and a distant tree line; then the camera (exposure, tone curve, noise),
+   motion blur and JPEG.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-from shapely.geometry import Polygon, box
+from shapely.geometry import Polygon
 
 from wheatnav.camera.model import CameraModel, Pose2D
 from wheatnav.sim import _kernels as K
@@ -238,7 +239,6 @@ class Renderer:
         self._surf[..., 3] = 255
         self._surf_lut = ((np.arange(256) / 255.0) ** 2.2 * SURF_MAX).astype(np.float32)
         self._encode_colour((0, world.geometry.rows, 0, world.geometry.cols))
-        self._shadow = np.ones(world.height.shape, np.float32)
         self._hmax = float(world.height.max()) if world.height.size else 0.0
         self._seen_changes = 0
         self._shadow_update((0, world.geometry.rows, 0, world.geometry.cols))
@@ -283,7 +283,6 @@ class Renderer:
             np.maximum(over, sh - np.float32(t * c * tan_el), out=over)
         shade = np.clip((over - base) * np.float32(20.0), 0.0, 1.0)
         lit = 1.0 - cv2.GaussianBlur(shade, (0, 0), 1.0)
-        self._shadow[r0:r1, c0:c1] = lit
         self._surf[r0:r1, c0:c1, 3] = np.clip(lit * 255.0 + 0.5, 0, 255).astype(np.uint8)
 
     def _encode_colour(self, rect) -> None:
@@ -577,8 +576,3 @@ def _ray_rect_exit(x, y, dx, dy, L_, W_):
     if tmax < tmin or tmax <= 0:
         return None
     return float(tmax)
-
-
-def field_box(world: World):
-    """The field rectangle as a shapely box (convenience)."""
-    return box(0, 0, world.length_m, world.width_m)
