@@ -44,13 +44,13 @@ def make_gallery(out_dir: str | Path, seed: int = 2) -> list[Path]:
         p = out / f"photo_{tm.replace(':', '')}.jpg"
         _jpg(p, res.image)
         written.append(p)
-    # approaching the end of a pass: second round, heading west, 3 m before the west edge
+    # approaching the end of a pass: second round, heading west, 2.6 m before the west edge
     scn = load_scenario(overrides={**PHOTO, "sun.time": "10:30", "seed": seed + 1,
                                    "camera.pitch_deg": 16.0})
     world = World.from_scenario(scn)
     harvest_rings(world, 1, 1.0)
-    world.cut(np.array([[4.0, 1.0], [19.0, 1.0], [19.0, 2.0], [4.0, 2.0]]))
-    res = Renderer(world, scn).render(Pose2D(4.6, 1.55, math.pi))
+    world.cut(np.array([[1.0, 1.0], [19.0, 1.0], [19.0, 2.0], [1.0, 2.0]]))
+    res = Renderer(world, scn).render(Pose2D(3.6, 1.45, math.pi))
     p = out / "field_end.jpg"
     _jpg(p, res.image)
     written.append(p)

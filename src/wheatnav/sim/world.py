@@ -182,7 +182,7 @@ class World:
         hmin, hmax = cr_.height_min_m, cr_.height_max_m
         hf = value_noise(rng, (R, C), 250 * cm) * 0.7 + 0.3 * value_noise(rng, (R, C), 60 * cm)
         plant = value_noise(rng, (R, C), 3.0 * cm * 2)  # plant clumps a few cm across
-        crop_h = hmin + (hmax - hmin) * np.clip(hf, 0, 1) + 0.035 * (plant - 0.5) + 0.01 * (fine + 0.5)
+        crop_h = hmin + (hmax - hmin) * np.clip(hf, 0, 1) + 0.025 * (plant - 0.5) + 0.008 * (fine + 0.5)
         crop_h = np.clip(crop_h, 0.2, 1.6).astype(np.float32)
         tint = fbm(rng, (R, C), 150 * cm, octaves=5)
         crop_col = np.asarray(ap.crop_bgr, np.float32)[None, None, :] * (
@@ -266,7 +266,8 @@ class World:
             ux = np.clip(cx0 + math.copysign(rng.uniform(0.8, 2.5), L / 2 - cx0), 0, L)
             uy = np.clip(cy0 + math.copysign(rng.uniform(0.8, 2.5), W / 2 - cy0), 0, W)
             d = np.hypot(X - ux, Y - uy) / cr_.unripe_radius_m + 0.3 * (value_noise(rng, (R, C), 40 * cm) - 0.5)
-            unripe = crop_here & (d < 1.0)
+            # a soft border: unripe plants thin out among the ripe ones over the outer third
+            unripe = crop_here & (d + 0.35 * rng.random((R, C), dtype=np.float32) < 1.0)
         weed_h = np.clip(w.height_m * (0.5 + value_noise(rng, (R, C), 8 * cm)) + rng.normal(0, 0.04, (R, C)), 0.03, 1.3)
         weed_col = np.asarray(ap.weed_bgr, np.float32) * (0.75 + 0.5 * value_noise(rng, (R, C), 3 * cm))[..., None]
         # gap weeds and grass
