@@ -260,3 +260,22 @@ def test_stand_foot_bound_and_margin():
     out2 = stages.stand_region(colour, stalks, replace(p, foot_margin=1.0), limits_px=lim)
     rows2 = np.flatnonzero(out2[:, 20])
     assert 67 <= rows2.max() <= 71                            # + 1.0 x the 20-row minimum length
+
+
+def test_texture_seeds_drop_a_uniform_blob_keep_a_striped_stand():
+    from wheatnav.camera import CameraModel
+    from wheatnav.vision import load_profile, observe
+    from wheatnav.vision.observe import with_profile_overrides
+
+    cam = CameraModel(height_m=1.4, pitch_deg=30.0, hfov_deg=70.0, width=320, height=240)
+    img = np.full((240, 320, 3), (120, 150, 180), np.uint8)        # pale soil
+    img[40:200, 20:140] = (40, 80, 110)                             # a uniform dark blob (a shadow)
+    stripes = np.where((np.arange(180, 300) % 3) < 2, 1.0, 0.5)[None, :, None]
+    img[40:200, 180:300] = (np.array([40, 80, 110])[None, None, :] * stripes).astype(np.uint8)
+    base = load_profile()
+    tex = with_profile_overrides(base, lines={"texture_ratio": 2.0})
+    m0 = observe(img, cam, base).mask
+    m1 = observe(img, cam, tex).mask
+    assert (m0[60:180, 40:120] > 0).mean() > 0.9                    # without: the blob is "crop"
+    assert (m1[60:180, 40:120] > 0).mean() < 0.05                   # with: dropped
+    assert (m1[60:180, 200:280] > 0).mean() > 0.9                   # the striped stand stays

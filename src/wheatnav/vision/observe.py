@@ -106,6 +106,14 @@ def _segment(image_bgr, camera, prof, debug, use_lines=True):
     if use_lines:
         limits = stages.length_limits_px(cam, work.shape[0], work.shape[1], prof.lines)
         stalks = stages.banded_vertical_lines(colour, limits, prof.lines.tilt_deg, prof.lines.gap_px)
+        if prof.lines.texture_ratio > 0:
+            # a stalk is a line in the picture too: keep runs where the frame has vertical
+            # texture nearby (a uniform shadow or blob in the colour mask is no stand)
+            tex = stages.vertical_texture(cv2.extractChannel(hsv, 2), replace(
+                prof.colour, texture_ratio=prof.lines.texture_ratio))
+            k = max(1, int(prof.lines.texture_reach_px) | 1)
+            tex = cv2.dilate(tex, cv2.getStructuringElement(cv2.MORPH_RECT, (k, k)))
+            stalks = cv2.bitwise_and(stalks, tex)
     else:
         stalks = colour
     if debug is not None:
@@ -181,12 +189,13 @@ def _line_lsq(x, y):
     return k, float(ym - k * xm)
 
 
-def _fit_edge_points(dx, dy, max_angle_deg, inlier_m, min_points):
+def _fit_edge_points(dx, dy, max_angle_deg, inlier_m, min_points, corner_angle_deg=35.0):
     """RANSAC line through ground points; returns (offset, angle_deg, far_m, is_corner) or None.
 
     The left silhouette of a crop block whose end is near shows its vertical corner edge,
     which projects onto the ground as a ray from the camera foot point (offset ~ 0, steep):
-    that is reported as a corner (no edge line) whose nearest point is the crop's end.
+    that is reported as a corner (no edge line) whose nearest point is the crop's end; so is
+    any line steeper than ``corner_angle_deg`` (hypotheses up to ``max_angle_deg``).
     """
     n = dx.size
     if n < min_points:
@@ -228,7 +237,7 @@ def _fit_edge_points(dx, dy, max_angle_deg, inlier_m, min_points):
         return None
     kk, cc = _line_lsq(xi, yi)
     ang = math.degrees(math.atan(kk))
-    if abs(cc) < 0.12 and abs(ang) > 8.0:
+    if (abs(cc) < 0.12 and abs(ang) > 8.0) or abs(ang) > corner_angle_deg:
         return float(cc), ang, float(xi.min()), True
     # far end: walk outward from the nearest inlier while the gaps between inliers stay small
     # (a ragged edge leaves short gaps; the end of the stand leaves the line for good)
@@ -238,7 +247,7 @@ def _fit_edge_points(dx, dy, max_angle_deg, inlier_m, min_points):
     return float(cc), ang, far, False
 
 
-def fit_edge(mask: np.ndarray, camera: CameraModel, max_angle_deg: float = 35.0,
+def fit_edge(mask: np.ndarray, camera: CameraModel, max_angle_deg: float = 60.0,
              inlier_m: float = 0.04, min_points: int = 8):
     """The cut/uncut edge: a ground line through the feet of the crop's left boundary.
 
@@ -261,7 +270,7 @@ def fit_edge(mask: np.ndarray, camera: CameraModel, max_angle_deg: float = 35.0,
                           np.arange(mask.shape[1], dtype=float), max_angle_deg, inlier_m, min_points)
 
 
-def _fit_edge_rows(mask, camera, row_in, col_in, max_angle_deg=35.0, inlier_m=0.04, min_points=8):
+def _fit_edge_rows(mask, camera, row_in, col_in, max_angle_deg=60.0, inlier_m=0.04, min_points=8):
     # mask: (h, w) at any resolution; row_in/col_in map its pixels to input-image coordinates.
     # A horizontal opening drops lone stalks standing out of a ragged edge: the edge is where
     # the stand becomes solid.

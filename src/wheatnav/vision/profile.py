@@ -114,6 +114,10 @@ class LineParams:
         Number of horizontal image bands, each with its own metric minimum.
     gap_px : int
         Breaks of up to ``2 * gap_px`` working rows along a stalk are bridged (noise).
+    texture_ratio, texture_reach_px : float, int
+        Stalk pixels must lie within ``texture_reach_px`` working pixels of vertical texture
+        in the frame (`stages.vertical_texture` with this gradient ratio; 0 = off): a uniform
+        shadow or blob in the colour mask has long vertical runs but no stalks.
     """
 
     tilt_deg: float = 5.0
@@ -122,6 +126,8 @@ class LineParams:
     max_length_px: float = 80.0
     bands: int = 4
     gap_px: int = 0
+    texture_ratio: float = 0.0
+    texture_reach_px: int = 5
 
 
 @dataclass(frozen=True)
@@ -231,6 +237,8 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
         "max_length_px": (float, 1.0, 2000.0, "px"),
         "bands": (int, 1, 16, ""),
         "gap_px": (int, 0, 10, "px"),
+        "texture_ratio": (float, 0.0, 20.0, ""),
+        "texture_reach_px": (int, 1, 31, "px"),
     }),
     "region": (RegionParams, {
         "work_width_px": (int, 64, 4096, "px"),

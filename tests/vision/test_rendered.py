@@ -1,0 +1,59 @@
+"""Rendered scenes (the project's renderer) checked against ranges."""
+
+import math
+
+import numpy as np
+import pytest
+
+from wheatnav.camera import Pose2D
+from wheatnav.vision import observe
+from wheatnav.vision.evaluate import iou
+
+sim = pytest.importorskip("wheatnav.sim.render")  # the renderer is part of this project
+
+
+@pytest.fixture(scope="module")
+def scene():
+    from wheatnav.sim.scenario import load_scenario
+    from wheatnav.sim.world import World
+
+    scn = load_scenario(None, {"seed": 5, "field.length_m": 14.0, "field.width_m": 8.0, "sun.time": "11:00",
+                               "stubble.precut_fraction": 0.25})
+    world = World.from_scenario(scn)
+    return scn, world, sim.Renderer(world, scn)
+
+
+@pytest.mark.parametrize("time_", ["09:00", "13:00", "16:00"])
+def test_rendered_edge_frames_mask_centroid_edge(scene, time_):
+    scn, world, _ = scene
+    ren = sim.Renderer(world, scn.with_overrides({"sun.time": time_}))
+    cam = scn.camera_model()
+    edge_y = scn.field.width_m * 0.25
+    ious, cerr, eerr = [], [], []
+    for k, x in enumerate((9.0, 6.5, 4.0)):
+        # camera 0.5 m left of the cut/uncut edge, heading west, crop on the right
+        hd = math.pi + math.radians((-3, 0, 3)[k])
+        pose = Pose2D(x + cam.forward_m, edge_y - 0.5, hd)
+        r = ren.render(pose, frame_index=k)
+        obs = observe(r.image, cam)
+        ious.append(iou(obs.mask, r.mask))
+        gx = np.nonzero(r.mask)[1].mean()
+        cerr.append(abs(obs.centroid_x - (gx - (cam.width - 1) / 2) / ((cam.width - 1) / 2)))
+        lab = r.labels["edge_lateral_m"]
+        if lab is not None and obs.edge_offset_m is not None:
+            eerr.append(abs(obs.edge_offset_m - lab))
+        assert obs.end_of_field is False          # the pass goes on for > 3 m
+    # the harvester's own shadow beside the stand's foot is the main loss here (see docs/vision.md)
+    assert np.mean(ious) > 0.8 and min(ious) > 0.75
+    assert max(cerr) < 0.2     # 16:00: the back-lit far field is partly missed
+    assert len(eerr) >= 2 and np.median(eerr) < 0.15
+
+
+def test_rendered_field_end_cue(scene):
+    scn, world, ren = scene
+    cam = scn.camera_model()
+    edge_y = scn.field.width_m * 0.25
+    # the standing crop along the edge ends at x = 0: camera 0.6 m before it
+    pose = Pose2D(0.6 + cam.forward_m, edge_y - 0.5, math.pi)
+    obs = observe(ren.render(pose).image, cam)
+    assert obs.end_of_field is True
