@@ -279,3 +279,16 @@ def test_texture_seeds_drop_a_uniform_blob_keep_a_striped_stand():
     assert (m0[60:180, 40:120] > 0).mean() > 0.9                    # without: the blob is "crop"
     assert (m1[60:180, 40:120] > 0).mean() < 0.05                   # with: dropped
     assert (m1[60:180, 200:280] > 0).mean() > 0.9                   # the striped stand stays
+
+
+def test_line_segments_of_a_stalk_mask():
+    m = np.zeros((50, 30), np.uint8)
+    m[5:45, 4] = 255                      # a vertical stalk
+    m[10:30, 20] = 255
+    m[30:40, 21] = 255                    # a stalk leaning right (8-connected)
+    m[48, 10] = 255                       # a speck, shorter than min_length_px
+    segs = stages.line_segments(m, min_length_px=3)
+    assert segs.shape == (2, 4) and segs.dtype == np.float32
+    segs = segs[np.argsort(segs[:, 0])]
+    assert segs[0].tolist() == [4.0, 5.0, 4.0, 44.0]
+    assert segs[1].tolist() == [20.0, 10.0, 21.0, 39.0]

@@ -12,7 +12,6 @@ time, labels, ``class_codes``, ``end_of_field``, conditions). Three methods are 
 from __future__ import annotations
 
 import json
-import math
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -317,6 +316,3 @@ def evaluate_dirs(dirs: list[str], profile: Profile | None = None, on_error=None
         return {"groups": {}, "rejection": {}, "end_of_field": {}, "centroid_abs_err": {}}, [], bad
     return summarise(results), results, bad
 
-
-def _finite(x):
-    return x if (x is None or math.isfinite(x)) else None
