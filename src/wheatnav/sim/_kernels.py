@@ -181,10 +181,18 @@ def _tex8n(img, t, u, v, lut):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _tex8(img, t, u, v, r0, nr, wrap_v, lut):
-    """Bilinear sample of uint8 texture ``img[t]`` made linear by ``lut``; u wraps, v wraps or is
-    clamped to rows [r0, r0 + nr)."""
+def _tex8(img, t, u, v, r0, nr, wrap_v, lut, bil):
+    """Sample of uint8 texture ``img[t]`` made linear by ``lut``, bilinear if ``bil`` else nearest;
+    u wraps, v wraps or is clamped to rows [r0, r0 + nr)."""
     R, C = img.shape[1], img.shape[2]
+    if not bil:
+        # beyond a few metres a pixel spans several texels: nearest is as good and 4x cheaper
+        un = int(math.floor(u + 0.5)) & (C - 1)
+        if wrap_v:
+            vn_ = int(math.floor(v + 0.5)) & (R - 1)
+        else:
+            vn_ = min(max(int(math.floor(v + 0.5)), r0), r0 + nr - 1)
+        return lut[img[t, vn_, un, 0]], lut[img[t, vn_, un, 1]], lut[img[t, vn_, un, 2]]
     u0f = math.floor(u)
     v0f = math.floor(v)
     fu = u - u0f
@@ -236,7 +244,7 @@ def shade_pixels(first, jpix, ipix, S, Hh, Cl, tan_e, ground_s, far_s, cos_phi, 
     cam = (cx, cy, hc, heading); geo = (x0, y0, cell); textures: walls (rows 0-159 crop wall,
     160-207 stubble; 2.5 mm texels), wall_far (4x coarser), tiles[ears, soil, straw] (4 mm),
     tiles_far[ears, straw] (16 mm), uint8 made linear by tex_lut;
-    tex = (wall texel m, tile texel m, far distance m); light = (D sin_el, D 0.3 sin_el,
+    tex = (wall texel m, tile texel m, far distance m, bilinear-below distance m); light = (D sin_el, D 0.3 sin_el,
     D 0.7 cos_el, sun x, sun y, ambient, fog k, s_max, sun bgr[3], sky bgr[3], haze bgr[3]);
     fx = (shoulder k, noise a, noise b).
     """
@@ -337,6 +345,7 @@ def shade_pixels(first, jpix, ipix, S, Hh, Cl, tan_e, ground_s, far_s, cos_phi, 
                 # texture coordinates by surface kind
                 tall = h_at > 0.25
                 far_t = s_hit > tex[2]
+                near = s_hit < tex[3]
                 if wall and tall and h_at - z < 0.06:
                     # the few-cm steps between neighbouring plants' tops shade like the top
                     # surface (ears), not as walls: no blocky look on the stand's top
@@ -347,27 +356,27 @@ def shade_pixels(first, jpix, ipix, S, Hh, Cl, tan_e, ground_s, far_s, cos_phi, 
                     vn = min(max(vn, 0.0), 1.0)
                     plant = tall or kl == WEED or kl == UNRIPE
                     if plant and far_t:
-                        t0, t1, t2 = _tex8(wall_far, 0, u * 0.25, vn * 159.0, 0, 160, False, tex_lut)
+                        t0, t1, t2 = _tex8(wall_far, 0, u * 0.25, vn * 159.0, 0, 160, False, tex_lut, near)
                     elif plant:
-                        t0, t1, t2 = _tex8(walls, 0, u, vn * 159.0, 0, 160, False, tex_lut)
+                        t0, t1, t2 = _tex8(walls, 0, u, vn * 159.0, 0, 160, False, tex_lut, near)
                     elif kl == STUBBLE:
-                        t0, t1, t2 = _tex8(walls, 0, u, 160.0 + vn * 47.0, 160, 48, False, tex_lut)
+                        t0, t1, t2 = _tex8(walls, 0, u, 160.0 + vn * 47.0, 160, 48, False, tex_lut, near)
                     else:  # straw heap, bund: soil-like side
                         t0, t1, t2 = _tex8(tiles, 2 if kl == STRAW else 1, (x + y) * inv_tile, z * inv_tile,
-                                           0, 0, True, tex_lut)
+                                           0, 0, True, tex_lut, near)
                 else:
                     u = x * inv_tile
                     v = y * inv_tile
                     if tall and far_t:
                         t0, t1, t2 = _tex8n(tiles_far, 0, u * 0.25, v * 0.25, tex_lut)
                     elif tall:
-                        t0, t1, t2 = _tex8(tiles, 0, u, v, 0, 0, True, tex_lut)
+                        t0, t1, t2 = _tex8(tiles, 0, u, v, 0, 0, True, tex_lut, near)
                     elif kl == STRAW and far_t:
                         t0, t1, t2 = _tex8n(tiles_far, 1, u * 0.25, v * 0.25, tex_lut)
                     elif kl == STRAW:
-                        t0, t1, t2 = _tex8(tiles, 2, u, v, 0, 0, True, tex_lut)
+                        t0, t1, t2 = _tex8(tiles, 2, u, v, 0, 0, True, tex_lut, near)
                     else:
-                        t0, t1, t2 = _tex8(tiles, 1, u, v, 0, 0, True, tex_lut)
+                        t0, t1, t2 = _tex8(tiles, 1, u, v, 0, 0, True, tex_lut, near)
                 vr = r - vorig[0]
                 vc = c - vorig[1]
                 if 0 <= vr < vh and 0 <= vc < vw and z < 0.3:

@@ -356,7 +356,8 @@ class Renderer:
             np.array([cx, cy, hc, head]), w.cls, self._surf, self._surf_lut,
             np.array([geo.x0_m, geo.y0_m, geo.cell_m]), self._walls, self._wall_far, self._tiles,
             self._tiles_far, self._tex_lut,
-            np.array([self._tex_m, self._tile_m, T.focal_px * self._tex_m * 2.5]), self._light,
+            np.array([self._tex_m, self._tile_m, T.focal_px * self._tex_m * 2.5, T.focal_px * self._tile_m * 1.2]),
+            self._light,
             sky, T._tree, self._trees if self._trees is not None else np.zeros(0, np.float32),
             vmask, vorig)
         img = K.expose(lin, fac, self._lut, self._noise_tile(T), noff, self._fx)
