@@ -3,8 +3,9 @@
 `trace_profiles` samples the world's height raster along every azimuth column of the angular
 grid, refines walls and fills, per elevation row, the first sample that the line of sight meets.
 `shade_pixels` takes each pixel's own ray through that sample to the hit point and produces
-the class, ground distance and the final 8-bit colour (lighting, fog, sky, exposure, tone curve
-and sensor noise) in one pass, without full-frame temporaries.
+the class, ground distance and the final 8-bit colour (lighting, fog, sky, then `_expose1`:
+exposure, highlight shoulder, gamma and sensor noise) in one pass, without full-frame
+temporaries.
 """
 
 from __future__ import annotations
@@ -238,7 +239,7 @@ def _bilinear1(img, u, v):
 def shade_pixels(first, jpix, ipix, S, Hh, Cl, tan_e, ground_s, far_s, cos_phi, sin_phi, phi,
                  cam, world_cls, surf, surf_lut, geo, walls, wall_far, tiles, tiles_far, tex_lut, tex,
                  light, sky, tree, trees,
-                 vmask, vorig):
+                 vmask, vorig, fac, lut, noise, noise_off, fx):
     """Per-pixel hit, class, depth and 8-bit colour; see the module docstring.
 
     cam = (cx, cy, hc, heading); geo = (x0, y0, cell); textures: walls (rows 0-159 crop wall,
@@ -250,7 +251,13 @@ def shade_pixels(first, jpix, ipix, S, Hh, Cl, tan_e, ground_s, far_s, cos_phi, 
     """
     H, W = tan_e.shape
     K = S.shape[0]
-    lin = np.empty((H, W, 3), np.float32)
+    img = np.empty((H, W, 3), np.uint8)
+    n_lut = lut.size - 1
+    kk_ = fx[0]
+    na = fx[1]
+    nb = fx[2]
+    o0 = noise_off[0]
+    o1 = noise_off[1]
     cls_out = np.empty((H, W), np.uint8)
     depth = np.empty((H, W), np.float32)
     mask = np.empty((H, W), np.uint8)
@@ -402,37 +409,21 @@ def shade_pixels(first, jpix, ipix, S, Hh, Cl, tan_e, ground_s, far_s, cos_phi, 
                 c0 = b0 * t0 * (direct * light[8] + amb * light[11]) * keep + fog * light[14]
                 c1 = b1 * t1 * (direct * light[9] + amb * light[12]) * keep + fog * light[15]
                 c2 = b2 * t2 * (direct * light[10] + amb * light[13]) * keep + fog * light[16]
-            lin[r, c, 0] = c0
-            lin[r, c, 1] = c1
-            lin[r, c, 2] = c2
-    return lin, cls_out, depth, mask
+            img[r, c, 0] = _expose1(c0, fac[r, c, 0], kk_, lut, n_lut, noise[r + o0, c + o1, 0], na, nb)
+            img[r, c, 1] = _expose1(c1, fac[r, c, 1], kk_, lut, n_lut, noise[r + o0, c + o1, 1], na, nb)
+            img[r, c, 2] = _expose1(c2, fac[r, c, 2], kk_, lut, n_lut, noise[r + o0, c + o1, 2], na, nb)
+    return img, cls_out, depth, mask
 
 
-@njit(cache=True, nogil=True, fastmath=FAST)
-def expose(lin, fac, lut, noise, noise_off, fx):
-    """Camera response: exposure (vignetting, white balance), highlight shoulder, gamma (LUT at
-    sqrt-spaced points), sensor noise; linear float32 (H, W, 3) -> uint8 BGR."""
-    H, W = lin.shape[0], lin.shape[1]
-    img = np.empty((H, W, 3), np.uint8)
-    n_lut = lut.size - 1
-    k = fx[0]
-    na = fx[1]
-    nb = fx[2]
-    noisy = na > 0.0 or nb > 0.0
-    o0 = noise_off[0]
-    o1 = noise_off[1]
-    for r in range(H):
-        for c in range(W):
-            for q in range(3):
-                xv = lin[r, c, q] * fac[r, c, q]
-                xv = xv / (1.0 + xv * k)
-                if not xv > 0.0:  # also NaN
-                    xv = 0.0
-                if xv > 1.0:
-                    xv = 1.0
-                yv = lut[int(math.sqrt(xv) * n_lut + 0.5)]
-                if noisy:
-                    yv += noise[r + o0, c + o1, q] * (na + nb * yv)
-                iv = int(yv * 255.0 + 0.5)
-                img[r, c, q] = 0 if iv < 0 else (255 if iv > 255 else iv)
-    return img
+@njit(cache=True, nogil=True, inline="always")
+def _expose1(xv, f, k, lut, n_lut, nz, na, nb):
+    xv = xv * f
+    xv = xv / (1.0 + xv * k)
+    if not xv > 0.0:  # also NaN
+        xv = 0.0
+    if xv > 1.0:
+        xv = 1.0
+    yv = lut[int(math.sqrt(xv) * n_lut + 0.5)]
+    yv += nz * (na + nb * yv)
+    iv = int(yv * 255.0 + 0.5)
+    return 0 if iv < 0 else (255 if iv > 255 else iv)

@@ -351,7 +351,7 @@ class Renderer:
         noff = rng.integers(0, 64, 2).astype(np.int64)
         sky = self._sky_image(T)
         fac = self._exposure(T)
-        lin, cls, depth, mask = K.shade_pixels(
+        img, cls, depth, mask = K.shade_pixels(
             first, T.jpix, T.ipix, S, Hh, Cl, T.tan_e, T.ground_s, T.far_s, T.cos_phi, T.sin_phi, T.phi,
             np.array([cx, cy, hc, head]), w.cls, self._surf, self._surf_lut,
             np.array([geo.x0_m, geo.y0_m, geo.cell_m]), self._walls, self._wall_far, self._tiles,
@@ -359,8 +359,7 @@ class Renderer:
             np.array([self._tex_m, self._tile_m, T.focal_px * self._tex_m * 2.5, T.focal_px * self._tile_m * 1.2]),
             self._light,
             sky, T._tree, self._trees if self._trees is not None else np.zeros(0, np.float32),
-            vmask, vorig)
-        img = K.expose(lin, fac, self._lut, self._noise_tile(T), noff, self._fx)
+            vmask, vorig, fac, self._lut, self._noise_tile(T), noff, self._fx)
         if e.exposure_time_ms > 0 and speed_mps > 0:
             # forward motion: image flow of the ground at the image centre, pixels per exposure
             d = max(cam.height_m / math.tan(math.radians(max(cam.pitch_deg, 5.0))), 0.5)
