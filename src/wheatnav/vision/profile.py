@@ -80,7 +80,7 @@ class ColourParams:
     soil_threshold: float = 0.0
     adaptive: bool = True
     adaptive_range: float = 0.3
-    min_separability: float = 0.7
+    min_separability: float = 0.6
     threshold_bands: int = 2
     second_direction: bool = True
     second_direction_deg: float = 0.0
