@@ -91,3 +91,22 @@ def test_every_preset_is_a_valid_scenario_and_changes_it():
     for name, ov in PRESETS.items():
         scn = load_scenario(overrides=ov)
         assert scn != base, name
+
+
+def test_jpg_frames_are_the_cameras_own_jpeg(tmp_path, scenario_file):
+    out = tmp_path / "j"
+    assert main(["render", "--scenario", str(scenario_file), "--out", str(out), "--count", "1",
+                 "--quiet"]) == 0
+    f = sorted(out.glob("*.jpg"))[0]
+    # decoding the stored file gives the renderer's image exactly (no second compression)
+    from wheatnav.sim.dataset import plan_frames
+    from wheatnav.sim.render import Renderer
+    from wheatnav.sim.scenario import load_scenario
+    from wheatnav.sim.world import World
+
+    scn = load_scenario(scenario_file)
+    w = World.from_scenario(scn)
+    fr = plan_frames(w, 1, scn.seed)[0]
+    res = Renderer(w, scn).render(fr.pose, frame_index=0)
+    assert f.read_bytes() == res.jpeg
+    assert np.array_equal(cv2.imread(str(f)), res.image)

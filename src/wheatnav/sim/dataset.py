@@ -145,8 +145,9 @@ def write_dataset(scn, out_dir: str | Path, count: int, image_format: str = "jpg
             harvest_rings(world, fr.rings, 1.0, start=rings_done)
             rings_done = fr.rings
         res = renderer.render(fr.pose, frame_index=i)
-        if image_format == "jpg":
-            # the renderer already applied the camera's JPEG; store losslessly-equivalent bytes
+        if image_format == "jpg" and res.jpeg is not None:
+            ok, buf = True, np.frombuffer(res.jpeg, np.uint8)  # the camera's own JPEG, as is
+        elif image_format == "jpg":
             ok, buf = cv2.imencode(".jpg", res.image, [cv2.IMWRITE_JPEG_QUALITY, 95])
         else:
             ok, buf = cv2.imencode(".png", res.image)

@@ -68,6 +68,8 @@ class RenderResult:
         Class id per pixel (`wheatnav.sim.world.CLASS_NAMES`).
     depth_m : ndarray, (H, W) float32
         Ground distance from the camera to the hit point (inf for sky).
+    jpeg : bytes or None
+        The camera's JPEG file (``image`` is its decoding); None when ``effects.jpeg_quality`` = 0.
     """
 
     image: np.ndarray
@@ -75,6 +77,7 @@ class RenderResult:
     labels: dict
     classes: np.ndarray = field(repr=False, default=None)
     depth_m: np.ndarray = field(repr=False, default=None)
+    jpeg: bytes | None = field(repr=False, default=None)
 
 
 class _CameraTables:
@@ -365,9 +368,16 @@ class Renderer:
             d = max(cam.height_m / math.tan(math.radians(max(cam.pitch_deg, 5.0))), 0.5)
             flow = speed_mps * e.exposure_time_ms * 1e-3 * T.focal_px * cam.height_m / (d * d)
             img = L.motion_blur(img, flow)
-        img = L.jpeg_round_trip(img, e.jpeg_quality)
+        jpeg = None
+        if e.jpeg_quality > 0:
+            # the phone's JPEG: keep its bytes so a dataset stores exactly what the camera gave
+            ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, int(e.jpeg_quality)])
+            if not ok:  # pragma: no cover - cv2 always encodes uint8 BGR
+                raise ValueError("JPEG encoding failed")
+            jpeg = buf.tobytes()
+            img = cv2.imdecode(buf, cv2.IMREAD_COLOR)
         labels = self.labels(pose, cam)
-        return RenderResult(image=img, mask=mask, labels=labels, classes=cls, depth_m=depth)
+        return RenderResult(image=img, mask=mask, labels=labels, classes=cls, depth_m=depth, jpeg=jpeg)
 
     # ------------------------------------------------------------------ shading
     def _sky_image(self, T) -> np.ndarray:
