@@ -160,10 +160,10 @@ class World:
             r = int(round(rr))
             cv2.circle(clod, (int(x0), int(y0)), max(r, 1), 1.0, -1)
             cv2.circle(clod, (int(x0) + max(1, r // 2), int(y0) - max(1, r // 2)), max(r // 2, 1), -0.7, -1)
-        colour *= (1.0 + 0.10 * clod)[..., None]
+        colour *= _rep3(1.0 + 0.10 * clod)
         # path: compacted, lighter and smoother; ploughed neighbours: darker furrows
         path = np.asarray(ap.path_bgr, np.float32)
-        gap_col = path[None, None, :] * (1.0 + 0.05 * tex[..., None] + 0.06 * fine[..., None])
+        gap_col = _tinted(path, 1.0 + 0.05 * tex + 0.06 * fine)
         colour[in_gap] = gap_col[in_gap]
         height = np.zeros((R, C), np.float32)
         klass = np.full((R, C), SOIL, np.uint8)
@@ -185,8 +185,8 @@ class World:
         crop_h = hmin + (hmax - hmin) * np.clip(hf, 0, 1) + 0.025 * (plant - 0.5) + 0.008 * (fine + 0.5)
         crop_h = np.clip(crop_h, 0.2, 1.6).astype(np.float32)
         tint = fbm(rng, (R, C), 150 * cm, octaves=5)
-        crop_col = np.asarray(ap.crop_bgr, np.float32)[None, None, :] * (
-            1.0 + 0.06 * tint[..., None] + 0.12 * (plant[..., None] - 0.5))
+        crop_var = (1.0 + 0.06 * tint + 0.12 * (plant - 0.5)).astype(np.float32)
+        crop_col = _tinted(ap.crop_bgr, crop_var)
         # ragged field edge: plants within a few cm of the boundary are sparse
         edge_d = np.minimum(np.minimum(X, L - X), np.minimum(Y, W - Y))
         rag = value_noise(rng, (R, C), 4 * cm) * 0.06
@@ -269,7 +269,7 @@ class World:
             # a soft border: unripe plants thin out among the ripe ones over the outer third
             unripe = crop_here & (d + 0.35 * rng.random((R, C), dtype=np.float32) < 1.0)
         weed_h = np.clip(w.height_m * (0.5 + value_noise(rng, (R, C), 8 * cm)) + rng.normal(0, 0.04, (R, C)), 0.03, 1.3)
-        weed_col = np.asarray(ap.weed_bgr, np.float32) * (0.75 + 0.5 * value_noise(rng, (R, C), 3 * cm))[..., None]
+        weed_col = _tinted(ap.weed_bgr, 0.75 + 0.5 * value_noise(rng, (R, C), 3 * cm))
         # gap weeds and grass
         gap_weed = in_gap & (value_noise(rng, (R, C), 20 * cm) < 0.35 * w.in_gap) & (rng.random((R, C)) < 0.6)
         gap_weed &= ~(height > 0.05)
@@ -293,8 +293,7 @@ class World:
         nb_edge = d_out - g
         nb_crop &= nb_edge > rag
         nb_h = np.clip(crop_h * rng.uniform(0.9, 1.1) + 0.05 * (value_noise(rng, (R, C), 300 * cm) - 0.5), 0.2, 1.6)
-        nb_col = np.asarray(ap.neighbour_bgr, np.float32)[None, None, :] * (
-            1.0 + 0.06 * tint[..., None] + 0.12 * (plant[..., None] - 0.5))
+        nb_col = _tinted(ap.neighbour_bgr, crop_var)
 
         # --- assemble current state
         self.crop_mask0 = crop_here & ~weed & ~unripe
@@ -312,7 +311,7 @@ class World:
         height = np.where(weed, weed_h, height)
         klass = np.where(weed, WEED, klass)
         colour[weed] = (weed_col)[weed]
-        unr_col = np.asarray(ap.unripe_bgr, np.float32)[None, None, :] * (1.0 + 0.1 * tint[..., None])
+        unr_col = _tinted(ap.unripe_bgr, 1.0 + 0.1 * tint)
         height = np.where(unripe, crop_h * 0.93, height)
         klass = np.where(unripe, UNRIPE, klass)
         colour[unripe] = (unr_col)[unripe]
@@ -323,10 +322,10 @@ class World:
         self.height = np.ascontiguousarray(height, np.float32)
         self.cls = np.ascontiguousarray(klass, np.uint8)
         # colours are designed in display space; the renderer lights and tone-maps linear values
-        self.colour = np.ascontiguousarray(np.clip(colour, 0, 1.5) ** 2.2, np.float32)
+        self.colour = cv2.pow(np.clip(colour, 0, 1.5).astype(np.float32), 2.2)
         self._cut_height = cut_h.astype(np.float32)
         self._cut_cls = cut_cls
-        self._cut_colour = (np.clip(cut_col, 0, 1.5) ** 2.2).astype(np.float32)
+        self._cut_colour = cv2.pow(np.clip(cut_col, 0, 1.5).astype(np.float32), 2.2)
         self.standing = self.crop_mask0.copy()
         self.cut_count = np.zeros((R, C), np.uint8)
         self.crop_area_m2 = float(self.standing.sum()) * c * c
@@ -404,6 +403,18 @@ class World:
             self.changes.append((r0, r1, c0, c1))
         a = c * c
         return CutResult(float(new_ripe.sum()) * a, float(recut.sum()) * a)
+
+
+def _tinted(bgr, factor) -> np.ndarray:
+    """``bgr`` (3,) times a per-cell ``factor`` (rows, cols) -> (rows, cols, 3) float32 (cv2: numpy
+    broadcasting over a trailing axis of 3 is slow on large rasters)."""
+    f = np.asarray(factor, np.float32)
+    return cv2.merge([f * np.float32(b) for b in bgr])
+
+
+def _rep3(factor) -> np.ndarray:
+    f = np.asarray(factor, np.float32)
+    return cv2.merge([f, f, f])
 
 
 def _bbox_slices(geo: GridGeometry, x0: float, x1: float, y0: float, y1: float):
