@@ -44,9 +44,10 @@ class ColourParams:
         Re-estimate the threshold per frame (Otsu on the score histogram of the wedge pixels).
     adaptive_range : float
         The per-frame threshold stays within ``soil_threshold +- adaptive_range``.
-    min_separability : float
-        Otsu's between-class over total variance needed to trust the per-frame threshold,
-        [0, 1] (a single Gaussian mode gives 0.64).
+    min_separability, full_separability : float
+        Otsu's between-class over total variance at which the per-frame threshold starts to
+        be trusted and is fully trusted, [0, 1] (a single Gaussian mode gives 0.64); in
+        between it is blended with ``soil_threshold``.
     threshold_bands : int
         Horizontal image bands with their own per-frame threshold, [1, 8].
     second_direction, second_direction_deg, second_threshold : bool, float, float
@@ -81,6 +82,7 @@ class ColourParams:
     adaptive: bool = True
     adaptive_range: float = 0.3
     min_separability: float = 0.6
+    full_separability: float = 0.75
     threshold_bands: int = 2
     second_direction: bool = True
     second_direction_deg: float = 0.0
@@ -217,6 +219,7 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
         "adaptive": (bool, None, None, ""),
         "adaptive_range": (float, 0.0, 4.0, "score"),
         "min_separability": (float, 0.0, 1.0, ""),
+        "full_separability": (float, 0.0, 1.0, ""),
         "threshold_bands": (int, 1, 8, ""),
         "second_direction": (bool, None, None, ""),
         "second_direction_deg": (float, -180.0, 180.0, "deg"),

@@ -243,7 +243,9 @@ def soil_threshold(score: np.ndarray, candidate: np.ndarray, params: ColourParam
     """Per-frame crop-versus-soil threshold (score units) from the candidates' score histogram.
 
     Otsu's threshold when adaptation is on and the histogram has two separable classes,
-    clamped to ``soil_threshold +- adaptive_range``; otherwise ``soil_threshold``.
+    clamped to ``soil_threshold +- adaptive_range`` and blended with ``soil_threshold`` by
+    how separable they are (between ``min_separability`` and ``full_separability``);
+    otherwise ``soil_threshold``.
     """
     t0 = float(params.soil_threshold)
     if not params.adaptive or params.adaptive_range <= 0:
@@ -255,12 +257,16 @@ def soil_threshold(score: np.ndarray, candidate: np.ndarray, params: ColourParam
     if hist.sum() < 64:
         return t0
     code, sep = otsu_threshold(hist)
-    # one Gaussian mode already scores 2/pi = 0.64: demand two clearly separated classes
+    # one Gaussian mode already scores 2/pi = 0.64: trust Otsu gradually, from not at all at
+    # min_separability to fully at full_separability (two clearly separated classes)
     if sep < params.min_separability:
         return t0
+    span = params.full_separability - params.min_separability
+    w = 1.0 if span <= 0 else min(1.0, (sep - params.min_separability) / span)
     lo, hi = score_range(params)
     t = lo + (code + 0.5) / 255.0 * (hi - lo)
-    return float(min(max(t, t0 - params.adaptive_range), t0 + params.adaptive_range))
+    t = min(max(t, t0 - params.adaptive_range), t0 + params.adaptive_range)
+    return float(t0 + w * (t - t0))
 
 
 def vertical_texture(gray: np.ndarray, params: ColourParams) -> np.ndarray:
