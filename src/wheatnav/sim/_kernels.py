@@ -147,6 +147,46 @@ def _bilinear3(img, u, v):
 
 
 @njit(cache=True, nogil=True, inline="always")
+def _in_vehicle_shadow(x, y, z, veh):
+    """Whether the ray from (x, y, z) toward the sun passes through the harvester's body, a box
+    over its footprint up to its height (Liang-Barsky clip of that ray's horizontal trace).
+
+    veh = (on, x, y, cos heading, sin heading, front, rear, half width, height,
+    sun forward, sun left (unit, vehicle frame), cot(sun elevation)).
+    """
+    if z >= veh[8]:
+        return False
+    rx = x - veh[1]
+    ry = y - veh[2]
+    f0 = rx * veh[3] + ry * veh[4]
+    l0 = -rx * veh[4] + ry * veh[3]
+    reach = (veh[8] - z) * veh[11]
+    if abs(f0) > reach + 10.0 or abs(l0) > reach + 10.0:
+        return False
+    df = veh[9] * reach
+    dl = veh[10] * reach
+    t0 = 0.0
+    t1 = 1.0
+    for p, q in ((-df, f0 - veh[6]), (df, veh[5] - f0), (-dl, l0 + veh[7]), (dl, veh[7] - l0)):
+        if p == 0.0:
+            if q < 0.0:
+                return False
+        else:
+            t = q / p
+            if p < 0.0:
+                if t > t1:
+                    return False
+                if t > t0:
+                    t0 = t
+            else:
+                if t < t0:
+                    return False
+                if t < t1:
+                    t1 = t
+    return t0 <= t1
+
+
+@njit(cache=True, nogil=True, inline="always")
 def _surface(img, u, v, lut):
     """Bilinear sample of the packed uint8 surface raster: linear BGR (via ``lut``) and lit fraction."""
     R, C = img.shape[0], img.shape[1]
@@ -239,10 +279,10 @@ def _bilinear1(img, u, v):
 def shade_pixels(first, jpix, ipix, S, Hh, Cl, tan_e, ground_s, far_s, cos_phi, sin_phi, phi,
                  cam, world_cls, surf, surf_lut, geo, walls, wall_far, tiles, tiles_far, tex_lut, tex,
                  light, sky, tree, trees,
-                 vmask, vorig, fac, lut, noise, noise_off, fx):
+                 veh, fac, lut, noise, noise_off, fx):
     """Per-pixel hit, class, depth and 8-bit colour; see the module docstring.
 
-    cam = (cx, cy, hc, heading); geo = (x0, y0, cell); textures: walls (rows 0-159 crop wall,
+    cam = (cx, cy, hc, heading); geo = (x0, y0, cell); veh: see _in_vehicle_shadow; textures: walls (rows 0-159 crop wall,
     160-207 stubble; 2.5 mm texels), wall_far (4x coarser), tiles[ears, soil, straw] (4 mm),
     tiles_far[ears, straw] (16 mm), uint8 made linear by tex_lut;
     tex = (wall texel m, tile texel m, far distance m, bilinear-below distance m); light = (D sin_el, D 0.3 sin_el,
@@ -271,7 +311,6 @@ def shade_pixels(first, jpix, ipix, S, Hh, Cl, tan_e, ground_s, far_s, cos_phi, 
     inv_tex = 1.0 / tex[0]
     inv_tile = 1.0 / tex[1]
     n_trees = trees.size
-    vh, vw = vmask.shape
     for r in range(H):
         for c in range(W):
             te = tan_e[r, c]
@@ -384,10 +423,8 @@ def shade_pixels(first, jpix, ipix, S, Hh, Cl, tan_e, ground_s, far_s, cos_phi, 
                         t0, t1, t2 = _tex8(tiles, 2, u, v, 0, 0, True, tex_lut, near)
                     else:
                         t0, t1, t2 = _tex8(tiles, 1, u, v, 0, 0, True, tex_lut, near)
-                vr = r - vorig[0]
-                vc = c - vorig[1]
-                if 0 <= vr < vh and 0 <= vc < vw and z < 0.3:
-                    shd *= 1.0 - 0.85 * (vmask[vr, vc] / 255.0)
+                if veh[0] > 0.0 and _in_vehicle_shadow(x, y, z, veh):
+                    shd *= 0.15
                 if wall and tall:
                     facing = -(dx * light[3] + dy * light[4])
                     facing = min(max(facing, 0.0), 1.0)

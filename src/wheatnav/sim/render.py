@@ -31,7 +31,6 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-from shapely.geometry import Polygon
 
 from wheatnav.camera.model import CameraModel, Pose2D
 from wheatnav.sim import _kernels as K
@@ -234,7 +233,6 @@ class Renderer:
         self._fx = np.array([k, 0.4 * e.noise * self._seed_noise, e.noise * self._seed_noise], np.float64)
         n = 4096  # gamma 1/2.2 looked up at sqrt-spaced points (fine steps near black)
         self._lut = (((np.arange(n + 1) / n) ** 2) ** (1 / 2.2)).astype(np.float64)
-        self._no_vmask = np.zeros((0, 0), np.uint8)
         # shadow raster (1 = lit, 0 = in crop shadow), updated where the world changes
         # packed surface raster for the kernel: colour (uint8, gamma-encoded linear reflectance)
         # and lit fraction, one cache line per cell instead of three float rasters
@@ -346,9 +344,7 @@ class Renderer:
         S, Hh, Cl, first = K.trace_profiles(T.s, T.phi_cols, head, cx, cy, hc, w.height, w.cls,
                                             float(geo.x0_m), float(geo.y0_m), float(geo.cell_m),
                                             T.tan_rows, int(T.n_e), STEP_FRAC)
-        vmask, vorig = self._vehicle_shadow(cam, pose, T) if vehicle_shadow else (None, None)
-        if vmask is None:
-            vmask, vorig = self._no_vmask, np.zeros(2, np.int64)
+        veh = self._vehicle_box(pose) if vehicle_shadow else np.zeros(12)
         e = self.scn.effects
         rng = np.random.default_rng([self.seed, 0xF0, int(frame_index) & 0x7FFFFFFF])
         noff = rng.integers(0, 64, 2).astype(np.int64)
@@ -362,7 +358,7 @@ class Renderer:
             np.array([self._tex_m, self._tile_m, T.focal_px * self._tex_m * 2.5, T.focal_px * self._tile_m * 1.2]),
             self._light,
             sky, T._tree, self._trees if self._trees is not None else np.zeros(0, np.float32),
-            vmask, vorig, fac, self._lut, self._noise_tile(T), noff, self._fx)
+            veh, fac, self._lut, self._noise_tile(T), noff, self._fx)
         if e.exposure_time_ms > 0 and speed_mps > 0:
             # forward motion: image flow of the ground at the image centre, pixels per exposure
             d = max(cam.height_m / math.tan(math.radians(max(cam.pitch_deg, 5.0))), 0.5)
@@ -401,51 +397,18 @@ class Renderer:
         T._tree = tree.astype(np.float32)
         return sky
 
-    def _vehicle_shadow(self, cam, pose, T):
-        """The harvester's own shadow on the ground as an image-space mask: (uint8 mask, (row, col) origin) or (None, None)."""
+    def _vehicle_box(self, pose: Pose2D) -> np.ndarray:
+        """The harvester's body as a shadow-casting box, packed for the kernel (see _kernels)."""
         v = self.scn.vehicle
         sun = self.sun
         el = math.radians(max(sun.elevation_deg, 3.0))
-        reach = v.body_height_m / math.tan(el)
         sx, sy = sun.direction[0], sun.direction[1]
         n = math.hypot(sx, sy) or 1.0
         ch, sh = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
-        fr, rr, hw = v.length_m - v.rear_m, -v.rear_m, v.width_m / 2
-        pts = []
-        for ax, ay in ((fr, hw), (fr, -hw), (rr, -hw), (rr, hw)):
-            wx = pose.x_m + ch * ax - sh * ay
-            wy = pose.y_m + sh * ax + ch * ay
-            pts.append((wx, wy))
-            pts.append((wx - sx / n * reach, wy - sy / n * reach))
-        shadow = Polygon(pts).convex_hull
-        # keep the part in front of the camera's near plane (ground distance > s0 / 2)
-        cpos = cam.position_world(pose)
-        fwd = (math.cos(pose.heading_rad + math.radians(cam.yaw_deg)), math.sin(pose.heading_rad + math.radians(cam.yaw_deg)))
-        near = 0.3
-        big = 200.0
-        ox, oy = cpos[0] + fwd[0] * near, cpos[1] + fwd[1] * near
-        lx, ly = -fwd[1], fwd[0]
-        half = Polygon([(ox + lx * big, oy + ly * big), (ox - lx * big, oy - ly * big),
-                        (ox - lx * big + fwd[0] * big, oy - ly * big + fwd[1] * big),
-                        (ox + lx * big + fwd[0] * big, oy + ly * big + fwd[1] * big)])
-        vis = shadow.intersection(half)
-        if vis.is_empty or vis.area < 1e-6 or vis.geom_type != "Polygon":
-            return None, None
-        xy = np.asarray(vis.exterior.coords)
-        rows, cols = cam.ground_to_pixel(xy[:, 0], xy[:, 1], pose)
-        if not np.all(np.isfinite(rows)):
-            return None, None
-        H, W = T.tan_e.shape
-        r0, r1 = max(0, int(np.floor(rows.min()))), min(H, int(np.ceil(rows.max())) + 1)
-        c0, c1 = max(0, int(np.floor(cols.min()))), min(W, int(np.ceil(cols.max())) + 1)
-        if r0 >= r1 or c0 >= c1:
-            return None, None
-        poly = np.stack([cols - c0, rows - r0], axis=-1)
-        poly = np.clip(poly, -20000, 20000)
-        m = np.zeros((r1 - r0, c1 - c0), np.uint8)
-        cv2.fillPoly(m, [np.round(poly * 4).astype(np.int32)], 255, cv2.LINE_AA, 2)
-        # the body's shadow lies on the ground and low stubble (a simplification: not on walls)
-        return m, np.array([r0, c0], np.int64)
+        sf = (sx * ch + sy * sh) / n
+        sl = (-sx * sh + sy * ch) / n
+        return np.array([1.0, pose.x_m, pose.y_m, ch, sh, v.length_m - v.rear_m, -v.rear_m,
+                         v.width_m / 2, v.body_height_m, sf, sl, 1.0 / math.tan(el)])
 
     def _exposure(self, T) -> np.ndarray:
         """Per-pixel exposure factor (auto exposure x white balance x vignetting), (H, W, 3), cached."""
