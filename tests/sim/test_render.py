@@ -184,3 +184,24 @@ def test_low_camera_inside_the_stand_sees_crop_everywhere(small_scenario):
     cam = scn.camera_model()
     rows = np.nonzero(res.mask[:, cam.width // 2])[0]
     assert rows.size and rows.min() < cam.horizon_row()
+
+
+def test_harvester_shadow_falls_ahead_with_the_sun_behind(small_scenario):
+    # 09:00: sun in the east (behind a vehicle heading west), so the body's shadow lies ahead
+    scn = small_scenario.with_overrides({**PLAIN, "sun.time": "09:00"})
+    w = World.from_scenario(scn)
+    w.cut(box(0, 0, 8, 2.0))
+    r = Renderer(w, scn)
+    pose = Pose2D(7.5, 1.0, math.pi)
+    lit = r.render(pose, vehicle_shadow=False)
+    shaded = r.render(pose, vehicle_shadow=True)
+    assert np.array_equal(lit.mask, shaded.mask)
+    g_lit = lit.image[-60:, 280:360].astype(float).mean()
+    g_sh = shaded.image[-60:, 280:360].astype(float).mean()
+    assert g_sh < 0.7 * g_lit
+    # noon: the sun is high and south, the short shadow stays beside/under the body, out of view
+    noon = small_scenario.with_overrides({**PLAIN, "sun.time": "12:06"})
+    r2 = Renderer(w, noon)
+    a = r2.render(pose, vehicle_shadow=False).image.astype(float)
+    b = r2.render(pose, vehicle_shadow=True).image.astype(float)
+    assert np.abs(a - b).mean() < 1.0

@@ -424,7 +424,7 @@ def shade_pixels(first, jpix, ipix, S, Hh, Cl, tan_e, ground_s, far_s, cos_phi, 
                     else:
                         t0, t1, t2 = _tex8(tiles, 1, u, v, 0, 0, True, tex_lut, near)
                 if veh[0] > 0.0 and _in_vehicle_shadow(x, y, z, veh):
-                    shd *= 0.15
+                    shd *= 0.05  # umbra: sky light only
                 if wall and tall:
                     facing = -(dx * light[3] + dy * light[4])
                     facing = min(max(facing, 0.0), 1.0)
