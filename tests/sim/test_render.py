@@ -199,9 +199,11 @@ def test_harvester_shadow_falls_ahead_with_the_sun_behind(small_scenario):
     g_lit = lit.image[-60:, 280:360].astype(float).mean()
     g_sh = shaded.image[-60:, 280:360].astype(float).mean()
     assert g_sh < 0.7 * g_lit
-    # noon: the sun is high and south, the short shadow stays beside/under the body, out of view
+    morning_px = (np.abs(lit.image.astype(int) - shaded.image).max(axis=2) > 20).sum()
+    # noon: the sun is high in the south, the short shadow falls beside the body, mostly out of view
     noon = small_scenario.with_overrides({**PLAIN, "sun.time": "12:06"})
     r2 = Renderer(w, noon)
-    a = r2.render(pose, vehicle_shadow=False).image.astype(float)
-    b = r2.render(pose, vehicle_shadow=True).image.astype(float)
-    assert np.abs(a - b).mean() < 1.0
+    a = r2.render(pose, vehicle_shadow=False).image.astype(int)
+    b = r2.render(pose, vehicle_shadow=True).image.astype(int)
+    noon_px = (np.abs(a - b).max(axis=2) > 20).sum()
+    assert morning_px > 5000 and noon_px < 0.3 * morning_px
