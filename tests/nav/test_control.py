@@ -63,11 +63,20 @@ def test_pure_pursuit_value_for_a_10cm_offset():
     assert expect == pytest.approx(4.0, abs=0.05)
 
 
-def test_edge_is_held_then_dropped():
+def test_edge_is_held_then_the_fallback_takes_over():
     f = follower(hold_s=1.0)
-    f.measure(Pose2D(), 0.5, 0.0, 0.0)
-    assert f.steer(Pose2D(), 0.05, 0.9) is not None
-    assert f.steer(Pose2D(), 0.05, 1.1) is None
+    assert f.steer(Pose2D(), 0.05, 0.0) is None  # never seen, no fallback
+    f.measure(Pose2D(), 0.6, 0.0, 0.0)
+    assert f.steer(Pose2D(), 0.05, 0.9) > 3.0  # held: 10 cm off, steer left
+    assert f.steer(Pose2D(), 0.05, 1.1) is None  # stale and no fallback
+    assert f.steer(Pose2D(), 0.05, 1.1, fallback=EdgeLine(0.0, 0.5, 0.0)) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_planned_fallback_without_any_edge():
+    f = follower()
+    planned = EdgeLine(0.0, 0.6, 0.0)  # edge 10 cm further left than the target (+0.5)
+    d = f.steer(Pose2D(), 0.05, 0.0, fallback=planned)
+    assert d == pytest.approx(math.degrees(math.atan(VP.wheelbase_m * 2 * 0.1 / (1.6**2 + 0.01))))
 
 
 def test_outliers_are_rejected():

@@ -38,6 +38,7 @@ class EdgeConfig:
     i_limit_deg: float = 8.0
     i_band_m: float = 0.05
     filter_alpha: float = 0.5
+    angle_alpha: float = 0.5
     max_jump_m: float = 0.35
     max_angle_deg: float = 25.0
     max_angle_change_deg: float = 8.0

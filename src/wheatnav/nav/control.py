@@ -133,9 +133,10 @@ class EdgeFollower:
                           or abs(math.degrees(_wrap(a_m - a_f))) > self.c.max_angle_change_deg):
             self.rejected += 1
             return False
-        k = self.c.filter_alpha
-        yb = yb_f + k * (yb_m - yb_f)
-        a = a_f + k * _wrap(a_m - a_f)
+        # The edge's direction changes slowly and single-frame angles are noisy (a few degrees
+        # are many centimetres at the look-ahead): filter the angle much harder than the offset.
+        yb = yb_f + self.c.filter_alpha * (yb_m - yb_f)
+        a = a_f + self.c.angle_alpha * _wrap(a_m - a_f)
         # Back to the odometry frame: the point at the bar, with the fused angle.
         c, s = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
         self.line = EdgeLine(pose.x_m + c * xb - s * yb, pose.y_m + s * xb + c * yb,
@@ -160,6 +161,7 @@ class EdgeFollower:
         if line is not None and self.last_seen_t is not None and t_s - self.last_seen_t > self.c.hold_s:
             line = None
         if line is None:
+            # No fresh edge: follow the caller's fallback (the planned edge, dead reckoning).
             if fallback is None:
                 return None
             y, a = line_in_vehicle(fallback, pose)

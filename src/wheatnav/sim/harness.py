@@ -451,7 +451,8 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
                 last_image = frame.image
                 obs = vision_observe(frame.image, camera, profile)
                 frame_t = frame.t_s
-                if debug_dir and st is not NavState.START and nav.travelled_m > nav.expected_run_m() - 1.5:
+                if debug_dir and st is not NavState.START and (
+                        os.environ.get("WHEATNAV_DEBUG_ALL") or nav.travelled_m > nav.expected_run_m() - 1.5):
                     _dump_frame(debug_dir, nav, frame.image, obs, t)
             else:
                 obs = truth_obs.observe(vehicle.pose)
@@ -547,6 +548,15 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
         progress(1.0, nav.state.value)
     metrics = _metrics(world, initial_standing, crop_area0, lat_rec, nav, eof_errors, false_eof,
                        violations, max_outside_m, t, time.perf_counter() - wall0, frames, last_obs)
+    runs_arr = np.asarray(lat_rec["run"], int)
+    errs_arr = np.asarray(lat_rec["err_m"], float)
+    eof_by_run = {e["run"]: e.get("truth_error_m") for e in nav.log.eof_events}
+    metrics["per_run"] = [
+        {"run": r.index, "lap": r.lap, "side": r.side,
+         "lateral_rms_cm": (round(float(np.sqrt(np.mean(errs_arr[runs_arr == r.index] ** 2))) * 100, 1)
+                            if (runs_arr == r.index).any() else None),
+         "end_error_m": eof_by_run.get(r.index)}
+        for r in planner.runs()[: nav.run_index + 1]]
     metrics["gps_error_p95_m"] = round(float(np.percentile(gps_err, 95)), 2) if gps_err else None
     metrics["gps_fused_error_p95_m"] = round(float(np.percentile(fused_err, 95)), 2) if fused_err else None
     metrics["boundary_violation_events"] = violation_log[:20]
@@ -563,9 +573,12 @@ def _dump_frame(folder: str, nav, image, obs, t: float) -> None:
 
     m = cv2.cvtColor(obs.mask, cv2.COLOR_GRAY2BGR)
     d, h = nav.last_cue
-    txt = f"run {nav.run_index} trav {nav.travelled_m:.2f}/{nav.expected_run_m():.2f} cue d={d} h={h}"
+    e = nav.edge.lateral_error_m(nav.pose)
+    txt = (f"run {nav.run_index} trav {nav.travelled_m:.2f}/{nav.expected_run_m():.2f} cue d={d} h={h} "
+           f"edge {getattr(obs, 'edge_offset_m', None)} {getattr(obs, 'edge_angle_deg', None)} est {e}")
     img = np.concatenate([image, m], axis=1)
-    cv2.putText(img, txt[:80], (4, 12), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (0, 0, 255), 1)
+    cv2.putText(img, txt[:90], (4, 12), cv2.FONT_HERSHEY_SIMPLEX, 0.3, (0, 0, 255), 1)
+    cv2.putText(img, txt[90:180], (4, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.3, (0, 0, 255), 1)
     Path(folder).mkdir(parents=True, exist_ok=True)
     cv2.imwrite(str(Path(folder) / f"r{nav.run_index:02d}_t{t:07.2f}.png"), img)
 
