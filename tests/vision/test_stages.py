@@ -292,3 +292,43 @@ def test_line_segments_of_a_stalk_mask():
     segs = segs[np.argsort(segs[:, 0])]
     assert segs[0].tolist() == [4.0, 5.0, 4.0, 44.0]
     assert segs[1].tolist() == [20.0, 10.0, 21.0, 39.0]
+
+
+def _two_crops(left_bgr, right_bgr):
+    img = np.zeros((24, 40, 3), np.uint8)
+    img[:, :20] = left_bgr
+    img[:, 20:] = right_bgr
+    return img
+
+
+def test_greener_population_is_dropped_beside_ripe_wheat():
+    # golden (hue 30 deg, g/(r+g) 0.38) beside olive unripe (hue 46 deg, g/(r+g) 0.46)
+    img = _two_crops((50, 130, 210), (60, 160, 190))
+    hsv = cv2.cvtColor(img, cv2.COLOR_BGR2HSV_FULL)
+    p = ColourParams(adaptive=False)
+    off, _ = stages.colour_mask(hsv, replace(p, greener_hue_gap_deg=0.0), bgr=img)
+    assert (off == 255).all()                       # both pass the cut planes
+    on, _ = stages.colour_mask(hsv, p, bgr=img)
+    assert (on[:, :20] == 255).all() and (on[:, 20:] == 0).all()
+    g = stages.green_chromaticity(img)
+    assert g[0, 0] == round(510 * 130 / 340) - 127 and g[0, 30] == round(510 * 160 / 350) - 127
+
+
+def test_one_yellower_population_is_kept():
+    # all the wheat drawn yellower (hue 47 deg): one population, nothing is dropped
+    img = _two_crops((60, 175, 215), (60, 175, 215))
+    hsv = cv2.cvtColor(img, cv2.COLOR_BGR2HSV_FULL)
+    on, _ = stages.colour_mask(hsv, ColourParams(adaptive=False), bgr=img)
+    assert (on == 255).all()
+
+
+def test_hue_split_without_greener_chromaticity_keeps_both():
+    # hue 30 vs 36 deg with the same g/(r+g) = 0.375 (lit differently, not greener)
+    img = _two_crops((40, 120, 200), (0, 120, 200))
+    hsv = cv2.cvtColor(img, cv2.COLOR_BGR2HSV_FULL)
+    p = ColourParams(adaptive=False)
+    hist = cv2.calcHist([hsv[..., 0]], [0], None, [256], [0, 256])
+    assert stages.greener_hue_cut(hist, p) is not None     # the hues do split
+    on, _ = stages.colour_mask(hsv, p, bgr=img)
+    assert (on == 255).all()
+    assert stages.greener_hue_cut(hist, replace(p, greener_hue_gap_deg=10.0)) is None

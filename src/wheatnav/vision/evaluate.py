@@ -46,6 +46,13 @@ def _noise(img, sigma, seed):
     return np.clip(img + rng.normal(0.0, sigma, img.shape), 0, 255).astype(np.uint8)
 
 
+def _hue_shift(img, deg):
+    # rotate every hue (S, V kept): a renderer or camera that draws the wheat yellower
+    hsv = cv2.cvtColor(img, cv2.COLOR_BGR2HSV_FULL)
+    hsv[..., 0] = ((hsv[..., 0].astype(np.int32) + int(round(deg * 256 / 360))) % 256).astype(np.uint8)
+    return cv2.cvtColor(hsv, cv2.COLOR_HSV2BGR_FULL)
+
+
 def _jpeg(img, q):
     ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, q])
     return cv2.imdecode(buf, cv2.IMREAD_COLOR)
@@ -60,6 +67,7 @@ PERTURBATIONS = {
     "bright1.4": lambda im, s: _gains(im, 1.4, 1.4, 1.4),
     "warm": lambda im, s: _gains(im, 0.85, 1.0, 1.12),
     "cool": lambda im, s: _gains(im, 1.15, 1.0, 0.88),
+    "yellow8": lambda im, s: _hue_shift(im, 8.0),
     "noise12": lambda im, s: _noise(im, 12.0, s),
     "blur": lambda im, s: cv2.GaussianBlur(im, (0, 0), 1.5),
     "jpeg30": lambda im, s: _jpeg(im, 30),

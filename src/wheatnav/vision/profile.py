@@ -65,6 +65,12 @@ class ColourParams:
         gradient, averaged over ``texture_length_px`` working rows, exceeds ``texture_ratio``
         times the vertical one plus ``texture_min`` count as crop-coloured even below the
         threshold (0 = off).
+    greener_hue_gap_deg, greener_chroma_gap, greener_separability, greener_min_share, greener_bands
+        Unripe wheat and weeds beside ripe wheat (see `stages.drop_greener`): per horizontal
+        band, the crop-coloured hues are split in two (Otsu; separability at least
+        ``greener_separability``, each class at least ``greener_min_share`` of the pixels,
+        mean hues ``greener_hue_gap_deg`` apart; 0 = off) and the upper-hue class is dropped
+        when its chromaticity ``g/(r+g)`` is also higher by ``greener_chroma_gap``.
     exposure_percentile, exposure_target : float
         Exposure normalisation: V is scaled so that this percentile of V over the frame
         lands on the target, [0, 1] (percentile 0 switches it off), so the thresholds hold
@@ -94,6 +100,11 @@ class ColourParams:
     texture_length_px: int = 9
     exposure_percentile: float = 0.0
     exposure_target: float = 1.0
+    greener_hue_gap_deg: float = 5.0
+    greener_chroma_gap: float = 0.015
+    greener_separability: float = 0.66
+    greener_min_share: float = 0.03
+    greener_bands: int = 3
 
 
 @dataclass(frozen=True)
@@ -232,6 +243,11 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
         "texture_length_px": (int, 3, 99, "px"),
         "exposure_percentile": (float, 0.0, 100.0, "%"),
         "exposure_target": (float, 0.05, 1.0, ""),
+        "greener_hue_gap_deg": (float, 0.0, 90.0, "deg"),
+        "greener_chroma_gap": (float, 0.0, 0.5, ""),
+        "greener_separability": (float, 0.0, 1.0, ""),
+        "greener_min_share": (float, 0.0, 0.5, ""),
+        "greener_bands": (int, 1, 8, ""),
     }),
     "lines": (LineParams, {
         "tilt_deg": (float, 0.0, 45.0, "deg"),

@@ -304,7 +304,106 @@ def _banded_threshold(s, v, cand, params, vs):
     return out, ts
 
 
-def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None) -> tuple[np.ndarray, float]:
+def green_chromaticity(image_bgr: np.ndarray) -> np.ndarray:
+    """Green chromaticity ``g / (r + g)`` as an 8-bit code ``510 * g/(r+g) - 127`` (clipped),
+    so that 0.25..0.75 spans 0..255 (steps of 0.002); black pixels read 0.5.
+
+    Independent of brightness, and of blue (which haze and sky light change most): ripe
+    wheat is red-gold (~0.42 here), unripe wheat and weeds greener (~0.46-0.48).
+
+    Returns
+    -------
+    ndarray, (rows, cols) uint8
+    """
+    _check_bgr(image_bgr)
+    g = image_bgr[..., 1].astype(np.int32)
+    rg = image_bgr[..., 2].astype(np.int32) + g
+    code = (1020 * g + rg) // (2 * np.maximum(rg, 1)) - 127
+    code[rg == 0] = 128
+    return np.clip(code, 0, 255).astype(np.uint8)
+
+
+def greener_hue_cut(hist: np.ndarray, params: ColourParams) -> int | None:
+    """Hue code (full range, 0-255) above which crop-coloured pixels may be the greener of
+    two populations (unripe wheat, weeds), or None when the hues show one population.
+
+    ``hist`` is the 256-bin hue histogram of the crop-coloured pixels, read from
+    ``hue_min_deg`` counter-clockwise (a wedge through 0 deg works). Otsu's split counts when
+    its separability reaches ``greener_separability``, both classes hold at least
+    ``greener_min_share`` of the pixels and their mean hues differ by at least
+    ``greener_hue_gap_deg``.
+    """
+    h = np.asarray(hist, dtype=np.float64).ravel()
+    lo = int(round(params.hue_min_deg * 256.0 / 360.0)) % 256
+    hr = np.roll(h, -lo)
+    n = hr.sum()
+    if n < 64:
+        return None
+    k, sep = otsu_threshold(hr)
+    if sep < params.greener_separability:
+        return None
+    x = np.arange(256, dtype=np.float64)
+    n0 = hr[: k + 1].sum()
+    n1 = n - n0
+    share = params.greener_min_share
+    if n0 <= 0 or n1 <= 0 or n0 < share * n or n1 < share * n:
+        return None
+    m0 = float(np.dot(hr[: k + 1], x[: k + 1]) / n0)
+    m1 = float(np.dot(hr[k + 1 :], x[k + 1 :]) / n1)
+    if (m1 - m0) * 360.0 / 256.0 < params.greener_hue_gap_deg:
+        return None
+    return (lo + k) % 256
+
+
+def drop_greener(hue: np.ndarray, green: np.ndarray, mask: np.ndarray, params: ColourParams) -> np.ndarray:
+    """Remove the greener of two crop-coloured populations (unripe wheat, weeds) from a mask.
+
+    A frame may show ripe wheat beside unripe wheat or weeds: per horizontal band
+    (``greener_bands``) the hues of the mask are split in two (`greener_hue_cut`), and the
+    upper-hue class is dropped when it is also greener in chromaticity ``g / (r + g)`` by
+    ``greener_chroma_gap`` (hue alone also splits ripe wheat lit from two sides, whose
+    chromaticity hardly differs). Relative, not absolute: a renderer or camera that draws all
+    the wheat yellower, or a white balance that shifts it, moves the single population and
+    loses nothing.
+
+    Parameters
+    ----------
+    hue : ndarray, (rows, cols) uint8, full-range hue codes.
+    green : ndarray, (rows, cols) uint8, `green_chromaticity` codes.
+    mask : ndarray, (rows, cols) uint8 {0, 255}
+
+    Returns
+    -------
+    ndarray, (rows, cols) uint8 {0, 255}; ``mask`` itself when nothing is removed.
+    """
+    _check_mask(hue, "hue")
+    _check_mask(green, "green")
+    _check_mask(mask, "mask")
+    rows = hue.shape[0]
+    nb = max(1, min(int(params.greener_bands), rows // 8 or 1))
+    edges = np.linspace(0, rows, nb + 1).round().astype(int)
+    lo = int(round(params.hue_min_deg * 256.0 / 360.0)) % 256
+    res = mask
+    for r0, r1 in zip(edges[:-1], edges[1:], strict=True):
+        hb, gb, mb = hue[r0:r1], green[r0:r1], mask[r0:r1]
+        cut = greener_hue_cut(cv2.calcHist([hb], [0], mb, [256], [0, 256]), params)
+        if cut is None:
+            continue
+        keep = np.zeros(256, np.uint8)
+        keep[(lo + np.arange((cut - lo) % 256 + 1)) % 256] = 255
+        low = cv2.bitwise_and(mb, cv2.LUT(hb, keep))
+        high = cv2.bitwise_xor(mb, low)
+        g_low, g_high = cv2.mean(gb, low)[0], cv2.mean(gb, high)[0]
+        if (g_high - g_low) / 510.0 < params.greener_chroma_gap:
+            continue
+        if res is mask:
+            res = mask.copy()
+        res[r0:r1] = low
+    return res
+
+
+def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None,
+                bgr: np.ndarray | None = None) -> tuple[np.ndarray, float]:
     """The three cut planes and the crop-versus-soil threshold: 255 = ripe-crop coloured.
 
     Returns
@@ -339,6 +438,9 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None) -> tuple[np.n
         # (haze, back light) that texture still marks the stand.
         out = cv2.bitwise_or(out, vertical_texture(v, params))
     out = cv2.bitwise_and(out, cand)
+    if params.greener_hue_gap_deg > 0 and bgr is not None:
+        # unripe wheat and weeds among the ripe: drop the greener population
+        out = drop_greener(h, green_chromaticity(bgr), out, params)
     if params.median_px >= 3:
         # sensor noise and JPEG speckle break stalk runs and seed false ones: a median
         # keeps solid surfaces and thin (>= half-kernel) stalks, drops isolated pixels
