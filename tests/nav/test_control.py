@@ -154,3 +154,39 @@ def test_centroid_controller_is_proportional():
 def test_edgeline_is_frozen():
     with pytest.raises(AttributeError):
         EdgeLine(0, 0, 0).x_m = 1.0
+
+
+def test_consistent_outliers_relock_the_edge():
+    f = follower(max_jump_m=0.2, relock_frames=5, relock_spread_m=0.1)
+    pose = Pose2D()
+    f.measure(pose, 0.5, 0.0, 0.0)
+    results = [f.measure(pose, 0.8 + 0.01 * (k % 2), 0.0, 0.2 * (k + 1)) for k in range(5)]
+    assert results == [False, False, False, False, True]
+    assert f.relocks == 1
+    assert f.lateral_error_m(pose) == pytest.approx(0.3, abs=0.02)
+    # Scattered outliers never re-lock.
+    g = follower(max_jump_m=0.2, relock_frames=5, relock_spread_m=0.1)
+    g.measure(pose, 0.5, 0.0, 0.0)
+    for k in range(8):
+        assert not g.measure(pose, 0.8 if k % 2 else 0.1, 0.0, 0.1 * (k + 1))
+
+
+def test_first_edge_far_from_target_waits_for_patience():
+    f = follower(max_initial_offset_m=0.4, hold_s=1.5)
+    pose = Pose2D()
+    assert not f.measure(pose, 1.2, 0.0, 0.0)  # 0.7 m from the target: not at once
+    assert not f.measure(pose, 1.2, 0.0, 1.0)
+    assert f.measure(pose, 1.2, 0.0, 1.6)  # nothing better came: the turn was off
+    assert follower().measure(pose, 0.7, 0.0, 0.0)  # near the target: at once
+
+
+def test_distrust_replaces_the_edge_and_blocks_relocking():
+    f = follower(max_jump_m=0.2, relock_frames=3, relock_spread_m=0.1, distrust_s=3.0)
+    pose = Pose2D()
+    f.measure(pose, 1.0, 0.0, 0.0)  # a wrong edge was being followed
+    f.distrust(EdgeLine(0.0, 0.5, 0.0), 1.0)  # the planned one
+    assert f.lateral_error_m(pose) == pytest.approx(0.0)
+    for k in range(6):  # the wrong edge keeps coming: no re-lock while distrusted
+        assert not f.measure(pose, 1.0, 0.0, 1.2 + 0.2 * k)
+    assert f.lateral_error_m(pose) == pytest.approx(0.0)
+    assert [f.measure(pose, 1.0, 0.0, 4.5 + 0.2 * k) for k in range(3)][-1]  # later it may

@@ -6,9 +6,11 @@ import pytest
 from wheatnav.nav.config import EofConfig
 from wheatnav.nav.eof import EndOfFieldDetector
 
+TWO = EofConfig(confirm_frames=2)
 
-def run(dist, height=None, step_m=0.1, cfg=None):
-    det = EndOfFieldDetector(cfg or EofConfig())
+
+def run(dist, height=None, step_m=0.1, cfg=TWO):
+    det = EndOfFieldDetector(cfg)
     for k, d in enumerate(dist):
         h = None if height is None else height[k]
         ev = det.update(d, h, travelled_m=k * step_m)
@@ -55,8 +57,23 @@ def test_height_drop_alone_fires():
 
 def test_no_fire_while_settling_after_a_turn():
     d = [None] * 10 + [0.89] * 30
-    cfg = EofConfig(min_run_m=1.5)
+    cfg = EofConfig(min_run_m=1.5, confirm_frames=2)
     assert run(d, step_m=0.1, cfg=cfg) == (None, None)
+
+
+def test_three_confirm_frames_ignore_a_two_frame_hole():
+    d = [0.89] * 60 + [3.0, 3.0] + [0.89] * 20 + [3.0] * 5
+    k, ev = run(d, cfg=EofConfig(confirm_frames=3))
+    assert k == 84 and ev.reason == "distance_jump"
+
+
+def test_baseline_seeded_from_geometry_ignores_a_slow_creep():
+    det = EndOfFieldDetector(EofConfig(confirm_frames=2), expected_distance_m=0.9)
+    fired = None
+    # A thinning block ahead: the distance creeps up 0.3 m, then the real jump to 2.5 m.
+    for k, d in enumerate(list(np.linspace(0.9, 1.2, 30)) + [2.5] * 3):
+        fired = fired or det.update(float(d), None, 2.0 + 0.1 * k)
+    assert fired is not None and fired.travelled_m == pytest.approx(2.0 + 0.1 * 31)
 
 
 def test_fires_once_per_run_and_rearms():

@@ -39,7 +39,11 @@ class EdgeConfig:
     i_band_m: float = 0.05
     filter_alpha: float = 0.5
     angle_alpha: float = 0.5
-    max_jump_m: float = 0.35
+    max_jump_m: float = 0.2
+    relock_frames: int = 5
+    relock_spread_m: float = 0.1
+    distrust_on_no_crop: bool = True
+    distrust_s: float = 3.0
     max_angle_deg: float = 25.0
     max_angle_change_deg: float = 8.0
     hold_s: float = 1.5
@@ -59,14 +63,14 @@ class CentroidConfig:
 class EofConfig:
     jump_m: float = 0.8
     height_drop: float = 0.35
-    confirm_frames: int = 2
+    confirm_frames: int = 3
     baseline_frames: int = 8
     min_run_m: float = 1.5
     plan_window_m: float = 1.0
     plan_overrun_m: float = 1.0
     plan_overrun_frac: float = 0.12
     overrun_m: float = 0.1
-    fire_offset_m: float = 0.15
+    fire_offset_m: float = 0.27
     cut_during_overrun: bool = False
 
 

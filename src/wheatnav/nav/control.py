@@ -93,10 +93,23 @@ class EdgeFollower:
     def reset(self, line: EdgeLine | None = None) -> None:
         """Forget the edge (new run); optionally seed it with the planned edge line."""
         self.line = line
+        self._outliers: list[EdgeLine] = []
+        self.relocks = getattr(self, "relocks", 0)
+        self.distrusts = getattr(self, "distrusts", 0)
+        self.distrust_until_t = -math.inf
         self.first_t: float | None = None
         self.integral_deg = 0.0
         self.last_seen_t: float | None = None
         self.rejected = 0
+
+    def distrust(self, line: EdgeLine, t_s: float) -> None:
+        """Replace the edge by ``line`` (e.g. the planned one) and refuse re-locking for
+        ``distrust_s``: the edge followed so far was judged wrong."""
+        self.line = line
+        self._outliers.clear()
+        self.last_seen_t = t_s
+        self.distrust_until_t = t_s + self.c.distrust_s
+        self.distrusts += 1
 
     def measure(self, pose: Pose2D, offset_m: float | None, angle_deg: float | None, t_s: float) -> bool:
         """Fuse one vision measurement taken at odometry ``pose``; returns whether it was used."""
@@ -128,11 +141,29 @@ class EdgeFollower:
         xb = self.v.cutter_forward_m
         yb_f = y_f + xb * math.tan(a_f)
         yb_m = y_m + xb * math.tan(a_m)
-        stale = self.last_seen_t is None or t_s - self.last_seen_t > self.c.hold_s
+        stale = (self.last_seen_t is None or t_s - self.last_seen_t > self.c.hold_s) and \
+            t_s >= self.distrust_until_t
         if not stale and (abs(yb_m - yb_f) > self.c.max_jump_m
                           or abs(math.degrees(_wrap(a_m - a_f))) > self.c.max_angle_change_deg):
             self.rejected += 1
+            # Outliers that agree with each other frame after frame are the real edge (the
+            # filtered line was wrong): re-lock on them.
+            self._outliers.append(meas)
+            if len(self._outliers) >= self.c.relock_frames and t_s >= self.distrust_until_t:
+                lat = [line_in_vehicle(m, pose)[0] for m in self._outliers[-self.c.relock_frames:]]
+                if max(lat) - min(lat) < self.c.relock_spread_m:
+                    self.line = self._outliers[-1]
+                    self._outliers.clear()
+                    self.last_seen_t = t_s
+                    self.relocks += 1
+                    return True
             return False
+        self._outliers.clear()
+        if stale:
+            # The held line is old: start again from this measurement.
+            self.line = meas
+            self.last_seen_t = t_s
+            return True
         # The edge's direction changes slowly and single-frame angles are noisy (a few degrees
         # are many centimetres at the look-ahead): filter the angle much harder than the offset.
         yb = yb_f + self.c.filter_alpha * (yb_m - yb_f)

@@ -334,10 +334,10 @@ class Navigator:
         if obs is not None:
             d, h = bar_front_signal(obs, self.camera, *self._cue_band)
             self.last_cue = (d, h)
-            ev = self.eof.update(d, h, travelled)
+            ev_bar = self.eof.update(d, h, travelled)
             ev2 = self.eof_ahead.update(getattr(obs, "crop_distance_m", None),
                                         getattr(obs, "apparent_height_px", None), travelled)
-            ev = ev or ev2
+            ev = ev_bar or ev2
             if ev is not None:
                 early = cfg.eof.plan_window_m > 0 and travelled < expected - cfg.eof.plan_window_m
                 if early:
@@ -345,6 +345,11 @@ class Navigator:
                                                   "travelled_m": round(travelled, 3), "reason": ev.reason})
                     self.eof.rearm()
                     self.eof_ahead.rearm()
+                    if ev is ev_bar and self.config.edge.distrust_on_no_crop:
+                        # No crop in front of the bar in mid-run: the bar is off the crop, so
+                        # the edge being followed is not the cut/uncut edge (straw, a heap, the
+                        # field boundary). Fall back on the planned edge for a while.
+                        self.edge.distrust(self.planned_edge(), t_s)
                 else:
                     return self._end_detected(t_s, travelled, ev.reason, "vision")
         late = expected * (1.0 + cfg.eof.plan_overrun_frac) + cfg.eof.plan_overrun_m
