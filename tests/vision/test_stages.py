@@ -310,8 +310,8 @@ def test_greener_population_is_dropped_beside_ripe_wheat():
     assert (off == 255).all()                       # both pass the cut planes
     on, _ = stages.colour_mask(hsv, p, bgr=img)
     assert (on[:, :20] == 255).all() and (on[:, 20:] == 0).all()
-    g = stages.green_chromaticity(img)
-    assert g[0, 0] == round(510 * 130 / 340) - 127 and g[0, 30] == round(510 * 160 / 350) - 127
+    assert stages.green_chromaticity((50, 130, 210)) == pytest.approx(130 / 340)
+    assert stages.green_chromaticity((0, 0, 0)) == 0.5
 
 
 def test_one_yellower_population_is_kept():

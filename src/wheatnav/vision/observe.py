@@ -159,12 +159,31 @@ def column_extents(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     top_rows, bottom_rows : ndarray, (cols,) int16, -1 where the column is empty.
     """
     stages._check_mask(mask)
+    rows, cols = mask.shape
+    if rows < 255:
+        # column minimum / maximum of a row-index image: a few vectorised OpenCV calls
+        # instead of two strided argmax passes
+        idx = _row_index(rows, cols)
+        on = cv2.compare(mask, 0, cv2.CMP_GT)
+        top = cv2.reduce(cv2.bitwise_or(idx, cv2.bitwise_not(on)), 0, cv2.REDUCE_MIN).ravel()
+        bot = cv2.reduce(cv2.bitwise_and(idx, on), 0, cv2.REDUCE_MAX).ravel()
+        top = np.where(top == 255, -1, top.astype(np.int16) - 1).astype(np.int16)
+        bot = (bot.astype(np.int16) - 1).astype(np.int16)
+        return top, bot
     top = np.argmax(mask, axis=0)
-    any_ = mask[top, np.arange(mask.shape[1])] > 0
-    bot = mask.shape[0] - 1 - np.argmax(mask[::-1], axis=0)
+    any_ = mask[top, np.arange(cols)] > 0
+    bot = rows - 1 - np.argmax(mask[::-1], axis=0)
     top = np.where(any_, top, -1).astype(np.int16)
     bot = np.where(any_, bot, -1).astype(np.int16)
     return top, bot
+
+
+@lru_cache(maxsize=16)
+def _row_index(rows: int, cols: int) -> np.ndarray:
+    # row number + 1 per pixel (1..rows; 0 and 255 are free for "none")
+    idx = np.repeat(np.arange(1, rows + 1, dtype=np.uint8)[:, None], cols, axis=1)
+    idx.setflags(write=False)
+    return idx
 
 
 @lru_cache(maxsize=32)
@@ -270,7 +289,23 @@ def fit_edge(mask: np.ndarray, camera: CameraModel, max_angle_deg: float = 60.0,
                           np.arange(mask.shape[1], dtype=float), max_angle_deg, inlier_m, min_points)
 
 
-def _fit_edge_rows(mask, camera, row_in, col_in, max_angle_deg=60.0, inlier_m=0.04, min_points=8):
+@lru_cache(maxsize=16)
+def _ground_table(camera: CameraModel, h: int, w: int) -> tuple[np.ndarray, np.ndarray]:
+    # ground point (forward, left of the camera foot, metres) of every working pixel's
+    # footprint centre in the input image; NaN above the horizon
+    row_c, col_c = _footprint_centre(h, camera.height), _footprint_centre(w, camera.width)
+    rr, cc = np.meshgrid(row_c, col_c, indexing="ij")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dx, dy = _ground_distance(camera, rr.ravel(), cc.ravel())
+    dx = np.asarray(dx, np.float64).reshape(h, w)
+    dy = np.asarray(dy, np.float64).reshape(h, w)
+    dx.setflags(write=False)
+    dy.setflags(write=False)
+    return dx, dy
+
+
+def _fit_edge_rows(mask, camera, row_in, col_in, max_angle_deg=60.0, inlier_m=0.04, min_points=8,
+                   table=None):
     # mask: (h, w) at any resolution; row_in/col_in map its pixels to input-image coordinates.
     # A horizontal opening drops lone stalks standing out of a ragged edge: the edge is where
     # the stand becomes solid.
@@ -284,10 +319,12 @@ def _fit_edge_rows(mask, camera, row_in, col_in, max_angle_deg=60.0, inlier_m=0.
         return None
     if r_idx.size > 160:
         r_idx = r_idx[:: int(math.ceil(r_idx.size / 160))]
-    rows_px, cols_px = row_in[r_idx], col_in[left[r_idx]]
-    dx, dy = _ground_distance(camera, rows_px, cols_px)
+    if table is not None:
+        dx, dy = table[0][r_idx, left[r_idx]], table[1][r_idx, left[r_idx]]
+    else:
+        dx, dy = _ground_distance(camera, row_in[r_idx], col_in[left[r_idx]])
     ok = np.isfinite(dx) & (dx > 0) & (dx < 30)
-    rows_px, cols_px, dx, dy = rows_px[ok], cols_px[ok], dx[ok], dy[ok]
+    dx, dy = dx[ok], dy[ok]
     fit = _fit_edge_points(dx, dy, max_angle_deg, inlier_m, min_points)
     if fit is None or fit[3]:
         return fit
@@ -376,7 +413,7 @@ def _measure(mask, region, camera, prof, thr) -> CropObservation:
         dist = d if math.isfinite(d) else None
     eoff = eang = efar = None
     if seen:
-        edge = _fit_edge_rows(region, camera, row_c, col_c)
+        edge = _fit_edge_rows(region, camera, row_c, col_c, table=_ground_table(camera, h, w))
         if edge is not None:
             eoff, eang, efar, corner = edge
             if corner:

@@ -64,7 +64,8 @@ def bgr_to_work(image_bgr: np.ndarray, work_width_px: int) -> np.ndarray:
     h = max(2, int(round(rows * w / cols)))
     img = image_bgr
     while img.shape[1] >= 2 * w and img.shape[0] >= 2 * h and img.shape[1] % 2 == 0 and img.shape[0] % 2 == 0:
-        img = cv2.resize(img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_LINEAR)
+        # INTER_AREA at an exact factor 2 is the 2x2 mean, on OpenCV's fast integer path
+        img = cv2.resize(img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_AREA)
     if img.shape[:2] != (h, w):
         img = cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
     return img
@@ -213,6 +214,9 @@ def soil_score(hsv: np.ndarray, params: ColourParams, v_scale: float = 1.0) -> n
     return _score(cv2.extractChannel(hsv, 1), cv2.extractChannel(hsv, 2), params, v_scale)
 
 
+_ARANGE256 = np.arange(256, dtype=np.float64)
+
+
 def otsu_threshold(hist: np.ndarray) -> tuple[int, float]:
     """Otsu's threshold of a 256-bin histogram.
 
@@ -226,17 +230,20 @@ def otsu_threshold(hist: np.ndarray) -> tuple[int, float]:
     n = h.sum()
     if n <= 0:
         return 127, 0.0
-    p = h / n
-    x = np.arange(h.size, dtype=np.float64)
-    w0 = np.cumsum(p)
-    mu = np.cumsum(p * x)
-    mu_t = mu[-1]
-    var_t = float(np.dot(p, (x - mu_t) ** 2))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sb = (mu_t * w0 - mu) ** 2 / (w0 * (1.0 - w0))
-    sb = np.nan_to_num(sb, nan=0.0, posinf=0.0)
+    x = _ARANGE256 if h.size == 256 else np.arange(h.size, dtype=np.float64)
+    w0 = np.cumsum(h)
+    mu = np.cumsum(h * x)
+    mu_t = mu[-1] / n
+    var_t = float(np.dot(h, x * x)) / n - mu_t * mu_t
+    w1 = n - w0
+    den = w0 * w1
+    # between-class variance, zero where a class is empty
+    sb = np.square(mu_t * w0 - mu)
+    np.divide(sb, den, out=sb, where=den > 0)
+    sb[den <= 0] = 0.0
     k = int(np.argmax(sb))
-    return k, (float(sb[k]) / var_t if var_t > 0 else 0.0)
+    sbk = float(sb[k])
+    return k, (sbk / var_t if var_t > 1e-12 else 0.0)
 
 
 def soil_threshold(score: np.ndarray, candidate: np.ndarray, params: ColourParams) -> float:
@@ -247,13 +254,20 @@ def soil_threshold(score: np.ndarray, candidate: np.ndarray, params: ColourParam
     how separable they are (between ``min_separability`` and ``full_separability``);
     otherwise ``soil_threshold``.
     """
-    t0 = float(params.soil_threshold)
     if not params.adaptive or params.adaptive_range <= 0:
-        return t0
+        return float(params.soil_threshold)
     if score.size > 4096:
         score = np.ascontiguousarray(score[::2, ::2])
         candidate = np.ascontiguousarray(candidate[::2, ::2])
-    hist = cv2.calcHist([score], [0], candidate, [256], [0, 256]).ravel()
+    return threshold_from_hist(cv2.calcHist([score], [0], candidate, [256], [0, 256]), params)
+
+
+def threshold_from_hist(hist: np.ndarray, params: ColourParams) -> float:
+    """`soil_threshold` from the candidates' 256-bin score histogram."""
+    t0 = float(params.soil_threshold)
+    if not params.adaptive or params.adaptive_range <= 0:
+        return t0
+    hist = np.asarray(hist, dtype=np.float64).ravel()
     if hist.sum() < 64:
         return t0
     code, sep = otsu_threshold(hist)
@@ -285,6 +299,41 @@ def vertical_texture(gray: np.ndarray, params: ColourParams) -> np.ndarray:
     return cv2.compare(bx, ref, cv2.CMP_GT)
 
 
+@lru_cache(maxsize=32)
+def _band_index(rows: int, cols: int, edges: tuple, step: int) -> np.ndarray:
+    idx = np.zeros((rows, cols), np.uint8)
+    for i, (r0, r1) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
+        idx[r0:r1] = i
+    idx = np.ascontiguousarray(idx[::step, ::step])
+    idx.setflags(write=False)
+    return idx
+
+
+def band_histograms(img: np.ndarray, mask: np.ndarray, edges, step: int = 1) -> np.ndarray:
+    """256-bin histograms of an 8-bit image under a mask, one per horizontal band.
+
+    Parameters
+    ----------
+    img, mask : ndarray, (rows, cols) uint8
+    edges : sequence of int
+        Band boundaries (rows), ``edges[0] = 0`` .. ``edges[-1] = rows``.
+    step : int
+        Every ``step``-th row and column only.
+
+    Returns
+    -------
+    ndarray, (bands, 256) float32
+    """
+    edges = tuple(int(e) for e in edges)
+    nb = len(edges) - 1
+    idx = _band_index(img.shape[0], img.shape[1], edges, int(step))
+    if step > 1:
+        img = np.ascontiguousarray(img[::step, ::step])
+        mask = np.ascontiguousarray(mask[::step, ::step])
+    h = cv2.calcHist([img, idx], [0, 1], mask, [256, nb], [0, 256, 0, nb])
+    return h.T
+
+
 def _banded_threshold(s, v, cand, params, vs):
     score = _score(s, v, params, vs)
     lo, hi = score_range(params)
@@ -294,9 +343,11 @@ def _banded_threshold(s, v, cand, params, vs):
     out = np.empty_like(score)
     ts = []
     # one threshold per horizontal band: far rows are hazier (paler) than near ones, and
-    # each band adapts to its own crop/soil contrast
-    for r0, r1 in zip(edges[:-1], edges[1:], strict=True):
-        t = soil_threshold(score[r0:r1], cand[r0:r1], params)
+    # each band adapts to its own crop/soil contrast; all bands' histograms in one call
+    # (every second row and column: the threshold needs the distribution, not every pixel)
+    hists = band_histograms(score, cand, edges, step=2 if score.size > 8192 else 1)
+    for (r0, r1), hist in zip(zip(edges[:-1], edges[1:], strict=True), hists, strict=True):
+        t = threshold_from_hist(hist, params)
         ts.append(t)
         code = (t - lo) / (hi - lo) * 255.0
         # integer score codes above the threshold code
@@ -304,23 +355,14 @@ def _banded_threshold(s, v, cand, params, vs):
     return out, ts
 
 
-def green_chromaticity(image_bgr: np.ndarray) -> np.ndarray:
-    """Green chromaticity ``g / (r + g)`` as an 8-bit code ``510 * g/(r+g) - 127`` (clipped),
-    so that 0.25..0.75 spans 0..255 (steps of 0.002); black pixels read 0.5.
+def green_chromaticity(bgr_mean) -> float:
+    """Green chromaticity ``g / (r + g)`` of a BGR colour (e.g. a region's mean), 0.5 for black.
 
-    Independent of brightness, and of blue (which haze and sky light change most): ripe
-    wheat is red-gold (~0.42 here), unripe wheat and weeds greener (~0.46-0.48).
-
-    Returns
-    -------
-    ndarray, (rows, cols) uint8
+    Independent of brightness and of blue (which haze and sky light change most): ripe wheat
+    is red-gold (~0.42 in our renderer), unripe wheat and weeds greener (~0.46-0.48).
     """
-    _check_bgr(image_bgr)
-    g = image_bgr[..., 1].astype(np.int32)
-    rg = image_bgr[..., 2].astype(np.int32) + g
-    code = (1020 * g + rg) // (2 * np.maximum(rg, 1)) - 127
-    code[rg == 0] = 128
-    return np.clip(code, 0, 255).astype(np.uint8)
+    g, r = float(bgr_mean[1]), float(bgr_mean[2])
+    return 0.5 if r + g <= 0 else g / (r + g)
 
 
 def greener_hue_cut(hist: np.ndarray, params: ColourParams) -> int | None:
@@ -355,21 +397,21 @@ def greener_hue_cut(hist: np.ndarray, params: ColourParams) -> int | None:
     return (lo + k) % 256
 
 
-def drop_greener(hue: np.ndarray, green: np.ndarray, mask: np.ndarray, params: ColourParams) -> np.ndarray:
+def drop_greener(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, params: ColourParams) -> np.ndarray:
     """Remove the greener of two crop-coloured populations (unripe wheat, weeds) from a mask.
 
     A frame may show ripe wheat beside unripe wheat or weeds: per horizontal band
     (``greener_bands``) the hues of the mask are split in two (`greener_hue_cut`), and the
-    upper-hue class is dropped when it is also greener in chromaticity ``g / (r + g)`` by
-    ``greener_chroma_gap`` (hue alone also splits ripe wheat lit from two sides, whose
-    chromaticity hardly differs). Relative, not absolute: a renderer or camera that draws all
+    upper-hue class is dropped when its mean colour is also greener in chromaticity
+    ``g / (r + g)`` (`green_chromaticity`) by ``greener_chroma_gap`` (hue alone also splits
+    ripe wheat lit from two sides, whose chromaticity hardly differs). Relative, not absolute: a renderer or camera that draws all
     the wheat yellower, or a white balance that shifts it, moves the single population and
     loses nothing.
 
     Parameters
     ----------
     hue : ndarray, (rows, cols) uint8, full-range hue codes.
-    green : ndarray, (rows, cols) uint8, `green_chromaticity` codes.
+    bgr : ndarray, (rows, cols, 3) uint8, the image of the hues.
     mask : ndarray, (rows, cols) uint8 {0, 255}
 
     Returns
@@ -377,24 +419,26 @@ def drop_greener(hue: np.ndarray, green: np.ndarray, mask: np.ndarray, params: C
     ndarray, (rows, cols) uint8 {0, 255}; ``mask`` itself when nothing is removed.
     """
     _check_mask(hue, "hue")
-    _check_mask(green, "green")
+    _check_bgr(bgr, "bgr")
     _check_mask(mask, "mask")
     rows = hue.shape[0]
     nb = max(1, min(int(params.greener_bands), rows // 8 or 1))
     edges = np.linspace(0, rows, nb + 1).round().astype(int)
     lo = int(round(params.hue_min_deg * 256.0 / 360.0)) % 256
     res = mask
-    for r0, r1 in zip(edges[:-1], edges[1:], strict=True):
-        hb, gb, mb = hue[r0:r1], green[r0:r1], mask[r0:r1]
-        cut = greener_hue_cut(cv2.calcHist([hb], [0], mb, [256], [0, 256]), params)
+    hists = band_histograms(hue, mask, edges)
+    for (r0, r1), hist in zip(zip(edges[:-1], edges[1:], strict=True), hists, strict=True):
+        hb, mb = hue[r0:r1], mask[r0:r1]
+        cut = greener_hue_cut(hist, params)
         if cut is None:
             continue
         keep = np.zeros(256, np.uint8)
         keep[(lo + np.arange((cut - lo) % 256 + 1)) % 256] = 255
         low = cv2.bitwise_and(mb, cv2.LUT(hb, keep))
         high = cv2.bitwise_xor(mb, low)
-        g_low, g_high = cv2.mean(gb, low)[0], cv2.mean(gb, high)[0]
-        if (g_high - g_low) / 510.0 < params.greener_chroma_gap:
+        g_low = green_chromaticity(cv2.mean(bgr[r0:r1], low))
+        g_high = green_chromaticity(cv2.mean(bgr[r0:r1], high))
+        if g_high - g_low < params.greener_chroma_gap:
             continue
         if res is mask:
             res = mask.copy()
@@ -440,7 +484,7 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None,
     out = cv2.bitwise_and(out, cand)
     if params.greener_hue_gap_deg > 0 and bgr is not None:
         # unripe wheat and weeds among the ripe: drop the greener population
-        out = drop_greener(h, green_chromaticity(bgr), out, params)
+        out = drop_greener(h, bgr, out, params)
     if params.median_px >= 3:
         # sensor noise and JPEG speckle break stalk runs and seed false ones: a median
         # keeps solid surfaces and thin (>= half-kernel) stalks, drops isolated pixels
