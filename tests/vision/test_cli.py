@@ -148,3 +148,39 @@ def test_bench_json_keys(capsys):
         assert r["pipeline_ms"] > 0 and r["cvtcolor_ms"] > 0
         assert r["ratio"] == pytest.approx(r["pipeline_ms"] / r["cvtcolor_ms"], rel=0.01)
         assert set(r["stages_ms"]) == {"resample", "hsv", "colour", "lines", "region", "upscale", "measure"}
+
+
+def test_end_label_and_groups_from_renderer_labels(tmp_path):
+    from wheatnav.vision.evaluate import end_label, frame_groups
+
+    assert end_label({"end_of_field": True, "crop_front_distance_m": 5.0, "crop_run_end_m": 9.0}) is True
+    assert end_label({"crop_front_distance_m": 0.9, "crop_run_end_m": 1.3}) is True
+    assert end_label({"crop_front_distance_m": 0.9, "crop_run_end_m": 1.6}) is False
+    assert end_label({"crop_front_distance_m": 0.9, "crop_run_end_m": None}) is False  # runs on past 60 m
+    assert end_label({"crop_front_distance_m": None, "crop_run_end_m": None}) is None  # nothing ahead
+    assert end_label({"time": "10:00"}) is None
+    assert frame_groups({"time": "10:30", "presets": ["weeds", "straw"], "kind": "end"}) == [
+        "time 10:00", "cond weeds", "cond straw", "kind end"]
+    d = tmp_path / "ds"
+    d.mkdir()
+    (d / "dataset.json").write_text(json.dumps({"presets": ["unripe"], "classes": ["sky", "soil"]}))
+    assert frame_groups({"time": "9:05"}, d) == ["time 09:00", "cond unripe"]
+    (d / "dataset.json").write_text(json.dumps({"classes": ["sky", "soil"]}))
+    assert frame_groups({"time": "16:59"}, d) == ["time 16:00", "set ds"]
+
+
+def test_evaluate_reads_wheatnav_render_output(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["render", "--out", str(out), "--count", "3", "--quiet", "--seed", "5"]) == 0
+    capsys.readouterr()
+    metas = [json.loads(p.read_text()) for p in sorted(out.glob("0*.json"))]
+    from wheatnav.vision.evaluate import end_label
+
+    labelled = [m for m in metas if end_label(m) is not None]
+    assert len(labelled) >= 1   # a frame with crop straight ahead gets a derived label
+    assert main(["evaluate", str(out), "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["groups"]["overall"]["n"] == 3
+    assert s["groups"]["overall"]["pipeline"] > 0.8
+    assert "set r" in s["groups"] and any(g.startswith("kind ") for g in s["groups"])
+    assert s["end_of_field"].get("pipeline", {}).get("n", 0) == len(labelled)

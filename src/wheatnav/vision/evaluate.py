@@ -124,29 +124,65 @@ def _dataset_index(folder: Path) -> dict:
         return {}
 
 
+def _conditions(meta: dict, folder: Path | None = None) -> list[str]:
+    # condition names: the frame's own keys (ours: "conditions"; the renderer: "presets",
+    # "preset", "condition"), in the frame or under its "labels", else the folder's dataset.json
+    ds = _dataset_index(folder) if folder is not None else {}
+    for src in (meta, meta.get("labels") or {}, ds, ds.get("scenario") if isinstance(ds.get("scenario"), dict) else {}):
+        if not isinstance(src, dict):
+            continue
+        for key in ("conditions", "presets", "condition", "preset"):
+            c = src.get(key)
+            if isinstance(c, str) and c:
+                return [c]
+            if isinstance(c, (list, tuple)) and c:
+                return [str(x) for x in c]
+    return []
+
+
 def frame_groups(meta: dict, folder: Path | None = None) -> list[str]:
-    """Evaluation groups of a frame: ``time HH:00`` and its conditions (the sidecar JSON's
-    ``conditions``), else the name of its dataset folder (``set NAME``)."""
+    """Evaluation groups of a frame: ``time HH:00``, its conditions (``conditions``,
+    ``presets``, ``condition`` or ``preset`` in the sidecar JSON, its ``labels`` or the
+    folder's ``dataset.json``) else the name of its dataset folder (``set NAME``), and the
+    renderer's pose ``kind`` (``kind NAME``) when given."""
     groups = []
     t = meta.get("time") or (meta.get("labels") or {}).get("time")
     if isinstance(t, str) and ":" in t:
-        hh = int(t.split(":")[0])
-        groups.append(f"time {hh:02d}:00")
-    conds = meta.get("conditions") or meta.get("condition") or meta.get("preset") or []
-    if isinstance(conds, str):
-        conds = [conds]
+        try:
+            groups.append(f"time {int(t.split(':')[0]):02d}:00")
+        except ValueError:
+            pass
+    conds = _conditions(meta, folder)
     for c in conds:
         groups.append(f"cond {c}")
+    kind = meta.get("kind")
+    if isinstance(kind, str) and kind:
+        groups.append(f"kind {kind}")   # the renderer's pose plan: along the edge, field end, ...
     if not conds and folder is not None:
         groups.append(f"set {folder.name}")
     return groups
 
 
-def end_label(meta: dict):
-    """The single-frame end-of-field label of a frame, or None."""
+def end_label(meta: dict, end_distance_m: float = 1.5):
+    """The single-frame end-of-field label of a frame, or None.
+
+    An explicit ``end_of_field`` bool (in the sidecar JSON or its ``labels``) wins. Otherwise,
+    for a ``wheatnav render`` frame, it is derived from the renderer's straight-ahead labels:
+    with standing crop of the field straight ahead (``crop_front_distance_m``), the frame is
+    an end of field when that run ends (``crop_run_end_m``) less than ``end_distance_m``
+    ahead. With no crop straight ahead the frame is unlabelled (None): the camera may look
+    along the stubble beside the edge, where the labels cannot tell an end from a pass.
+    """
     for src in (meta, meta.get("labels") or {}):
         if isinstance(src, dict) and isinstance(src.get("end_of_field"), bool):
             return src["end_of_field"]
+    for src in (meta, meta.get("labels") or {}):
+        if not isinstance(src, dict) or "crop_front_distance_m" not in src:
+            continue
+        front, run_end = src.get("crop_front_distance_m"), src.get("crop_run_end_m", "missing")
+        if not isinstance(front, (int, float)) or run_end == "missing":
+            return None
+        return bool(isinstance(run_end, (int, float)) and run_end < end_distance_m)
     return None
 
 
