@@ -501,10 +501,9 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None,
 @lru_cache(maxsize=128)
 def line_kernels(length_px: int, tilt_deg: float) -> tuple[np.ndarray, ...]:
     """Structuring elements for `vertical_lines`: 1-px digital line segments of ``length_px``
-    rows, tilted across -x..+x so that neighbouring tilts drift at most ~2 px apart over the
-    whole length (a stalk's pixels are 2-4 working pixels wide; each tilted opening costs)."""
+    rows, tilted across -x..+x so that neighbouring tilts drift at most ~1.25 px apart."""
     drift = (length_px - 1) * math.tan(math.radians(abs(tilt_deg)))
-    n = 1 if drift < 0.75 else (3 if drift < 4.0 else 5)
+    n = 1 if drift < 0.75 else (3 if drift < 2.5 else 5)
     out = []
     for ang in np.linspace(-abs(tilt_deg), abs(tilt_deg), n) if n > 1 else (0.0,):
         t = math.tan(math.radians(float(ang)))
