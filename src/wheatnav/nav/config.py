@@ -72,6 +72,7 @@ class EofConfig:
     overrun_m: float = 0.1
     fire_offset_m: float = 0.27
     cut_during_overrun: bool = False
+    learn_slip: bool = True
 
 
 @dataclass(frozen=True)

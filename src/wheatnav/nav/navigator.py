@@ -141,6 +141,8 @@ class Navigator:
         self._odo_steer: float | None = None
         self._fence = planner.allowed.buffer(config.safety.geofence_margin_m)
         self._outside_fixes = 0
+        self.odo_scale = 1.0
+        self._odo_ratios: list[float] = []
         self.last_cue: tuple[float | None, float | None] = (None, None)
 
     def _expected_front_m(self, lat: float) -> float | None:
@@ -183,9 +185,21 @@ class Navigator:
         return self.odo_m - self.run_start_odo_m
 
     def expected_run_m(self) -> float:
-        """Planned distance from the run's start to its end line (bar travel)."""
+        """Planned distance from the run's start to its end line (bar travel), in odometry
+        metres (the wheels over-read by the learnt slip factor)."""
         r = self.run
-        return r.length_m + (self.config.turn.margin_m if r.index > 0 else 0.0)
+        return (r.length_m + (self.config.turn.margin_m if r.index > 0 else 0.0)) * self.odo_scale
+
+    def _learn_odo_scale(self, travelled: float) -> None:
+        # Wheel slip makes odometry read long: each run ended by the vision cue measures the
+        # ratio of odometry to planned length. A robust running value scales turns and plans.
+        planned = self.expected_run_m() / self.odo_scale
+        if planned < 3.0:
+            return
+        ratio = travelled / planned
+        if 0.9 < ratio < 1.2:
+            self._odo_ratios.append(ratio)
+            self.odo_scale = float(np.median(self._odo_ratios[-5:]))
 
     # ------------------------------------------------------------------ odometry
     def _integrate(self, t_s: float, odo: Odometry | None) -> None:
@@ -377,6 +391,8 @@ class Navigator:
 
     def _end_detected(self, t_s: float, travelled: float, reason: str, source: str) -> DriveCommand:
         self._eof_odo_m = self.odo_m
+        if source == "vision" and self.config.eof.learn_slip:
+            self._learn_odo_scale(travelled)
         self.log.eof_events.append({"t_s": round(t_s, 3), "run": self.run_index, "lap": self.run.lap,
                                     "travelled_m": round(travelled, 3),
                                     "expected_m": round(self.expected_run_m(), 3),
@@ -453,7 +469,7 @@ class Navigator:
                     tx.phase_t_s = t_s
                 else:
                     return DriveCommand(seg.steer_deg, 0.0, cutter_on=False)
-            remaining = abs(seg.distance_m) - (self.odo_m - tx.start_odo_m)
+            remaining = abs(seg.distance_m) * self.odo_scale - (self.odo_m - tx.start_odo_m)
             v_max = self.config.drive.turn_speed_mps
             a = self.vehicle.max_accel_mps2
             # Stop on the mark: a stop command acts after the actuator delay, so send it
