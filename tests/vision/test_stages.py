@@ -302,14 +302,18 @@ def _two_crops(left_bgr, right_bgr):
 
 
 def test_greener_population_is_dropped_beside_ripe_wheat():
-    # golden (hue 30 deg, g/(r+g) 0.38) beside olive unripe (hue 46 deg, g/(r+g) 0.46)
-    img = _two_crops((50, 130, 210), (60, 160, 190))
+    # golden (hue 30 deg, g/(r+g) 0.38) beside olive unripe (hue 41.5 deg, g/(r+g) 0.44)
+    img = _two_crops((50, 130, 210), (60, 150, 190))
     hsv = cv2.cvtColor(img, cv2.COLOR_BGR2HSV_FULL)
     p = ColourParams(adaptive=False)
     off, _ = stages.colour_mask(hsv, replace(p, greener_hue_gap_deg=0.0), bgr=img)
     assert (off == 255).all()                       # both pass the cut planes
     on, _ = stages.colour_mask(hsv, p, bgr=img)
     assert (on[:, :20] == 255).all() and (on[:, 20:] == 0).all()
+    # the same olive at 46 deg, against the wedge's upper plane (50 deg): a cut-off tail, kept
+    img2 = _two_crops((50, 130, 210), (60, 160, 190))
+    on2, _ = stages.colour_mask(cv2.cvtColor(img2, cv2.COLOR_BGR2HSV_FULL), p, bgr=img2)
+    assert (on2 == 255).all()
     assert stages.green_chromaticity((50, 130, 210)) == pytest.approx(130 / 340)
     assert stages.green_chromaticity((0, 0, 0)) == 0.5
 

@@ -71,6 +71,9 @@ class ColourParams:
         ``greener_separability``, each class at least ``greener_min_share`` of the pixels,
         mean hues ``greener_hue_gap_deg`` apart; 0 = off) and the upper-hue class is dropped
         when its chromaticity ``g/(r+g)`` is also higher by ``greener_chroma_gap``.
+    greener_propagate : bool
+        A band without a split of its own whose hues above a neighbouring band's cut fill at
+        least half of it, and are greener than that band's ripe class, drops them too.
     exposure_percentile, exposure_target : float
         Exposure normalisation: V is scaled so that this percentile of V over the frame
         lands on the target, [0, 1] (percentile 0 switches it off), so the thresholds hold
@@ -105,6 +108,7 @@ class ColourParams:
     greener_separability: float = 0.66
     greener_min_share: float = 0.03
     greener_bands: int = 3
+    greener_propagate: bool = True
 
 
 @dataclass(frozen=True)
@@ -248,6 +252,7 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
         "greener_separability": (float, 0.0, 1.0, ""),
         "greener_min_share": (float, 0.0, 0.5, ""),
         "greener_bands": (int, 1, 8, ""),
+        "greener_propagate": (bool, None, None, ""),
     }),
     "lines": (LineParams, {
         "tilt_deg": (float, 0.0, 45.0, "deg"),

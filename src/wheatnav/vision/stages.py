@@ -214,6 +214,8 @@ def soil_score(hsv: np.ndarray, params: ColourParams, v_scale: float = 1.0) -> n
     return _score(cv2.extractChannel(hsv, 1), cv2.extractChannel(hsv, 2), params, v_scale)
 
 
+# share of the upper hue class in the wedge's last 3 deg above which it counts as a cut-off tail
+_EDGE_SHARE = 0.7
 _ARANGE256 = np.arange(256, dtype=np.float64)
 
 
@@ -373,7 +375,8 @@ def greener_hue_cut(hist: np.ndarray, params: ColourParams) -> int | None:
     ``hue_min_deg`` counter-clockwise (a wedge through 0 deg works). Otsu's split counts when
     its separability reaches ``greener_separability``, both classes hold at least
     ``greener_min_share`` of the pixels and their mean hues differ by at least
-    ``greener_hue_gap_deg``.
+    ``greener_hue_gap_deg``, unless 70 % of the upper class lies in the last 3 deg of the
+    wedge (a population pushed against the wedge's upper plane and cut off there).
     """
     h = np.asarray(hist, dtype=np.float64).ravel()
     lo = int(round(params.hue_min_deg * 256.0 / 360.0)) % 256
@@ -393,6 +396,13 @@ def greener_hue_cut(hist: np.ndarray, params: ColourParams) -> int | None:
     m0 = float(np.dot(hr[: k + 1], x[: k + 1]) / n0)
     m1 = float(np.dot(hr[k + 1 :], x[k + 1 :]) / n1)
     if (m1 - m0) * 360.0 / 256.0 < params.greener_hue_gap_deg:
+        return None
+    # An upper class piled against the wedge's upper plane is the cut-off tail of one
+    # population pushed there (yellower wheat, another white balance), not a second mode.
+    width = (params.hue_max_deg - params.hue_min_deg) % 360.0
+    top = int(width * 256.0 / 360.0)
+    edge = hr[max(k + 1, top - 2) : top + 1].sum()
+    if edge > _EDGE_SHARE * n1:
         return None
     return (lo + k) % 256
 
@@ -427,21 +437,48 @@ def drop_greener(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, params: Col
     lo = int(round(params.hue_min_deg * 256.0 / 360.0)) % 256
     res = mask
     hists = band_histograms(hue, mask, edges)
-    for (r0, r1), hist in zip(zip(edges[:-1], edges[1:], strict=True), hists, strict=True):
-        hb, mb = hue[r0:r1], mask[r0:r1]
+    bands = list(zip(edges[:-1], edges[1:], strict=True))
+
+    def split(b, cut):
+        r0, r1 = bands[b]
+        keep = np.zeros(256, np.uint8)
+        keep[(lo + np.arange((cut - lo) % 256 + 1)) % 256] = 255
+        low = cv2.bitwise_and(mask[r0:r1], cv2.LUT(hue[r0:r1], keep))
+        high = cv2.bitwise_xor(mask[r0:r1], low)
+        return low, high
+
+    found = {}   # band -> (hue cut, chromaticity of its ripe class)
+    lows = {}
+    for b, hist in enumerate(hists):
         cut = greener_hue_cut(hist, params)
         if cut is None:
             continue
-        keep = np.zeros(256, np.uint8)
-        keep[(lo + np.arange((cut - lo) % 256 + 1)) % 256] = 255
-        low = cv2.bitwise_and(mb, cv2.LUT(hb, keep))
-        high = cv2.bitwise_xor(mb, low)
+        r0, r1 = bands[b]
+        low, high = split(b, cut)
         g_low = green_chromaticity(cv2.mean(bgr[r0:r1], low))
-        g_high = green_chromaticity(cv2.mean(bgr[r0:r1], high))
-        if g_high - g_low < params.greener_chroma_gap:
-            continue
+        if green_chromaticity(cv2.mean(bgr[r0:r1], high)) - g_low >= params.greener_chroma_gap:
+            found[b] = (cut, g_low)
+            lows[b] = low
+    if found and params.greener_propagate:
+        # A band that shows only the greener crop (a view into an unripe patch) has one
+        # population of its own: judge it against the nearest band's confirmed ripe class.
+        for b in range(len(bands)):
+            if b in found or not hists[b].sum():
+                continue
+            near = min(found, key=lambda f: abs(f - b))
+            cut, g_ref = found[near]
+            r0, r1 = bands[b]
+            low, high = split(b, cut)
+            n_high = cv2.countNonZero(high)
+            # only where the greener crop fills most of the band (a view into a patch), not a
+            # hazy far field with a tail of hues above the cut
+            if n_high >= 0.5 * hists[b].sum() and \
+                    green_chromaticity(cv2.mean(bgr[r0:r1], high)) - g_ref >= params.greener_chroma_gap:
+                lows[b] = low
+    for b, low in lows.items():
         if res is mask:
             res = mask.copy()
+        r0, r1 = bands[b]
         res[r0:r1] = low
     return res
 
