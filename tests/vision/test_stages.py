@@ -336,3 +336,25 @@ def test_hue_split_without_greener_chromaticity_keeps_both():
     on, _ = stages.colour_mask(hsv, p, bgr=img)
     assert (on == 255).all()
     assert stages.greener_hue_cut(hist, replace(p, greener_hue_gap_deg=10.0)) is None
+
+
+def _hsv_bgr(hue_deg, s, v):
+    px = np.array([[[round(hue_deg * 256 / 360), round(s * 255), round(v * 255)]]], np.uint8)
+    return tuple(int(x) for x in cv2.cvtColor(px, cv2.COLOR_HSV2BGR_FULL)[0, 0])
+
+
+def test_near_band_of_bare_ground_does_not_split_the_ground():
+    # far half: crop (S - V = +0.15) beside soil (-0.1); near half: lit soil (-0.42) and a
+    # shadow on it (-0.2); no crop there
+    img = np.zeros((40, 60, 3), np.uint8)
+    img[:20, :30] = _hsv_bgr(34, 0.6, 0.45)
+    img[:20, 30:] = _hsv_bgr(34, 0.3, 0.4)
+    img[20:, :30] = _hsv_bgr(34, 0.28, 0.7)
+    img[20:, 30:] = _hsv_bgr(34, 0.28, 0.48)
+    hsv = cv2.cvtColor(img, cv2.COLOR_BGR2HSV_FULL)
+    p = ColourParams(second_direction=False, greener_hue_gap_deg=0.0, threshold_bands=2)
+    off, _ = stages.colour_mask(hsv, replace(p, band_drop_max=-1.0))
+    assert (off[20:, 30:] == 255).all()           # the near band's own Otsu takes the shadow
+    on, _ = stages.colour_mask(hsv, replace(p, band_drop_max=0.05))
+    assert (on[:20, :30] == 255).all() and (on[:20, 30:] == 0).all()
+    assert (on[20:] == 0).all()

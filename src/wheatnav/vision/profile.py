@@ -50,6 +50,10 @@ class ColourParams:
         between it is blended with ``soil_threshold``.
     threshold_bands : int
         Horizontal image bands with their own per-frame threshold, [1, 8].
+    band_drop_max : float
+        A nearer band's per-frame threshold stays at least the farther band's minus this
+        (score units; negative = off): near crop is no paler than far crop, and a near band
+        of bare ground with a shadow on it would otherwise split the ground.
     second_direction, second_direction_deg, second_threshold : bool, float, float
         A second crop-versus-soil score ``cos(a)*S + sin(a)*V`` (a in degrees, [-180, 180];
         default 0 = saturation alone) with its own default threshold, adapted per frame the
@@ -109,6 +113,7 @@ class ColourParams:
     greener_min_share: float = 0.03
     greener_bands: int = 3
     greener_propagate: bool = True
+    band_drop_max: float = 0.05
 
 
 @dataclass(frozen=True)
@@ -253,6 +258,7 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
         "greener_min_share": (float, 0.0, 0.5, ""),
         "greener_bands": (int, 1, 8, ""),
         "greener_propagate": (bool, None, None, ""),
+        "band_drop_max": (float, -1.0, 4.0, "score"),
     }),
     "lines": (LineParams, {
         "tilt_deg": (float, 0.0, 45.0, "deg"),

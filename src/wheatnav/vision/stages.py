@@ -350,6 +350,11 @@ def _banded_threshold(s, v, cand, params, vs):
     hists = band_histograms(score, cand, edges, step=2 if score.size > 8192 else 1)
     for (r0, r1), hist in zip(zip(edges[:-1], edges[1:], strict=True), hists, strict=True):
         t = threshold_from_hist(hist, params)
+        if ts and params.band_drop_max >= 0:
+            # Near rows are less hazy than far ones: their crop is no paler, so their
+            # threshold should not sink far below the farther band's. A near band that holds
+            # only ground (lit soil and a shadow on it) splits the ground instead.
+            t = max(t, ts[-1] - params.band_drop_max)
         ts.append(t)
         code = (t - lo) / (hi - lo) * 255.0
         # integer score codes above the threshold code
