@@ -199,6 +199,14 @@ def _ground_distance(camera: CameraModel, rows, cols):
     return x - camera.forward_m, y - camera.left_m
 
 
+@lru_cache(maxsize=4096)
+def _ahead_distance(camera: CameraModel, row: float, col: float) -> float | None:
+    # ground distance of one pixel; the crop foot's row repeats from frame to frame
+    dx, dy = _ground_distance(camera, row, col)
+    d = float(np.hypot(dx, dy))
+    return d if math.isfinite(d) else None
+
+
 def _line_lsq(x, y):
     # least-squares y = k x + c (np.polyfit's overhead is most of the cost at ~100 points)
     xm, ym = x.mean(), y.mean()
@@ -408,9 +416,7 @@ def _measure(mask, region, camera, prof, thr) -> CropObservation:
     if seen and have.any():
         app_h = float(np.median((band_bot[have] - band_top[have] + 1).astype(float)))
         r_near = float(np.median(band_bot[have]))
-        dx, dy = _ground_distance(camera, r_near, ahead)
-        d = float(np.hypot(dx, dy))
-        dist = d if math.isfinite(d) else None
+        dist = _ahead_distance(camera, r_near, ahead)
     eoff = eang = efar = None
     if seen:
         edge = _fit_edge_rows(region, camera, row_c, col_c, table=_ground_table(camera, h, w))

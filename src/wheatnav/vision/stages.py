@@ -488,6 +488,13 @@ def drop_greener(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, params: Col
     return res
 
 
+@lru_cache(maxsize=16)
+def _second_params(params: ColourParams) -> ColourParams:
+    a = math.radians(params.second_direction_deg)
+    return replace(params, score_weight_s=math.cos(a), score_weight_v=math.sin(a),
+                   soil_threshold=params.second_threshold)
+
+
 def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None,
                 bgr: np.ndarray | None = None) -> tuple[np.ndarray, float]:
     """The three cut planes and the crop-versus-soil threshold: 255 = ripe-crop coloured.
@@ -513,10 +520,7 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None,
     if params.second_direction:
         # a second crop-versus-soil direction, ORed: sunlit wheat is brighter than the soil,
         # shaded wheat darker; the stalk and stand stages reject what the union lets in
-        a = math.radians(params.second_direction_deg)
-        p2 = replace(params, score_weight_s=math.cos(a), score_weight_v=math.sin(a),
-                     soil_threshold=params.second_threshold)
-        out2, _ = _banded_threshold(s, v, cand, p2, vs)
+        out2, _ = _banded_threshold(s, v, cand, _second_params(params), vs)
         out = cv2.bitwise_or(out, out2)
     if params.texture_ratio > 0:
         # Standing stalks are a vertical texture: strong horizontal gradients that persist
