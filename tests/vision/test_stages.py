@@ -352,7 +352,7 @@ def test_near_band_of_bare_ground_does_not_split_the_ground():
     img[20:, :30] = _hsv_bgr(34, 0.28, 0.7)
     img[20:, 30:] = _hsv_bgr(34, 0.28, 0.48)
     hsv = cv2.cvtColor(img, cv2.COLOR_BGR2HSV_FULL)
-    p = ColourParams(second_direction=False, greener_hue_gap_deg=0.0, threshold_bands=2)
+    p = ColourParams(second_direction=False, greener_hue_gap_deg=0.0, threshold_bands=2, blur_px=0)
     off, _ = stages.colour_mask(hsv, replace(p, band_drop_max=-1.0))
     assert (off[20:, 30:] == 255).all()           # the near band's own Otsu takes the shadow
     on, _ = stages.colour_mask(hsv, replace(p, band_drop_max=0.05))

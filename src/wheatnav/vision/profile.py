@@ -102,7 +102,7 @@ class ColourParams:
     second_threshold: float = 0.45
     texture_ratio: float = 0.0
     median_px: int = 0
-    blur_px: int = 0
+    blur_px: int = 3
     texture_min: float = 4.0
     texture_length_px: int = 9
     exposure_percentile: float = 0.0
