@@ -97,7 +97,7 @@ def bench_resolution(width: int, height: int, n: int, scenes: int, profile, synt
     # per stage, on the stage's own input from the previous stage
     works = [stages.bgr_to_work(f, work_w) for f in frames]
     hsvs = [stages.bgr_to_hsv(w) for w in works]
-    cols = [stages.colour_mask(h, prof.colour)[0] for h in hsvs]
+    cols = [stages.colour_mask(h, prof.colour, None, w)[0] for h, w in zip(hsvs, works, strict=True)]
     limits = stages.length_limits_px(cam, works[0].shape[0], works[0].shape[1], prof.lines)
     stalks = [stages.banded_vertical_lines(c, limits, prof.lines.tilt_deg, prof.lines.gap_px) for c in cols]
     scale = works[0].shape[1] / width
@@ -108,7 +108,8 @@ def bench_resolution(width: int, height: int, n: int, scenes: int, profile, synt
     st = {}
     st["resample"] = _median_ms(lambda f: stages.bgr_to_work(f, work_w), frames, n)
     st["hsv"] = _median_ms(lambda f: stages.bgr_to_hsv(works[idx[id(f)]]), frames, n)
-    st["colour"] = _median_ms(lambda f: stages.colour_mask(hsvs[idx[id(f)]], prof.colour), frames, n)
+    st["colour"] = _median_ms(
+        lambda f: stages.colour_mask(hsvs[idx[id(f)]], prof.colour, None, works[idx[id(f)]]), frames, n)
     st["lines"] = _median_ms(
         lambda f: stages.banded_vertical_lines(cols[idx[id(f)]], limits, prof.lines.tilt_deg, prof.lines.gap_px), frames, n)
     st["region"] = _median_ms(lambda f: stages.stand_region(cols[idx[id(f)]], stalks[idx[id(f)]], prof.region, scale), frames, n)
