@@ -217,6 +217,7 @@ def soil_score(hsv: np.ndarray, params: ColourParams, v_scale: float = 1.0) -> n
 # share of the upper hue class in the wedge's last 3 deg above which it counts as a cut-off tail
 _EDGE_SHARE = 0.7
 _ARANGE256 = np.arange(256, dtype=np.float64)
+_ARANGE256_SQ = _ARANGE256 * _ARANGE256
 
 
 def otsu_threshold(hist: np.ndarray) -> tuple[int, float]:
@@ -248,6 +249,39 @@ def otsu_threshold(hist: np.ndarray) -> tuple[int, float]:
     return k, (sbk / var_t if var_t > 1e-12 else 0.0)
 
 
+def otsu_thresholds(hists: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`otsu_threshold` of every row of a (m, 256) stack of histograms in one pass.
+
+    Bit-identical to calling `otsu_threshold` per row: histogram counts are integers, so the
+    sums, cumulative sums and dot products are exact in float64 whatever their order, and the
+    rest is the same element-wise arithmetic.
+
+    Returns
+    -------
+    codes : ndarray, (m,) int64
+    separabilities : ndarray, (m,) float64
+    """
+    h = np.asarray(hists, dtype=np.float64)
+    if h.ndim != 2 or h.shape[1] != 256:
+        raise ValueError(f"hists: expected shape (m, 256), got {h.shape}")
+    n = h.sum(axis=1)
+    w0 = np.cumsum(h, axis=1)
+    mu = np.cumsum(h * _ARANGE256, axis=1)
+    ok = n > 0
+    nn = np.where(ok, n, 1.0)
+    mu_t = mu[:, -1] / nn
+    var_t = (h @ _ARANGE256_SQ) / nn - mu_t * mu_t
+    den = w0 * (n[:, None] - w0)
+    sb = np.square(mu_t[:, None] * w0 - mu)
+    np.divide(sb, den, out=sb, where=den > 0)
+    sb[den <= 0] = 0.0
+    k = np.argmax(sb, axis=1)
+    sbk = sb[np.arange(h.shape[0]), k]
+    big = var_t > 1e-12
+    sep = np.where(big, sbk / np.where(big, var_t, 1.0), 0.0)
+    return np.where(ok, k, 127), np.where(ok, sep, 0.0)
+
+
 def soil_threshold(score: np.ndarray, candidate: np.ndarray, params: ColourParams) -> float:
     """Per-frame crop-versus-soil threshold (score units) from the candidates' score histogram.
 
@@ -270,9 +304,18 @@ def threshold_from_hist(hist: np.ndarray, params: ColourParams) -> float:
     if not params.adaptive or params.adaptive_range <= 0:
         return t0
     hist = np.asarray(hist, dtype=np.float64).ravel()
-    if hist.sum() < 64:
+    total = hist.sum()
+    if total < 64:
         return t0
     code, sep = otsu_threshold(hist)
+    return _threshold_from_otsu(total, code, sep, params)
+
+
+def _threshold_from_otsu(total: float, code: int, sep: float, params: ColourParams) -> float:
+    # the decision of `threshold_from_hist` once Otsu's split of the histogram is known
+    t0 = float(params.soil_threshold)
+    if not params.adaptive or params.adaptive_range <= 0 or total < 64:
+        return t0
     # one Gaussian mode already scores 2/pi = 0.64: trust Otsu gradually, from not at all at
     # min_separability to fully at full_separability (two clearly separated classes)
     if sep < params.min_separability:
@@ -301,16 +344,6 @@ def vertical_texture(gray: np.ndarray, params: ColourParams) -> np.ndarray:
     return cv2.compare(bx, ref, cv2.CMP_GT)
 
 
-@lru_cache(maxsize=32)
-def _band_index(rows: int, cols: int, edges: tuple, step: int) -> np.ndarray:
-    idx = np.zeros((rows, cols), np.uint8)
-    for i, (r0, r1) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
-        idx[r0:r1] = i
-    idx = np.ascontiguousarray(idx[::step, ::step])
-    idx.setflags(write=False)
-    return idx
-
-
 def band_histograms(img: np.ndarray, mask: np.ndarray, edges, step: int = 1) -> np.ndarray:
     """256-bin histograms of an 8-bit image under a mask, one per horizontal band.
 
@@ -326,40 +359,79 @@ def band_histograms(img: np.ndarray, mask: np.ndarray, edges, step: int = 1) -> 
     -------
     ndarray, (bands, 256) float32
     """
-    edges = tuple(int(e) for e in edges)
-    nb = len(edges) - 1
-    idx = _band_index(img.shape[0], img.shape[1], edges, int(step))
+    step = int(step)
     if step > 1:
         img = np.ascontiguousarray(img[::step, ::step])
         mask = np.ascontiguousarray(mask[::step, ::step])
-    h = cv2.calcHist([img, idx], [0, 1], mask, [256, nb], [0, 256, 0, nb])
-    return h.T
+    return _sub_band_histograms(img, mask, edges, step)
 
 
-def _banded_threshold(s, v, cand, params, vs):
-    score = _score(s, v, params, vs)
-    lo, hi = score_range(params)
-    rows = score.shape[0]
-    nb = max(1, min(int(params.threshold_bands), rows // 8 or 1))
-    edges = np.linspace(0, rows, nb + 1).round().astype(int)
-    out = np.empty_like(score)
-    ts = []
-    # one threshold per horizontal band: far rows are hazier (paler) than near ones, and
-    # each band adapts to its own crop/soil contrast; all bands' histograms in one call
-    # (every second row and column: the threshold needs the distribution, not every pixel)
-    hists = band_histograms(score, cand, edges, step=2 if score.size > 8192 else 1)
-    for (r0, r1), hist in zip(zip(edges[:-1], edges[1:], strict=True), hists, strict=True):
-        t = threshold_from_hist(hist, params)
-        if ts and params.band_drop_max >= 0:
-            # Near rows are less hazy than far ones: their crop is no paler, so their
-            # threshold should not sink far below the farther band's. A near band that holds
-            # only ground (lit soil and a shadow on it) splits the ground instead.
-            t = max(t, ts[-1] - params.band_drop_max)
-        ts.append(t)
-        code = (t - lo) / (hi - lo) * 255.0
-        # integer score codes above the threshold code
-        out[r0:r1] = cv2.threshold(score[r0:r1], math.floor(code), 255, cv2.THRESH_BINARY)[1]
-    return out, ts
+def _sub_band_histograms(img_sub, mask_sub, edges, step):
+    # Histograms of already subsampled images: subsampled row j is full row j * step, so band
+    # [r0, r1) holds the rows ceil(r0 / step) .. ceil(r1 / step) - 1. One 1-D calcHist per band
+    # is faster than a 2-D (value, band) histogram and counts exactly the same pixels.
+    edges = [int(e) for e in edges]
+    out = np.zeros((len(edges) - 1, 256), np.float32)
+    for b in range(len(edges) - 1):
+        a, z = -(-edges[b] // step), -(-edges[b + 1] // step)
+        if z > a:
+            out[b] = cv2.calcHist([img_sub[a:z]], [0], mask_sub[a:z], [256], [0, 256]).ravel()
+    return out
+
+
+def _band_edges(rows: int, bands: int) -> np.ndarray:
+    nb = max(1, min(int(bands), rows // 8 or 1))
+    return np.linspace(0, rows, nb + 1).round().astype(int)
+
+
+def _banded_thresholds(s, v, cand, dirs, vs):
+    """Crop masks of every crop-versus-soil direction in ``dirs`` (ColourParams), each with
+    one threshold per horizontal band; returns [(mask, thresholds)] in the order of ``dirs``.
+
+    Far rows are hazier (paler) than near ones, and each band adapts to its own crop/soil
+    contrast. Histograms are taken on every second row and column (the threshold needs the
+    distribution, not every pixel), and all Otsu splits are done in one `otsu_thresholds`.
+    """
+    rows = s.shape[0]
+    scores = [_score(s, v, d, vs) for d in dirs]
+    edges = [_band_edges(rows, d.threshold_bands) for d in dirs]
+    adaptive = [bool(d.adaptive and d.adaptive_range > 0) for d in dirs]
+    stats = [None] * len(dirs)
+    if any(adaptive):
+        step = 2 if scores[0].size > 8192 else 1
+        cand_sub = np.ascontiguousarray(cand[::step, ::step]) if step > 1 else cand
+        hists = [(_sub_band_histograms(np.ascontiguousarray(sc[::step, ::step]) if step > 1 else sc,
+                                       cand_sub, e, step) if ad else None)
+                 for sc, e, ad in zip(scores, edges, adaptive, strict=True)]
+        stack = np.concatenate([h for h in hists if h is not None]).astype(np.float64)
+        codes, seps = otsu_thresholds(stack)
+        totals = stack.sum(axis=1)
+        i = 0
+        for j, h in enumerate(hists):
+            if h is not None:
+                stats[j] = (totals[i : i + len(h)], codes[i : i + len(h)], seps[i : i + len(h)])
+                i += len(h)
+    res = []
+    for d, score, e, st in zip(dirs, scores, edges, stats, strict=True):
+        lo, hi = score_range(d)
+        out = np.empty_like(score)
+        ts = []
+        for b, (r0, r1) in enumerate(zip(e[:-1], e[1:], strict=True)):
+            if st is None:
+                t = float(d.soil_threshold)
+            else:
+                t = _threshold_from_otsu(st[0][b], int(st[1][b]), st[2][b], d)
+            if ts and d.band_drop_max >= 0:
+                # Near rows are less hazy than far ones: their crop is no paler, so their
+                # threshold should not sink far below the farther band's. A near band that
+                # holds only ground (lit soil and a shadow on it) splits the ground instead.
+                t = max(t, ts[-1] - d.band_drop_max)
+            ts.append(t)
+            code = (t - lo) / (hi - lo) * 255.0
+            # integer score codes above the threshold code
+            out[r0:r1] = cv2.threshold(score[r0:r1], math.floor(code), 255, cv2.THRESH_BINARY)[1]
+        res.append((out, ts))
+    return res
 
 
 def green_chromaticity(bgr_mean) -> float:
@@ -390,9 +462,14 @@ def greener_hue_cut(hist: np.ndarray, params: ColourParams) -> int | None:
     if n < 64:
         return None
     k, sep = otsu_threshold(hr)
-    if sep < params.greener_separability:
+    return _greener_cut(hr, n, k, sep, lo, params)
+
+
+def _greener_cut(hr, n, k, sep, lo, params):
+    # the decision of `greener_hue_cut` once Otsu's split of the rolled histogram is known
+    if n < 64 or sep < params.greener_separability:
         return None
-    x = np.arange(256, dtype=np.float64)
+    x = _ARANGE256
     n0 = hr[: k + 1].sum()
     n1 = n - n0
     share = params.greener_min_share
@@ -410,6 +487,15 @@ def greener_hue_cut(hist: np.ndarray, params: ColourParams) -> int | None:
     if edge > _EDGE_SHARE * n1:
         return None
     return (lo + k) % 256
+
+
+@lru_cache(maxsize=256)
+def _hue_keep_lut(lo: int, cut: int) -> np.ndarray:
+    # 255 for the hue codes from lo counter-clockwise to cut (inclusive), else 0
+    keep = np.zeros(256, np.uint8)
+    keep[(lo + np.arange((cut - lo) % 256 + 1)) % 256] = 255
+    keep.setflags(write=False)
+    return keep
 
 
 def drop_greener(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, params: ColourParams) -> np.ndarray:
@@ -441,21 +527,23 @@ def drop_greener(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, params: Col
     edges = np.linspace(0, rows, nb + 1).round().astype(int)
     lo = int(round(params.hue_min_deg * 256.0 / 360.0)) % 256
     res = mask
-    hists = band_histograms(hue, mask, edges)
+    hists = _sub_band_histograms(hue, mask, edges, 1)
     bands = list(zip(edges[:-1], edges[1:], strict=True))
+    # all bands' Otsu splits at once (hue read from the wedge's lower plane, as greener_hue_cut)
+    rolled = np.roll(hists.astype(np.float64), -lo, axis=1)
+    totals = rolled.sum(axis=1)
+    codes, seps = otsu_thresholds(rolled)
 
     def split(b, cut):
         r0, r1 = bands[b]
-        keep = np.zeros(256, np.uint8)
-        keep[(lo + np.arange((cut - lo) % 256 + 1)) % 256] = 255
-        low = cv2.bitwise_and(mask[r0:r1], cv2.LUT(hue[r0:r1], keep))
+        low = cv2.bitwise_and(mask[r0:r1], cv2.LUT(hue[r0:r1], _hue_keep_lut(lo, cut)))
         high = cv2.bitwise_xor(mask[r0:r1], low)
         return low, high
 
     found = {}   # band -> (hue cut, chromaticity of its ripe class)
     lows = {}
-    for b, hist in enumerate(hists):
-        cut = greener_hue_cut(hist, params)
+    for b in range(len(bands)):
+        cut = _greener_cut(rolled[b], totals[b], int(codes[b]), seps[b], lo, params)
         if cut is None:
             continue
         r0, r1 = bands[b]
@@ -516,12 +604,13 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None,
     vs = exposure_scale(v, params)
     wedge = cv2.LUT(h, hue_wedge_lut(params))
     cand = cv2.bitwise_and(wedge, _plane(s, v, params, vs))
-    out, ts = _banded_threshold(s, v, cand, params, vs)
-    if params.second_direction:
-        # a second crop-versus-soil direction, ORed: sunlit wheat is brighter than the soil,
-        # shaded wheat darker; the stalk and stand stages reject what the union lets in
-        out2, _ = _banded_threshold(s, v, cand, _second_params(params), vs)
-        out = cv2.bitwise_or(out, out2)
+    # a second crop-versus-soil direction, ORed: sunlit wheat is brighter than the soil,
+    # shaded wheat darker; the stalk and stand stages reject what the union lets in
+    dirs = (params, _second_params(params)) if params.second_direction else (params,)
+    masks = _banded_thresholds(s, v, cand, dirs, vs)
+    out, ts = masks[0]
+    if len(masks) > 1:
+        out = cv2.bitwise_or(out, masks[1][0])
     if params.texture_ratio > 0:
         # Standing stalks are a vertical texture: strong horizontal gradients that persist
         # down the column, weak vertical ones. Where the colour contrast to the soil fails

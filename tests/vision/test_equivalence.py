@@ -1,0 +1,114 @@
+"""Speed refactors must not change what vision outputs.
+
+The fast paths are checked against the slow reference kept beside them (per-histogram Otsu,
+2-D band histograms), and observe() outputs of four hand-built frames are pinned by a hash of
+every `CropObservation` field (mask bytes, column extents, the exact repr of each scalar).
+A deliberate change of the algorithm updates PINNED and says so in its commit.
+"""
+
+import hashlib
+
+import cv2
+import numpy as np
+import pytest
+from vision_scenes import stand_image
+
+from wheatnav.camera import CameraModel
+from wheatnav.vision import stages
+from wheatnav.vision.observe import observe
+
+# name -> (sha256 prefix of all fields, crop_fraction, edge seen, end_of_field)
+PINNED = {
+    "edge": ("c8e6924ee9078f9e", 0.3369, True, False),
+    "end": ("b462b071ba6a8726", 0.3407, True, False),
+    "greener": ("05830cf9fafa85b0", 0.3363, False, True),
+    "noisy720": ("ac7ead9b3afe55fa", 0.3976, True, False),
+}
+
+
+def _frames():
+    cam = CameraModel(width=640, height=480)
+    img, _ = stand_image(cam, [(0.5, 12.0, -6.0, -0.4, 0.95)], seed=3)
+    yield "edge", img, cam
+    img, _ = stand_image(cam, [(0.8, 3.0, -6.0, -0.5, 0.95), (6.0, 14.0, -6.0, 1.0, 0.9)], seed=5)
+    yield "end", img, cam
+    img, _ = stand_image(cam, [(0.6, 12.0, -6.0, 0.3, 0.95)], seed=7)
+    hsv = cv2.cvtColor(img, cv2.COLOR_BGR2HSV_FULL)
+    h = hsv[..., 0].astype(np.int16)
+    h[:, 400:] += 12  # the right part of the stand greener (unripe)
+    hsv[..., 0] = np.clip(h, 0, 255).astype(np.uint8)
+    yield "greener", cv2.cvtColor(hsv, cv2.COLOR_HSV2BGR_FULL), cam
+    cam2 = CameraModel(width=1280, height=720)
+    img, _ = stand_image(cam2, [(0.5, 12.0, -6.0, -0.4, 0.95)], seed=9)
+    rng = np.random.default_rng(11)
+    yield "noisy720", cv2.add(img, rng.integers(0, 40, img.shape, dtype=np.uint8)), cam2
+
+
+def _digest(obs) -> str:
+    d = hashlib.sha256()
+    for k in obs.__dataclass_fields__:
+        v = getattr(obs, k)
+        d.update(k.encode())
+        if isinstance(v, np.ndarray):
+            d.update(np.ascontiguousarray(v).tobytes() + str(v.dtype).encode())
+        else:
+            d.update(repr(v).encode())
+    return d.hexdigest()[:16]
+
+
+@pytest.mark.parametrize("name,img,cam", list(_frames()), ids=lambda x: x if isinstance(x, str) else "")
+def test_observe_outputs_pinned(name, img, cam):
+    before = img.copy()
+    obs = observe(img, cam)
+    digest, frac, edge, end = PINNED[name]
+    assert (round(obs.crop_fraction, 4), obs.edge_offset_m is not None, obs.end_of_field) == (frac, edge, end)
+    assert _digest(obs) == digest
+    assert np.array_equal(img, before)
+    # the same frame twice: no state carried between calls (caches are pure)
+    assert _digest(observe(img, cam)) == digest
+
+
+def _random_hists(n: int, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    out = np.zeros((n, 256), np.float32)
+    for i in range(n):
+        kind = i % 5
+        if kind == 0:
+            out[i, rng.integers(0, 256)] = rng.integers(1, 1000)     # one bin: no split
+        elif kind == 1:
+            out[i] = rng.integers(0, 300, 256)
+        elif kind == 2:
+            out[i, rng.integers(0, 256, 4)] = rng.integers(0, 5000, 4)
+        elif kind == 3:
+            x = np.concatenate([rng.normal(rng.uniform(0, 255), rng.uniform(1, 30), 3000),
+                                rng.normal(rng.uniform(0, 255), 10, rng.integers(1, 3000))])
+            out[i] = np.bincount(np.clip(x, 0, 255).astype(int), minlength=256)
+        # kind 4: empty histogram
+    return out
+
+
+def test_batched_otsu_is_bit_identical_to_per_histogram():
+    hists = _random_hists(400)
+    codes, seps = stages.otsu_thresholds(hists)
+    ref = [stages.otsu_threshold(h) for h in hists]
+    assert [int(c) for c in codes] == [k for k, _ in ref]
+    # exact float equality, not approx: downstream thresholds must not move by one ulp
+    assert [float(s) for s in seps] == [float(s) for _, s in ref]
+    assert sum(s > 0.5 for _, s in ref) > 50 and sum(s == 0.0 for _, s in ref) >= 80
+
+
+@pytest.mark.parametrize("rows,edges,step", [(240, (0, 120, 240), 2), (240, (0, 80, 160, 240), 1),
+                                             (181, (0, 60, 121, 181), 2), (17, (0, 9, 17), 3)])
+def test_band_histograms_equal_a_2d_reference(rows, edges, step):
+    rng = np.random.default_rng(rows)
+    img = rng.integers(0, 256, (rows, 97), dtype=np.uint8)
+    mask = np.where(rng.random((rows, 97)) < 0.6, 255, 0).astype(np.uint8)
+    got = stages.band_histograms(img, mask, edges, step)
+    band = np.searchsorted(np.asarray(edges), np.arange(rows), side="right") - 1
+    ref = np.zeros_like(got)
+    for r in range(0, rows, step):
+        sel = mask[r, ::step] > 0
+        ref[band[r]] += np.bincount(img[r, ::step][sel], minlength=256)
+    assert got.shape == (len(edges) - 1, 256) and got.dtype == np.float32
+    assert np.array_equal(got, ref)
+    assert got.sum() == (mask[::step, ::step] > 0).sum()
