@@ -112,3 +112,14 @@ def test_band_histograms_equal_a_2d_reference(rows, edges, step):
     assert got.shape == (len(edges) - 1, 256) and got.dtype == np.float32
     assert np.array_equal(got, ref)
     assert got.sum() == (mask[::step, ::step] > 0).sum()
+
+
+@pytest.mark.parametrize("shape,size", [((240, 320), (640, 480)), ((180, 320), (1280, 720)),
+                                        ((37, 53), (106, 74)), ((37, 53), (212, 148)),
+                                        ((240, 320), (800, 600)), ((240, 320), (640, 481))])
+def test_work_to_input_equals_opencv_nearest(shape, size):
+    rng = np.random.default_rng(shape[0])
+    m = rng.integers(0, 256, shape, dtype=np.uint8)   # any bytes, not only {0, 255}
+    got = stages.work_to_input(m, size[1], size[0])
+    assert got.flags.c_contiguous and got.dtype == np.uint8
+    assert np.array_equal(got, cv2.resize(m, size, interpolation=cv2.INTER_NEAREST))

@@ -90,7 +90,22 @@ def work_to_input(mask_work: np.ndarray, rows: int, cols: int) -> np.ndarray:
     _check_mask(mask_work, "mask_work")
     if mask_work.shape == (rows, cols):
         return mask_work.copy()
+    h, w = mask_work.shape
+    f = cols // w
+    if f in _WIDEN and (rows, cols) == (h * f, w * f):
+        # Exact factor 2 or 4 (640x480, 1280x720 from 320 px): OpenCV's nearest neighbour then
+        # copies source pixel x // f (1/f is exact in binary), which is each byte repeated f
+        # times along the row (one multiply by 0x0101.. on a wider integer view) and each row f
+        # times; ~5x faster than cv2.resize's per-pixel table, the same bytes.
+        wide_t, ones = _WIDEN[f]
+        wide = (mask_work.astype(wide_t) * ones).view(np.uint8)
+        out = np.empty((rows, cols), np.uint8)
+        out.reshape(h, f, cols)[:] = wide[:, None, :]
+        return out
     return cv2.resize(mask_work, (cols, rows), interpolation=cv2.INTER_NEAREST)
+
+
+_WIDEN = {2: (np.uint16, np.uint16(0x0101)), 4: (np.uint32, np.uint32(0x01010101))}
 
 
 def bgr_to_hsv(image_bgr: np.ndarray) -> np.ndarray:
