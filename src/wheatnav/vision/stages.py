@@ -839,12 +839,15 @@ def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, s
     small = cv2.resize(joined, (w2, h2), interpolation=cv2.INTER_NEAREST)
     seeds_small = cv2.resize(stalks, (w2, h2), interpolation=cv2.INTER_AREA)
     n, lab, stats, _ = cv2.connectedComponentsWithStats(small, connectivity=8)
-    seeds = np.bincount(lab.ravel(), weights=seeds_small.ravel(), minlength=n) / 255.0
+    # stalk coverage per region, summed over the (sparse) stalk pixels only: the sums are
+    # integers, exact in float64 in any order
+    on = np.flatnonzero(seeds_small)
+    seeds = np.bincount(lab.ravel()[on], weights=seeds_small.ravel()[on], minlength=n) / 255.0
     area = stats[:, cv2.CC_STAT_AREA].astype(np.float64)
     keep = (seeds >= np.maximum(1.0, params.min_seed_fraction * area)) & (area >= params.min_area_fraction * small.size)
     keep[0] = False
     lut = np.where(keep, 255, 0).astype(np.uint8)
-    kept_small = lut[lab]
+    kept_small = np.take(lut, lab)
     # A stand rises from the ground: in each column it lies at and above its lowest stalk
     # (canopy, farther crop), never below it (that is the ground in front: stubble, straw).
     seeds_kept = cv2.bitwise_and(cv2.threshold(seeds_small, 0, 255, cv2.THRESH_BINARY)[1], kept_small)
@@ -860,8 +863,9 @@ def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, s
         low = low + np.floor(lim * (params.foot_margin / 2.0)).astype(np.int64)
     low = np.where(has, low, -1)
     allowed = np.arange(h2, dtype=np.int32)[:, None] <= low[None, :]
-    kept_small = np.where(allowed, kept_small, np.uint8(0))
-    kept = cv2.resize(kept_small, (joined.shape[1], joined.shape[0]), interpolation=cv2.INTER_NEAREST)
+    # kept_small is this function's own array (from np.take): cut it in place
+    np.multiply(kept_small, allowed, out=kept_small)
+    kept = work_to_input(kept_small, joined.shape[0], joined.shape[1])
     # the half-resolution labels may bridge thin gaps: dilate the decision, cut by the regions
     kept = cv2.dilate(kept, cv2.getStructuringElement(cv2.MORPH_RECT, (3, 3)))
     region = cv2.bitwise_and(kept, joined)
