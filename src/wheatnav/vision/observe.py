@@ -165,8 +165,10 @@ def column_extents(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         # instead of two strided argmax passes
         idx = _row_index(rows, cols)
         on = cv2.compare(mask, 0, cv2.CMP_GT)
-        top = cv2.reduce(cv2.bitwise_or(idx, cv2.bitwise_not(on)), 0, cv2.REDUCE_MIN).ravel()
-        bot = cv2.reduce(cv2.bitwise_and(idx, on), 0, cv2.REDUCE_MAX).ravel()
+        # numpy's column reductions of a C-contiguous uint8 image run row by row in SIMD,
+        # several times faster than cv2.reduce along dim 0 (same exact minima and maxima)
+        top = cv2.bitwise_or(idx, cv2.bitwise_not(on)).min(axis=0)
+        bot = cv2.bitwise_and(idx, on).max(axis=0)
         top = np.where(top == 255, -1, top.astype(np.int16) - 1).astype(np.int16)
         bot = (bot.astype(np.int16) - 1).astype(np.int16)
         return top, bot
@@ -216,6 +218,14 @@ def _line_lsq(x, y):
     return k, float(ym - k * xm)
 
 
+@lru_cache(maxsize=512)
+def _hypothesis_pairs(n: int) -> np.ndarray:
+    # The RANSAC draws depend only on the number of points (fixed seed): built once per n.
+    pairs = np.random.default_rng(12345).integers(0, n, size=(2, 64))
+    pairs.setflags(write=False)
+    return pairs
+
+
 def _fit_edge_points(dx, dy, max_angle_deg, inlier_m, min_points, corner_angle_deg=35.0):
     """RANSAC line through ground points; returns (offset, angle_deg, far_m, is_corner) or None.
 
@@ -227,8 +237,7 @@ def _fit_edge_points(dx, dy, max_angle_deg, inlier_m, min_points, corner_angle_d
     n = dx.size
     if n < min_points:
         return None
-    rng = np.random.default_rng(12345)
-    i, j = rng.integers(0, n, size=(2, 64))
+    i, j = _hypothesis_pairs(n)
     ddx = dx[j] - dx[i]
     good = np.abs(ddx) >= 0.1
     i, j, ddx = i[good], j[good], ddx[good]
