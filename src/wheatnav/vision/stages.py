@@ -615,7 +615,8 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None,
         # stalk runs (hue is circular, but inside the wedge it does not wrap)
         k = int(params.blur_px) | 1
         hsv = cv2.blur(hsv, (k, k))
-    h, s, v = cv2.split(hsv)
+    # three extractChannel calls are faster than one cv2.split (same planes)
+    h, s, v = (cv2.extractChannel(hsv, c) for c in range(3))
     vs = exposure_scale(v, params)
     wedge = cv2.LUT(h, hue_wedge_lut(params))
     cand = cv2.bitwise_and(wedge, _plane(s, v, params, vs))
