@@ -394,9 +394,11 @@ def _sub_band_histograms(img_sub, mask_sub, edges, step):
     return out
 
 
-def _band_edges(rows: int, bands: int) -> np.ndarray:
+@lru_cache(maxsize=64)
+def _band_edges(rows: int, bands: int) -> tuple[int, ...]:
+    # band boundaries (rows) of `bands` equal horizontal bands, each at least 8 rows
     nb = max(1, min(int(bands), rows // 8 or 1))
-    return np.linspace(0, rows, nb + 1).round().astype(int)
+    return tuple(int(e) for e in np.linspace(0, rows, nb + 1).round().astype(int))
 
 
 def _banded_thresholds(s, v, cand, dirs, vs):
@@ -537,9 +539,7 @@ def drop_greener(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, params: Col
     _check_mask(hue, "hue")
     _check_bgr(bgr, "bgr")
     _check_mask(mask, "mask")
-    rows = hue.shape[0]
-    nb = max(1, min(int(params.greener_bands), rows // 8 or 1))
-    edges = np.linspace(0, rows, nb + 1).round().astype(int)
+    edges = _band_edges(hue.shape[0], int(params.greener_bands))
     lo = int(round(params.hue_min_deg * 256.0 / 360.0)) % 256
     res = mask
     hists = _sub_band_histograms(hue, mask, edges, 1)
@@ -726,8 +726,8 @@ def banded_vertical_lines(binary: np.ndarray, limits_px: np.ndarray, tilt_deg: f
                                cv2.getStructuringElement(cv2.MORPH_RECT, (1, 2 * int(gap_px) + 1)))
     else:
         src = binary
-    starts = np.flatnonzero(np.r_[True, limits[1:] != limits[:-1]])
-    ends = np.r_[starts[1:], rows]
+    change = (np.flatnonzero(limits[1:] != limits[:-1]) + 1).tolist()
+    starts, ends = [0, *change], [*change, rows]
     for r0, r1 in zip(starts, ends, strict=True):
         L = int(limits[r0])
         a, b = max(0, r0 - L), min(rows, r1 + L)
