@@ -115,3 +115,34 @@ def test_short_closed_loop_with_rendered_frames_and_vision():
     assert m["boundary_violations"] == 0
     # The first strip (1.1 m of 5 m) is cut over the whole run.
     assert m["harvested_fraction"] > 0.2
+
+
+def _turn_heading_errors_deg(res) -> list[float]:
+    """True heading minus the next run's heading at each TURN_DONE, degrees."""
+    t = np.asarray(res.log["t"])
+    out = []
+    for tr in res.nav.log.transitions:
+        if tr["event"] == "turn_done":
+            i = min(int(np.searchsorted(t, tr["t_s"])), len(t) - 1)
+            d = res.log["heading"][i] - res.nav.runs[tr["run"]].heading_rad
+            out.append(math.degrees((d + math.pi) % (2 * math.pi) - math.pi))
+    return out
+
+
+def test_turn_closed_on_vision_edge_survives_10_percent_slip():
+    # 10 % wheel/side slip, seed 3: the open-loop turn (wheel odometry) ends ~6 deg off the
+    # next run; closing it on the new run's edge angle (forward + reverse arc) brings it
+    # within 1.5 deg, and the odometry heading is re-anchored on the edge.
+    from wheatnav.nav.config import load_nav_config
+
+    scn = load_scenario(None, {**SMALL, "vehicle.slip": 0.1, "seed": 3})
+    closed = simulate(scn, observer="truth", stop_after_runs=1)
+    opened = simulate(scn, observer="truth", stop_after_runs=1,
+                      nav_config=load_nav_config(None, {"turn.align_iterations": 0}))
+    e_closed, e_open = _turn_heading_errors_deg(closed), _turn_heading_errors_deg(opened)
+    assert len(e_closed) == len(e_open) == 1
+    assert abs(e_open[0]) > 4.0
+    assert abs(e_closed[0]) < 1.5
+    assert closed.nav.log.turns[0]["aligns"] >= 1
+    assert abs(closed.nav.pose.heading_rad - closed.log["heading"][-1]) < math.radians(2.0)
+    assert closed.metrics["boundary_violations"] == 0

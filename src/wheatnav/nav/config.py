@@ -82,6 +82,12 @@ class TurnConfig:
     steer_tolerance_deg: float = 1.0
     cutter_lead_m: float = 0.05
     max_heading_offset_deg: float = 6.0
+    align_iterations: int = 2
+    align_min_deg: float = 4.0
+    align_max_deg: float = 8.0
+    align_max_offset_m: float = 0.3
+    align_agree_deg: float = 3.0
+    align_wait_s: float = 2.0
 
 
 @dataclass(frozen=True)

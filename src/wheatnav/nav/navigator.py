@@ -25,9 +25,15 @@ from shapely.geometry import Point
 from wheatnav.camera.model import CameraModel, Pose2D
 from wheatnav.interfaces import STOP, ActuatorState, DriveCommand, Odometry
 from wheatnav.nav.config import NavConfig
-from wheatnav.nav.control import CentroidController, EdgeFollower, EdgeLine, line_in_vehicle
+from wheatnav.nav.control import (
+    CentroidController,
+    EdgeFollower,
+    EdgeLine,
+    edge_to_odom,
+    line_in_vehicle,
+)
 from wheatnav.nav.eof import EndOfFieldDetector, bar_front_signal
-from wheatnav.nav.planner import Manoeuvre, RectSpiralPlanner
+from wheatnav.nav.planner import Manoeuvre, RectSpiralPlanner, Segment
 from wheatnav.sim.vehicle import VehicleParams, arc_step
 
 
@@ -75,6 +81,10 @@ class _TurnExec:
     phase: str = "steer"  # steer -> drive
     start_odo_m: float = 0.0
     phase_t_s: float = 0.0
+    segs: list[Segment] = field(default_factory=list)
+    aligns: int = 0  # vision-closed heading corrections done
+    wait_t_s: float | None = None  # segments done at this time: waiting for fresh frames
+    angles: list[float] = field(default_factory=list)  # new run's edge angles seen since the stop
 
 
 @dataclass
@@ -266,7 +276,7 @@ class Navigator:
         elif st is NavState.END_OF_FIELD:
             cmd = self._end_of_field(t_s, obs, frame_t_s)
         elif st is NavState.TURN_RIGHT:
-            cmd = self._turning(t_s)
+            cmd = self._turning(t_s, obs, frame_t_s)
         else:
             cmd = STOP
         if self.state in (NavState.DONE, NavState.STOPPED):
@@ -419,7 +429,7 @@ class Navigator:
         end_ahead = self.vehicle.cutter_forward_m - cfg.eof.fire_offset_m - done_m
         psi0 = self.heading_offset_rad()
         m = self.planner.turn(self.run, self.runs[self.run_index + 1], end_ahead, psi0)
-        self._turn = _TurnExec(m, start_odo_m=self.odo_m, phase_t_s=t_s)
+        self._turn = _TurnExec(m, start_odo_m=self.odo_m, phase_t_s=t_s, segs=list(m.segments))
         self.log.turns.append({"t_s": round(t_s, 3), "run": self.run_index, "name": m.name,
                                "heading_offset_deg": round(math.degrees(psi0), 2),
                                "end_ahead_m": round(end_ahead, 3),
@@ -454,10 +464,10 @@ class Navigator:
         return d if abs(d) <= lim else math.copysign(lim, d)
 
     # ------------------------------------------------------------------ TURN_RIGHT
-    def _turning(self, t_s: float) -> DriveCommand:
+    def _turning(self, t_s: float, obs=None, frame_t_s: float | None = None) -> DriveCommand:
         tx = self._turn
         assert tx is not None
-        segs = tx.manoeuvre.segments
+        segs = tx.segs
         while tx.index < len(segs):
             seg = segs[tx.index]
             if tx.phase == "steer":
@@ -483,12 +493,79 @@ class Navigator:
             v = min(v_max, max(0.05, 0.7 * math.sqrt(2.0 * a * remaining)))
             sign = 1.0 if seg.distance_m > 0 else -1.0
             return DriveCommand(seg.steer_deg, sign * v, cutter_on=seg.cutter_on)
+        if self._align(tx, t_s, obs, frame_t_s):
+            return DriveCommand(self._last_cmd.steering_deg, 0.0, cutter_on=False)
         self._turn = None
+        if self.log.turns:
+            self.log.turns[-1]["aligns"] = tx.aligns
+            self.log.turns[-1]["final_edge_angle_deg"] = round(tx.angles[-1], 2) if tx.angles else None
         self.run_index += 1
         self._begin_run(t_s)
+        if tx.aligns and tx.angles and self.config.steering.controller == "edge":
+            # The turn was off (slip): re-anchor the odometry heading on the new run's edge
+            # (parallel to the run), as the planned-edge fallback is only as good as it.
+            h = self.run.heading_rad - math.radians(tx.angles[-1])
+            self.pose = Pose2D(self.pose.x_m, self.pose.y_m, h)
+            self._history.clear()
+            self._history.append((t_s, self.pose))
         # The run starts ``margin`` behind the crop edge: count that as travelled already 0.
         self.fire(Event.TURN_DONE, t_s)
         return DriveCommand(0.0, 0.0, cutter_on=True)
+
+    def _align(self, tx: _TurnExec, t_s: float, obs, frame_t_s: float | None) -> bool:
+        """Close the turn on vision: once stopped, read the new run's edge angle on fresh
+        frames; if the heading is off by more than ``align_min_deg``, queue a forward and a
+        reverse arc at full lock (each turns half the error, same sense) and check again.
+        Returns True while the turn is not finished."""
+        c = self.config.turn
+        if c.align_iterations <= 0 or self.config.steering.controller != "edge":
+            return False
+        if tx.wait_t_s is None:
+            tx.wait_t_s = t_s
+            tx.angles = []
+        if t_s - tx.wait_t_s > c.align_wait_s:
+            return False
+        settle = tx.wait_t_s + self.vehicle.delay_s + 0.2
+        if obs is not None and (frame_t_s if frame_t_s is not None else t_s) >= settle:
+            a = getattr(obs, "edge_angle_deg", None)
+            off = getattr(obs, "edge_offset_m", None)
+            if (a is not None and off is not None and math.isfinite(a) and math.isfinite(off)
+                    and abs(a) <= c.align_max_deg):
+                # The turn put the bar near its target: an edge far from it is something else
+                # (the corner, straw), and its angle would turn the vehicle wrong.
+                y, rel = line_in_vehicle(edge_to_odom(self.pose, off, a, self.camera.forward_m,
+                                                      self.camera.left_m), self.pose)
+                yb = y + self.vehicle.cutter_forward_m * math.tan(rel)
+                if abs(yb - self.edge.target_offset_m) <= c.align_max_offset_m:
+                    tx.angles.append(float(a))
+        if len(tx.angles) < 2:
+            return True
+        a1, a2 = tx.angles[-2], tx.angles[-1]
+        if abs(a1 - a2) > c.align_agree_deg:
+            return True  # disagreeing frames: keep reading until the wait runs out
+        err = 0.5 * (a1 + a2)
+        if abs(err) < c.align_min_deg or tx.aligns >= c.align_iterations:
+            tx.angles = [err]
+            return False
+        # Forward with the wheel to the side of the error, reverse with the other: both arcs
+        # rotate the vehicle the same way, and the net displacement is small.
+        lock = self.vehicle.max_steer_deg
+        radius = self.vehicle.wheelbase_m / math.tan(math.radians(lock))
+        d = radius * abs(math.radians(err)) / 2.0
+        s = 1.0 if err > 0 else -1.0
+        tx.segs.extend([Segment(s * lock, d, False), Segment(-s * lock, -d, False)])
+        tx.aligns += 1
+        tx.wait_t_s = None
+        return True
+
+    @property
+    def wants_frames(self) -> bool:
+        """Whether camera frames are needed now (always, except while driving a turn's
+        segments open loop: a caller may skip rendering or vision then)."""
+        tx = self._turn
+        if self.state is not NavState.TURN_RIGHT or tx is None:
+            return self.state in (NavState.START, NavState.FOLLOW, NavState.END_OF_FIELD)
+        return tx.index >= len(tx.segs)
 
     def _last_odo_steer(self) -> float | None:
         return self._odo_steer

@@ -443,7 +443,8 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
             run_truth_end[cur_run] = _run_end_truth(raster, nav.run, vehicle.pose, vp)
         obs = None
         frame_t = None
-        if st in (NavState.START, NavState.FOLLOW, NavState.END_OF_FIELD) and t + 1e-9 >= next_frame_t:
+        if (st in (NavState.START, NavState.FOLLOW, NavState.END_OF_FIELD) or nav.wants_frames) \
+                and t + 1e-9 >= next_frame_t:
             next_frame_t = t + frame_period
             frames += 1
             if observer == "vision":
