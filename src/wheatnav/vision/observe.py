@@ -393,14 +393,21 @@ def _footprint_centre(n_work: int, n_in: int) -> np.ndarray:
 
 
 def _measure(mask, region, camera, prof, thr) -> CropObservation:
-    """Measure on the working-resolution ``region``; ``mask`` is its nearest-neighbour upscale."""
+    """Measure on the working-resolution ``region``; ``mask`` must be its nearest-neighbour
+    upscale (`stages.work_to_input`), or ``region`` itself."""
     g = prof.geometry
     rows, cols = mask.shape
     h, w = region.shape
     ri = stages.source_index(h, rows)
     ci = stages.source_index(w, cols)
     row_c, col_c = _footprint_centre(h, rows), _footprint_centre(w, cols)
-    count = cv2.countNonZero(mask)
+    f = cols // w
+    if f in (2, 4) and (rows, cols) == (h * f, w * f):
+        # an exact 2x / 4x nearest upscale copies every working pixel f*f times
+        # (see stages.work_to_input): count on the 4x / 16x smaller image
+        count = cv2.countNonZero(region) * f * f
+    else:
+        count = cv2.countNonZero(mask)
     frac = count / float(mask.size)
     seen = count > 0 and frac >= g.min_crop_fraction
     top_w, bot_w = column_extents(region)
