@@ -5,11 +5,10 @@ import math
 import numpy as np
 import pytest
 
+import wheatnav.sim.render as sim
 from wheatnav.camera import Pose2D
 from wheatnav.vision import observe
 from wheatnav.vision.evaluate import iou
-
-sim = pytest.importorskip("wheatnav.sim.render")  # the renderer is part of this project
 
 
 @pytest.fixture(scope="module")
