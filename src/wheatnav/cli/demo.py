@@ -2,21 +2,11 @@
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
-from wheatnav.cli.simulate import add_common, parse_sets, run_one, summary_line
+from wheatnav.cli.simulate import add_common, simulate_and_report
 
 
 def cmd_demo(args) -> int:
-    from wheatnav.sim.scenario import load_scenario
-
-    scn = load_scenario(None, parse_sets(args.set))
-    out = Path(args.out)
-    m = run_one(scn, out, args, "demo", "wheatnav " + " ".join(sys.argv[1:]))
-    print(summary_line(m))
-    print(f"report: {out / 'index.html'}")
-    return 0 if m.get("final_state") == "done" else 1
+    return simulate_and_report(args, None, "demo")
 
 
 def register(sub) -> None:

@@ -88,16 +88,23 @@ def parse_sets(items: list[str]) -> dict:
     return dict(parse_override(s) for s in items)
 
 
-def cmd_simulate(args) -> int:
+def simulate_and_report(args, scenario_path: str | None, label: str) -> int:
+    """Run one scenario (``None``: the packaged default) closed loop, write its report, print a summary.
+
+    Returns 0 when the field was finished (state DONE), 1 otherwise.
+    """
     from wheatnav.sim.scenario import load_scenario
 
-    scn = load_scenario(args.scenario, parse_sets(args.set))
+    scn = load_scenario(scenario_path, parse_sets(args.set))
     out = Path(args.out)
-    m = run_one(scn, out, args, f"simulate {Path(args.scenario).name}",
-                "wheatnav " + " ".join(sys.argv[1:]))
+    m = run_one(scn, out, args, label, "wheatnav " + " ".join(sys.argv[1:]))
     print(summary_line(m))
     print(f"report: {out / 'index.html'}")
     return 0 if m.get("final_state") == "done" else 1
+
+
+def cmd_simulate(args) -> int:
+    return simulate_and_report(args, args.scenario, f"simulate {Path(args.scenario).name}")
 
 
 def register(sub) -> None:
