@@ -127,26 +127,6 @@ def trace_profiles(s, phi_cols, heading, cx, cy, hc, height, cls, x0, y0, cell, 
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _bilinear3(img, u, v):
-    R, C = img.shape[0], img.shape[1]
-    u0f = math.floor(u)
-    v0f = math.floor(v)
-    fu = u - u0f
-    fv = v - v0f
-    u1 = min(max(int(u0f) + 1, 0), C - 1)
-    u0 = min(max(int(u0f), 0), C - 1)
-    v1 = min(max(int(v0f) + 1, 0), R - 1)
-    v0 = min(max(int(v0f), 0), R - 1)
-    w00 = (1 - fu) * (1 - fv)
-    w01 = fu * (1 - fv)
-    w10 = (1 - fu) * fv
-    w11 = fu * fv
-    return (img[v0, u0, 0] * w00 + img[v0, u1, 0] * w01 + img[v1, u0, 0] * w10 + img[v1, u1, 0] * w11,
-            img[v0, u0, 1] * w00 + img[v0, u1, 1] * w01 + img[v1, u0, 1] * w10 + img[v1, u1, 1] * w11,
-            img[v0, u0, 2] * w00 + img[v0, u1, 2] * w01 + img[v1, u0, 2] * w10 + img[v1, u1, 2] * w11)
-
-
-@njit(cache=True, nogil=True, inline="always")
 def _in_vehicle_shadow(x, y, z, veh):
     """Whether the ray from (x, y, z) toward the sun passes through the harvester's body, a box
     over its footprint up to its height (Liang-Barsky clip of that ray's horizontal trace).
