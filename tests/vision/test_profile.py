@@ -24,14 +24,14 @@ def test_partial_profile_takes_defaults(tmp_path):
 
 
 @pytest.mark.parametrize("text,match", [
-    ("[colour]\nhue_min_deg = 400\n", r"colour\.hue_min_deg=400: must be in \[0.0, 360.0\] deg"),
-    ("[colour]\nplane_side = 'left'\n", r"colour\.plane_side='left': must be one of"),
-    ("[colour]\nadaptive = 1\n", r"colour\.adaptive=1: must be true or false"),
-    ("[lines]\nbands = 2.5\n", r"lines\.bands=2\.5: must be an integer"),
+    ("[colour]\nhue_min_deg = 400\n", r"colour\.hue_min_deg = 400: must be float in \[0.0, 360.0\] deg"),
+    ("[colour]\nplane_side = 'left'\n", r"colour\.plane_side = 'left': must be one of"),
+    ("[colour]\nadaptive = 1\n", r"colour\.adaptive = 1: must be bool \(true or false\)"),
+    ("[lines]\nbands = 2.5\n", r"lines\.bands = 2\.5: must be int in \[1, 16\]"),
     ("[lines]\ntilt = 5\n", r"lines\.tilt: unknown key"),
     ("[nope]\nx = 1\n", r"nope: unknown section"),
-    ("[lines]\nmin_length_px = 'ten'\n", r"lines\.min_length_px='ten': must be a number"),
-    ("[lines]\nmin_length_px = 50\nmax_length_px = 20\n", r"lines\.max_length_px=20\.0: must be >="),
+    ("[lines]\nmin_length_px = 'ten'\n", r"lines\.min_length_px = 'ten': must be float in \[1.0, 1000.0\] px"),
+    ("[lines]\nmin_length_px = 50\nmax_length_px = 20\n", r"lines\.max_length_px = 20\.0: must be >="),
     ("[lines\n", r"not valid TOML"),
 ])
 def test_bad_profiles_give_one_line_naming_the_key(tmp_path, text, match):

@@ -13,6 +13,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from wheatnav.schema import check_table, spec_of_default
+
 
 class NavConfigError(ValueError):
     """A navigation config key is unknown or has a bad value."""
@@ -157,24 +159,11 @@ def _apply(cfg: NavConfig, sec: str, values: dict[str, Any], source: str) -> Nav
     if cls is None:
         raise NavConfigError(f"{source}: unknown nav config section [{sec}]; sections: {', '.join(_SECTIONS)}")
     current = getattr(cfg, sec)
-    known = {f.name: f for f in fields(cls)}
-    new = {}
-    for k, v in values.items():
-        if k not in known:
-            raise NavConfigError(f"{source}: unknown nav config key '{sec}.{k}'; known: {', '.join(known)}")
-        default = getattr(current, k)
-        if isinstance(default, bool):
-            ok = isinstance(v, bool)
-        elif isinstance(default, int):
-            ok = isinstance(v, int) and not isinstance(v, bool)
-        elif isinstance(default, float):
-            ok = isinstance(v, (int, float)) and not isinstance(v, bool)
-            v = float(v) if ok else v
-        else:
-            ok = isinstance(v, str)
-        if not ok:
-            raise NavConfigError(f"{source}: nav config key '{sec}.{k}' = {v!r}: must be {type(default).__name__}")
-        new[k] = v
+    specs = {f.name: spec_of_default(getattr(current, f.name)) for f in fields(cls)}
+    try:
+        new = check_table(sec, values, specs, NavConfigError)
+    except NavConfigError as exc:
+        raise NavConfigError(f"{source}: nav config {exc}") from None
     return replace(cfg, **{sec: replace(current, **new)})
 
 

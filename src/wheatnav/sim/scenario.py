@@ -10,14 +10,14 @@ Load order: packaged defaults (``wheatnav/data/scenario_default.toml``) <- user 
 
 from __future__ import annotations
 
-import math
-import re
 import sys
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any, NamedTuple
+
+from wheatnav.schema import Spec, check_value, describe
 
 
 class ScenarioError(ValueError):
@@ -141,20 +141,12 @@ SCHEMA: tuple[Key, ...] = (
 
 SECTIONS = ("field", "crop", "soil", "weeds", "stubble", "sun", "camera", "effects", "vehicle", "nav", "gps")
 _BY_PATH = {(k.section + "." + k.name if k.section else k.name): k for k in SCHEMA}
-_TIME_RE = re.compile(r"^([01]\d|2[0-3]):([0-5]\d)$")
-_DATE_RE = re.compile(r"^(0[1-9]|1[0-2])-(0[1-9]|[12]\d|3[01])$")
+def _spec(k: Key) -> Spec:
+    return Spec(k.type, k.range, k.unit)
 
 
 def _range_text(k: Key) -> str:
-    if k.type in ("float", "int"):
-        return f"{k.type} in [{k.range[0]}, {k.range[1]}]" + (f" {k.unit}" if k.unit else "")
-    if k.type == "choice":
-        return "one of " + ", ".join(repr(c) for c in k.range)
-    if k.type == "time":
-        return 'a string "HH:MM" (00:00-23:59)'
-    if k.type == "date":
-        return 'a string "MM-DD"'
-    return k.type
+    return describe(_spec(k))
 
 
 def _check(path: str, value: Any) -> Any:
@@ -164,37 +156,7 @@ def _check(path: str, value: Any) -> Any:
         known = sorted(p for p in _BY_PATH if (p.split(".")[0] == sec if sec in SECTIONS else "." not in p))
         hint = f"; known keys here: {', '.join(known)}" if known else f"; sections: {', '.join(SECTIONS)}"
         raise ScenarioError(f"unknown scenario key {path!r}{hint}")
-    bad = ScenarioError(f"scenario key {path!r} = {value!r}: must be {_range_text(k)}")
-    if k.type == "float":
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise bad
-        value = float(value)
-        if not math.isfinite(value) or not (k.range[0] <= value <= k.range[1]):
-            raise bad
-    elif k.type == "int":
-        if isinstance(value, bool) or not isinstance(value, int):
-            if isinstance(value, float) and value.is_integer():
-                value = int(value)
-            else:
-                raise bad
-        if not (k.range[0] <= value <= k.range[1]):
-            raise bad
-    elif k.type == "bool":
-        if not isinstance(value, bool):
-            raise bad
-    elif k.type == "choice":
-        if value not in k.range:
-            raise bad
-    elif k.type == "time":
-        if not isinstance(value, str) or not _TIME_RE.match(value):
-            raise bad
-    elif k.type == "date":
-        if not isinstance(value, str) or not _DATE_RE.match(value):
-            raise bad
-    elif k.type == "str":
-        if not isinstance(value, str):
-            raise bad
-    return value
+    return check_value(f"scenario key {path!r}", value, _spec(k), ScenarioError)
 
 
 class Section:

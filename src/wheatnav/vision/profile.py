@@ -10,11 +10,12 @@ takes the default; an unknown key, a wrong type or a value out of range raises
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+
+from wheatnav.schema import Spec, check_table
 
 
 class ProfileError(ValueError):
@@ -291,24 +292,15 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
 }
 
 
-def _check(section: str, key: str, value, spec) -> object:
+_KINDS = {float: "float", int: "int", bool: "bool"}
+
+
+def _spec(spec: tuple) -> Spec:
+    """A `SCHEMA` row ``(type, low, high, unit)`` as a `wheatnav.schema.Spec` (``str``: choices in ``low``)."""
     typ, lo, hi, unit = spec
-    name = f"{section}.{key}"
-    if typ is bool:
-        if not isinstance(value, bool):
-            raise ProfileError(f"{name}={value!r}: must be true or false")
-        return value
     if typ is str:
-        if value not in lo:
-            raise ProfileError(f"{name}={value!r}: must be one of {', '.join(map(repr, lo))}")
-        return value
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ProfileError(f"{name}={value!r}: must be a number in [{lo}, {hi}] {unit}".rstrip())
-    if typ is int and int(value) != value:
-        raise ProfileError(f"{name}={value!r}: must be an integer in [{lo}, {hi}]")
-    if not (math.isfinite(value) and lo <= value <= hi):
-        raise ProfileError(f"{name}={value!r}: must be in [{lo}, {hi}] {unit}".rstrip())
-    return typ(value)
+        return Spec("choice", tuple(lo), unit)
+    return Spec(_KINDS[typ], None if typ is bool else (lo, hi), unit)
 
 
 def profile_from_dict(data: dict, name: str = "custom") -> Profile:
@@ -323,21 +315,15 @@ def profile_from_dict(data: dict, name: str = "custom") -> Profile:
             raise ProfileError(f"{key}: unknown section (allowed: name, {', '.join(SCHEMA)})")
     for section, (cls, keys) in SCHEMA.items():
         raw = data.get(section, {})
-        if not isinstance(raw, dict):
-            raise ProfileError(f"{section}: must be a table")
-        vals = {}
-        for key, value in raw.items():
-            if key not in keys:
-                raise ProfileError(f"{section}.{key}: unknown key (allowed: {', '.join(keys)})")
-            vals[key] = _check(section, key, value, keys[key])
-        sections[section] = cls(**vals)
+        specs = {key: _spec(spec) for key, spec in keys.items()}
+        sections[section] = cls(**check_table(section, raw, specs, ProfileError))
     lp = sections["lines"]
     if lp.max_length_px < lp.min_length_px:
         raise ProfileError(
-            f"lines.max_length_px={lp.max_length_px!r}: must be >= lines.min_length_px={lp.min_length_px!r}")
+            f"lines.max_length_px = {lp.max_length_px!r}: must be >= lines.min_length_px = {lp.min_length_px!r}")
     pname = data.get("name", name)
     if not isinstance(pname, str):
-        raise ProfileError(f"name={pname!r}: must be a string")
+        raise ProfileError(f"name = {pname!r}: must be a string")
     return Profile(name=pname, **sections)
 
 
