@@ -125,7 +125,6 @@ SCHEMA: tuple[Key, ...] = (
     Key("vehicle", "cutter_forward_m", "float", 1.4, (0.0, 6.0), "m", "Cutter bar ahead of the rear axle."),
     Key("vehicle", "cutter_left_m", "float", -0.5, (-2.0, 2.0), "m", "Lateral offset of the cutter bar's centre, + left. Default: the bar reaches 0.6 m right of the body, so that the cut/uncut edge (bar's left end - overlap) runs right under the camera."),
     # nav and gps (navigation helper extends)
-    Key("nav", "enabled", "bool", True, None, "", "Placeholder; the navigation helper adds its keys here."),
     Key("nav", "config", "str", "", None, "", "Navigation config TOML (gains, thresholds); empty = the packaged nav_default.toml."),
     Key("nav", "controller", "choice", "edge", ("edge", "centroid"), "", "Steering: cut-edge following, or the paper's crop-centroid controller."),
     Key("nav", "fps", "float", 5.0, (0.5, 60.0), "1/s", "Camera frames per second fed to vision in the closed loop."),
@@ -133,7 +132,7 @@ SCHEMA: tuple[Key, ...] = (
     Key("nav", "frame_height", "int", 240, (0, 4096), "px", "Closed-loop frame height; 0 = camera.height."),
     Key("nav", "control_hz", "float", 20.0, (2.0, 200.0), "1/s", "Navigator and vehicle-model update rate."),
     Key("nav", "max_sim_s", "float", 3600.0, (1.0, 86400.0), "s", "Simulated time limit of one harvest."),
-    Key("gps", "enabled", "bool", True, None, "", "Placeholder; the GPS/navigation helpers add their keys here."),
+    Key("gps", "enabled", "bool", True, None, "", "Simulate the phone GPS (the geofence's input); false = no fixes at all (a phone without GPS)."),
     Key("gps", "error_m", "float", 3.0, (0.1, 20.0), "m", "Simulated GPS 95 % horizontal error (phone: ~5 m)."),
     Key("gps", "rate_hz", "float", 1.0, (0.1, 20.0), "1/s", "Simulated GPS fix rate."),
 )
