@@ -207,3 +207,37 @@ def test_harvester_shadow_falls_ahead_with_the_sun_behind(small_scenario):
     b = r2.render(pose, vehicle_shadow=True).image.astype(int)
     noon_px = (np.abs(a - b).max(axis=2) > 20).sum()
     assert morning_px > 5000 and noon_px < 0.3 * morning_px
+
+
+def test_unripe_wheat_and_weeds_render_green_on_walls_and_tops(small_scenario):
+    # Green plants are green all over: their stalk walls and tops keep the cell's green hue
+    # (G > R in the picture), while ripe wheat beside them renders golden (R > G).
+    from wheatnav.sim.world import UNRIPE, WEED
+
+    scn = small_scenario.with_overrides({**PLAIN, "sun.time": "11:00"})
+    w = _empty_world(scn)
+    ap = w.appearance
+    _place(w, 5.0, 7.0, 0.5, 2.0, 0.9)                                    # ripe wheat (its own colour)
+    _place(w, 5.0, 7.0, 2.0, 3.5, 0.85, np.asarray(ap.unripe_bgr, np.float32))
+    _place(w, 5.0, 7.0, 3.5, 5.0, 0.5, np.asarray(ap.weed_bgr, np.float32))
+    geo = w.geometry
+    for (y0, y1), code in (((2.0, 3.5), UNRIPE), ((3.5, 5.0), WEED)):
+        r0, c0 = geo.world_to_grid(5.0 + 1e-6, y0 + 1e-6)
+        r1, c1 = geo.world_to_grid(7.0 - 1e-6, y1 - 1e-6)
+        w.cls[int(r0):int(r1) + 1, int(c0):int(c1) + 1] = code
+    res = Renderer(w, scn).render(Pose2D(1.5, 2.75, 0.0))
+    img = res.image.astype(np.float64)
+
+    def chroma(code):
+        sel = res.classes == code
+        assert sel.sum() > 2000, code
+        g, r = img[..., 1][sel].mean(), img[..., 2][sel].mean()
+        return g / (g + r)
+
+    ripe = chroma(CROP)
+    assert ripe < 0.45                                   # golden: red above green
+    # this seed's unripe cell is a yellow-green (hue 62 deg), its weeds green (83 deg); drawn
+    # with the ripe stalk/ear tints they came out at +0.023 / +0.044 (unripe at hue ~41 deg,
+    # the ripe wheat's), with the plants' own colour at +0.055 / +0.076
+    assert chroma(UNRIPE) - ripe > 0.045
+    assert chroma(WEED) - ripe > 0.06

@@ -403,6 +403,14 @@ def shade_pixels(first, jpix, ipix, S, Hh, Cl, tan_e, ground_s, far_s, cos_phi, 
                         t0, t1, t2 = _tex8(tiles, 2, u, v, 0, 0, True, tex_lut, near)
                     else:
                         t0, t1, t2 = _tex8(tiles, 1, u, v, 0, 0, True, tex_lut, near)
+                if kl == WEED or kl == UNRIPE:
+                    # Green plants are green all over (stems, leaves and ears of unripe wheat,
+                    # weed leaves): the cell's colour is the plant's hue, and the stalk/ear
+                    # textures, tinted for pale straw stems and golden ears, lend these plants
+                    # only their light and shade (Rec. 709 luminance of the linear factors).
+                    t1 = 0.0722 * t0 + 0.7152 * t1 + 0.2126 * t2
+                    t0 = t1
+                    t2 = t1
                 if veh[0] > 0.0 and _in_vehicle_shadow(x, y, z, veh):
                     shd *= 0.05  # umbra: sky light only
                 if wall and tall:
