@@ -272,13 +272,17 @@ def test_texture_seeds_drop_a_uniform_blob_keep_a_striped_stand():
     img[40:200, 20:140] = (40, 80, 110)                             # a uniform dark blob (a shadow)
     stripes = np.where((np.arange(180, 300) % 3) < 2, 1.0, 0.5)[None, :, None]
     img[40:200, 180:300] = (np.array([40, 80, 110])[None, None, :] * stripes).astype(np.uint8)
-    base = load_profile()
+    # without either texture cue (the shadow test of the default profile switched off)
+    base = with_profile_overrides(load_profile(), lines={"min_contrast": 0.0})
     tex = with_profile_overrides(base, lines={"texture_ratio": 2.0})
     m0 = observe(img, cam, base).mask
     m1 = observe(img, cam, tex).mask
+    m2 = observe(img, cam, load_profile()).mask                     # the default's shadow test
     assert (m0[60:180, 40:120] > 0).mean() > 0.9                    # without: the blob is "crop"
     assert (m1[60:180, 40:120] > 0).mean() < 0.05                   # with: dropped
     assert (m1[60:180, 200:280] > 0).mean() > 0.9                   # the striped stand stays
+    assert (m2[60:180, 40:120] > 0).mean() < 0.05
+    assert (m2[60:180, 200:280] > 0).mean() > 0.9
 
 
 def test_line_segments_of_a_stalk_mask():

@@ -141,6 +141,10 @@ class LineParams:
         Stalk pixels must lie within ``texture_reach_px`` working pixels of vertical texture
         in the frame (`stages.vertical_texture` with this gradient ratio; 0 = off): a uniform
         shadow or blob in the colour mask has long vertical runs but no stalks.
+    min_contrast, contrast_window_px : float, int
+        The shadow test (`wheatnav.vision.shadow.textured_stalks`): stalk pixels need a
+        relative horizontal contrast of at least ``min_contrast`` [0, 1] (0 = off) in a
+        ``contrast_window_px`` square of working pixels; a cast shadow on bare soil has none.
     """
 
     tilt_deg: float = 5.0
@@ -151,6 +155,8 @@ class LineParams:
     gap_px: int = 0
     texture_ratio: float = 0.0
     texture_reach_px: int = 5
+    min_contrast: float = 0.02
+    contrast_window_px: int = 7
 
 
 @dataclass(frozen=True)
@@ -270,6 +276,8 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
         "gap_px": (int, 0, 10, "px"),
         "texture_ratio": (float, 0.0, 20.0, ""),
         "texture_reach_px": (int, 1, 31, "px"),
+        "min_contrast": (float, 0.0, 1.0, ""),
+        "contrast_window_px": (int, 1, 31, "px"),
     }),
     "region": (RegionParams, {
         "work_width_px": (int, 64, 4096, "px"),
