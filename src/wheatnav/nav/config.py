@@ -93,6 +93,19 @@ class TurnConfig:
 
 
 @dataclass(frozen=True)
+class MapConfig:
+    enabled: bool = True
+    cell_m: float = 0.025
+    min_window_m: float = 0.15
+    sigma_k: float = 2.0
+    cue_sigma_m: float = 0.12
+    history_runs: int = 6
+    edge_prior: bool = True
+    edge_gate_m: float = 0.25
+    trust_sigma_m: float = 0.15
+
+
+@dataclass(frozen=True)
 class SafetyConfig:
     no_crop_timeout_s: float = 6.0
     done_no_crop_s: float = 2.0
@@ -105,7 +118,7 @@ class SafetyConfig:
 
 _SECTIONS = {
     "drive": DriveConfig, "steering": SteeringConfig, "edge": EdgeConfig,
-    "centroid": CentroidConfig, "eof": EofConfig, "turn": TurnConfig, "safety": SafetyConfig,
+    "centroid": CentroidConfig, "eof": EofConfig, "turn": TurnConfig, "map": MapConfig, "safety": SafetyConfig,
 }
 CONTROLLERS = ("edge", "centroid")
 
@@ -120,6 +133,7 @@ class NavConfig:
     centroid: CentroidConfig = CentroidConfig()
     eof: EofConfig = EofConfig()
     turn: TurnConfig = TurnConfig()
+    map: MapConfig = MapConfig()
     safety: SafetyConfig = SafetyConfig()
 
     def __post_init__(self) -> None:

@@ -96,9 +96,11 @@ class EdgeFollower:
         self._outliers: list[EdgeLine] = []
         self.relocks = getattr(self, "relocks", 0)
         self.distrusts = getattr(self, "distrusts", 0)
+        self.prior_rejected = getattr(self, "prior_rejected", 0)
         self.distrust_until_t = -math.inf
         self.first_t: float | None = None
         self.integral_deg = 0.0
+        self.prior_bias_m = 0.0
         self.last_seen_t: float | None = None
         self.rejected = 0
 
@@ -111,14 +113,32 @@ class EdgeFollower:
         self.distrust_until_t = t_s + self.c.distrust_s
         self.distrusts += 1
 
-    def measure(self, pose: Pose2D, offset_m: float | None, angle_deg: float | None, t_s: float) -> bool:
-        """Fuse one vision measurement taken at odometry ``pose``; returns whether it was used."""
+    def measure(self, pose: Pose2D, offset_m: float | None, angle_deg: float | None, t_s: float,
+                prior: EdgeLine | None = None, prior_gate_m: float = 0.25) -> bool:
+        """Fuse one vision measurement taken at odometry ``pose``; returns whether it was used.
+
+        ``prior``: where the edge should be (e.g. the navigator's cut map, odometry frame); a
+        measurement farther than ``prior_gate_m`` from it at the bar is rejected outright.
+        """
         if offset_m is None or angle_deg is None or not math.isfinite(offset_m):
             return False
         if abs(angle_deg) > self.c.max_angle_deg:
             self.rejected += 1
             return False
         meas = edge_to_odom(pose, offset_m, angle_deg, self.camera_forward_m, self.camera_left_m)
+        if prior is not None:
+            xb = self.v.cutter_forward_m
+            y_p, a_p = line_in_vehicle(prior, pose)
+            y_m, a_m = line_in_vehicle(meas, pose)
+            diff = (y_m + xb * math.tan(a_m)) - (y_p + xb * math.tan(a_p))
+            if abs(diff - self.prior_bias_m) > prior_gate_m:
+                # Straw, the gap's weeds or an earlier lap's line, not the edge the map knows.
+                self.rejected += 1
+                self.prior_rejected += 1
+                return False
+            # The map drifts slowly with odometry: follow its offset from vision (a jump is
+            # what the gate is for).
+            self.prior_bias_m += 0.1 * (diff - self.prior_bias_m)
         if self.line is None:
             # First sight of the edge in a run: the turn put the bar near its target, so an
             # edge far from it or at a large angle is something else (a corner, a heap) --

@@ -32,9 +32,10 @@ from wheatnav.nav.control import (
     edge_to_odom,
     line_in_vehicle,
 )
+from wheatnav.nav.cutmap import CutMap
 from wheatnav.nav.eof import EndOfFieldDetector, bar_front_signal
 from wheatnav.nav.planner import Manoeuvre, RectSpiralPlanner, Segment
-from wheatnav.sim.vehicle import VehicleParams, arc_step
+from wheatnav.sim.vehicle import VehicleParams, arc_step, cutter_segment
 
 
 class NavState(enum.Enum):
@@ -154,6 +155,15 @@ class Navigator:
         self.odo_scale = 1.0
         self._odo_ratios: list[float] = []
         self.last_cue: tuple[float | None, float | None] = (None, None)
+        # The navigator's own map of what it has cut (odometry frame): the prior for the run's
+        # end line and edge, weighed by how well it has agreed with vision's field ends.
+        mc = config.map
+        self.cutmap = (CutMap((0.0, 0.0, planner.length_m, planner.width_m), margin_m=planner.gap_m + 1.0,
+                              cell_m=mc.cell_m) if mc.enabled else None)
+        self._map_end_m: float | None = None  # travelled (odometry m) with the bar at the end line
+        self._map_resid: list[float] = []  # cue minus map at each end fired by the cue, metres
+        self._map_edge: EdgeLine | None = None
+        self._eof_source = "vision"
 
     def _expected_front_m(self, lat: float) -> float | None:
         """Camera -> crop front distance inside the field at lateral ``lat``: the crop stands right
@@ -195,15 +205,99 @@ class Navigator:
         return self.odo_m - self.run_start_odo_m
 
     def expected_run_m(self) -> float:
+        """Expected distance from the run's start to its end line (bar travel), odometry
+        metres: from the cut map when it has one, else from the plan."""
+        if self._map_end_m is not None:
+            return self._map_end_m
+        return self.plan_run_m()
+
+    def plan_run_m(self) -> float:
         """Planned distance from the run's start to its end line (bar travel), in odometry
         metres (the wheels over-read by the learnt slip factor)."""
         r = self.run
         return (r.length_m + (self.config.turn.margin_m if r.index > 0 else 0.0)) * self.odo_scale
 
+    # ------------------------------------------------------------------ cut map
+    def map_sigma_m(self) -> float | None:
+        """How far the map's end lines have been from vision's (robust 1 sigma, metres) over
+        the last runs; None before two runs were ended by the cue (or without a map)."""
+        if self.cutmap is None or len(self._map_resid) < 2:
+            return None
+        r = np.abs(np.asarray(self._map_resid[-self.config.map.history_runs:]))
+        return float(1.4826 * np.median(r))
+
+    def map_trusted(self) -> bool:
+        """Whether the map has agreed with vision well enough to gate vision's edge by it."""
+        sig = self.map_sigma_m()
+        return (self.config.map.edge_prior and sig is not None and sig <= self.config.map.trust_sigma_m
+                and self.config.steering.controller == "edge")
+
+    def _update_map(self) -> None:
+        """Refresh the map's end line and edge for the current run (on each new frame)."""
+        if self.cutmap is None:
+            return
+        v = self.vehicle
+        bar = cutter_segment(v, self.pose).mean(axis=0)
+        if self._map_end_m is None or self._map_end_m - self.travelled_m > 1.0:
+            # Frozen in the last metre: there the bar's own cut is under the corridor.
+            d = self.cutmap.end_ahead((float(bar[0]), float(bar[1])), self.run.heading_rad,
+                                      0.3 * v.cutter_width_m, max_m=self.run.length_m + 6.0)
+            if d is None or d < 0.3:
+                # Nothing ahead by the map when the plan has a run: leave it to the plan (and
+                # to vision's "no crop", which finishes the field).
+                self._map_end_m = None
+            else:
+                h = self.run.heading_rad
+                ex, ey = bar[0] + d * math.cos(h), bar[1] + d * math.sin(h)
+                x0, y0, x1, y1 = self.cutmap.field
+                # An end on the field boundary is in true metres (the wheels over-read by the
+                # learnt odo_scale); an end on an earlier cut is in odometry metres already.
+                on_border = min(abs(ex - x0), abs(ex - x1), abs(ey - y0), abs(ey - y1)) < 0.06
+                self._map_end_m = self.travelled_m + d * (self.odo_scale if on_border else 1.0)
+        self._map_edge = self._map_edge_line()
+
+    def _map_edge_line(self) -> EdgeLine | None:
+        """The cut/uncut edge on the bar's left in the cut map (odometry frame), or None."""
+        if self.cutmap is None:
+            return None
+        v = self.vehicle
+        t = self.edge.target_offset_m
+        fwd = v.cutter_forward_m + np.array([0.2, 0.6, 1.0, 1.4, 1.8])
+        lat_from = t + 0.8
+        lats = self.cutmap.edge_lateral(self.pose, fwd, lat_from, t - 0.9)
+        # An edge at the scan's start means the scan began inside the crop: no answer.
+        ok = np.isfinite(lats) & (lats < lat_from - 0.03)
+        if ok.sum() < 3 or np.ptp(fwd[ok]) < 0.5:
+            return None
+        k, c = np.polyfit(fwd[ok], lats[ok], 1)
+        p = self.pose
+        cs, sn = math.cos(p.heading_rad), math.sin(p.heading_rad)
+        f0 = v.cutter_forward_m
+        y0_ = c + k * f0
+        return EdgeLine(p.x_m + cs * f0 - sn * y0_, p.y_m + sn * f0 + cs * y0_, p.heading_rad + math.atan(k))
+
+    def fallback_edge(self) -> EdgeLine:
+        """The edge to follow when vision has none: the map's when trusted, else the plan's."""
+        if self._map_edge is not None and self.map_trusted():
+            return self._map_edge
+        return self.planned_edge()
+
+    def _end_windows(self, expected: float) -> tuple[float, float]:
+        """(how far before ``expected`` a cue is accepted, how far after it odometry ends the
+        run), metres: the plan's fixed windows, narrowed to what the map has earned."""
+        e = self.config.eof
+        early, late = e.plan_window_m, expected * e.plan_overrun_frac + e.plan_overrun_m
+        sig = self.map_sigma_m()
+        if sig is not None and self._map_end_m is not None:
+            w = max(self.config.map.min_window_m, self.config.map.sigma_k * sig)
+            early = min(early, w)
+            late = min(late, e.fire_offset_m + w)
+        return early, late
+
     def _learn_odo_scale(self, travelled: float) -> None:
         # Wheel slip makes odometry read long: each run ended by the vision cue measures the
         # ratio of odometry to planned length. A robust running value scales turns and plans.
-        planned = self.expected_run_m() / self.odo_scale
+        planned = self.plan_run_m() / self.odo_scale
         if planned < 3.0:
             return
         ratio = travelled / planned
@@ -228,6 +322,10 @@ class Navigator:
         ds = v * dt
         self.pose = arc_step(self.pose, ds, math.tan(math.radians(d)) / self.vehicle.wheelbase_m)
         self.odo_m += abs(ds) if self.state is NavState.TURN_RIGHT else ds
+        if self.cutmap is not None:
+            cmd = self._last_cmd
+            cutting = cmd.cutter_on and not cmd.stop and ds >= 0.0
+            self.cutmap.sweep(cutter_segment(self.vehicle, self.pose) if cutting else None)
         self._t = t_s
         self._history.append((t_s, self.pose))
 
@@ -329,6 +427,9 @@ class Navigator:
         self.eof_ahead.reset()
         self.edge.reset()
         self.centroid.reset()
+        self._map_end_m = None
+        self._map_edge = None
+        self._update_map()
 
     # ------------------------------------------------------------------ FOLLOW
     def _steering(self, t_s: float, obs, frame_t_s: float | None, measure: bool = True) -> float:
@@ -340,9 +441,11 @@ class Navigator:
                 measure = False  # the edge ends right ahead (field end, corner): keep the last line
             if obs is not None and measure:
                 pose = self.pose_at(frame_t_s if frame_t_s is not None else t_s)
+                prior = self._map_edge if self.map_trusted() else None
                 self.edge.measure(pose, getattr(obs, "edge_offset_m", None),
-                                  getattr(obs, "edge_angle_deg", None), t_s)
-            d = self.edge.steer(self.pose, dt, t_s, fallback=self.planned_edge())
+                                  getattr(obs, "edge_angle_deg", None), t_s,
+                                  prior=prior, prior_gate_m=self.config.map.edge_gate_m)
+            d = self.edge.steer(self.pose, dt, t_s, fallback=self.fallback_edge())
         else:
             if obs is not None:
                 self.centroid.measure(getattr(obs, "steering_error", None), getattr(obs, "crop_seen", False))
@@ -352,9 +455,12 @@ class Navigator:
 
     def _follow(self, t_s: float, obs, frame_t_s: float | None) -> DriveCommand:
         cfg = self.config
+        if obs is not None:
+            self._update_map()
         steer = self._steering(t_s, obs, frame_t_s)
         travelled = self.travelled_m
         expected = self.expected_run_m()
+        early_w, late_w = self._end_windows(expected)
         if obs is not None:
             d, h = bar_front_signal(obs, self.camera, *self._cue_band)
             self.last_cue = (d, h)
@@ -363,7 +469,7 @@ class Navigator:
                                         getattr(obs, "apparent_height_px", None), travelled)
             ev = ev_bar or ev2
             if ev is not None:
-                early = cfg.eof.plan_window_m > 0 and travelled < expected - cfg.eof.plan_window_m
+                early = cfg.eof.plan_window_m > 0 and travelled < expected - early_w
                 if early:
                     self.log.rejected_eof.append({"t_s": round(t_s, 3), "run": self.run_index,
                                                   "travelled_m": round(travelled, 3), "reason": ev.reason})
@@ -373,11 +479,10 @@ class Navigator:
                         # No crop in front of the bar in mid-run: the bar is off the crop, so
                         # the edge being followed is not the cut/uncut edge (straw, a heap, the
                         # field boundary). Fall back on the planned edge for a while.
-                        self.edge.distrust(self.planned_edge(), t_s)
+                        self.edge.distrust(self.fallback_edge(), t_s)
                 else:
                     return self._end_detected(t_s, travelled, ev.reason, "vision")
-        late = expected * (1.0 + cfg.eof.plan_overrun_frac) + cfg.eof.plan_overrun_m
-        if cfg.eof.plan_window_m > 0 and travelled > late:
+        if cfg.eof.plan_window_m > 0 and travelled > expected + late_w:
             return self._end_detected(t_s, travelled, "planned_length", "odometry")
         # No crop: the field is finished, or something is wrong.
         since = self._last_crop_t if self._last_crop_t is not None else self._run_t0
@@ -401,12 +506,18 @@ class Navigator:
 
     def _end_detected(self, t_s: float, travelled: float, reason: str, source: str) -> DriveCommand:
         self._eof_odo_m = self.odo_m
+        self._eof_source = source
         if source == "vision" and self.config.eof.learn_slip:
             self._learn_odo_scale(travelled)
+        map_end = self._map_end_m
+        if source == "vision" and map_end is not None:
+            self._map_resid.append(travelled - self.config.eof.fire_offset_m - map_end)
         self.log.eof_events.append({"t_s": round(t_s, 3), "run": self.run_index, "lap": self.run.lap,
                                     "travelled_m": round(travelled, 3),
                                     "expected_m": round(self.expected_run_m(), 3),
                                     "reason": reason, "source": source,
+                                    "map_sigma_m": (None if self.map_sigma_m() is None
+                                                    else round(self.map_sigma_m(), 3)),
                                     "pose": [round(self.pose.x_m, 3), round(self.pose.y_m, 3)]})
         self.fire(Event.END_DETECTED, t_s, reason=reason, source=source)
         return DriveCommand(self.steer_deg, self.config.drive.eof_speed_mps,
@@ -425,8 +536,18 @@ class Navigator:
         if self.run_index + 1 >= len(self.runs):
             self.fire(Event.FIELD_FINISHED, t_s, reason="last run finished")
             return STOP
-        # When the cue fired the bar had cleared the end line by about fire_offset_m.
+        # When the cue fired the bar had cleared the end line by about fire_offset_m; the map
+        # says where the line is too: the two are weighed by their uncertainties.
         end_ahead = self.vehicle.cutter_forward_m - cfg.eof.fire_offset_m - done_m
+        if self._map_end_m is not None:
+            end_map = self.vehicle.cutter_forward_m + self._map_end_m - self.travelled_m
+            if self._eof_source != "vision":
+                end_ahead = end_map
+            else:
+                sig = self.map_sigma_m()
+                w_map = 0.0 if sig is None else 1.0 / max(sig, 0.03) ** 2
+                w_cue = 1.0 / cfg.map.cue_sigma_m ** 2
+                end_ahead = (w_cue * end_ahead + w_map * end_map) / (w_cue + w_map)
         psi0 = self.heading_offset_rad()
         m = self.planner.turn(self.run, self.runs[self.run_index + 1], end_ahead, psi0)
         self._turn = _TurnExec(m, start_odo_m=self.odo_m, phase_t_s=t_s, segs=list(m.segments))
@@ -501,9 +622,11 @@ class Navigator:
             self.log.turns[-1]["final_edge_angle_deg"] = round(tx.angles[-1], 2) if tx.angles else None
         self.run_index += 1
         self._begin_run(t_s)
-        if tx.aligns and tx.angles and self.config.steering.controller == "edge":
+        if tx.aligns and tx.angles and self.config.steering.controller == "edge" and not self.map_trusted():
             # The turn was off (slip): re-anchor the odometry heading on the new run's edge
-            # (parallel to the run), as the planned-edge fallback is only as good as it.
+            # (parallel to the run), as the planned-edge fallback is only as good as it. Not
+            # while the cut map is trusted: it is in the odometry frame as it is (a rotated
+            # frame would tilt every edge and end line it holds).
             h = self.run.heading_rad - math.radians(tx.angles[-1])
             self.pose = Pose2D(self.pose.x_m, self.pose.y_m, h)
             self._history.clear()
@@ -536,7 +659,14 @@ class Navigator:
                 y, rel = line_in_vehicle(edge_to_odom(self.pose, off, a, self.camera.forward_m,
                                                       self.camera.left_m), self.pose)
                 yb = y + self.vehicle.cutter_forward_m * math.tan(rel)
-                if abs(yb - self.edge.target_offset_m) <= c.align_max_offset_m:
+                ok = abs(yb - self.edge.target_offset_m) <= c.align_max_offset_m
+                if ok and self.map_trusted():
+                    # The map knows the new run's edge: an angle it does not confirm is a
+                    # corner or straw (acting on it would turn the vehicle and odometry wrong).
+                    m = self._map_edge_line()
+                    if m is not None:
+                        ok = abs(float(a) - math.degrees(line_in_vehicle(m, self.pose)[1])) <= c.align_agree_deg
+                if ok:
                     tx.angles.append(float(a))
         if len(tx.angles) < 2:
             return True

@@ -1,0 +1,96 @@
+"""The navigator's cut map as the prior of vision: end windows, edge gate and fallback."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from navhelpers import FIELD_END, Bench, Obs
+
+from wheatnav.nav.control import line_in_vehicle
+from wheatnav.nav.navigator import NavState
+
+
+def _trusted(b: Bench, resid=(0.02, -0.03, 0.01)) -> Bench:
+    b.nav._map_resid = list(resid)  # as if earlier runs ended by the cue agreed with the map
+    assert b.nav.map_trusted()
+    return b
+
+
+def test_map_records_the_cut_and_predicts_the_run_end():
+    b = Bench(12.0, 8.0).to_follow()
+    while b.nav.travelled_m < 3.0:
+        b.step(Obs())
+    m = b.nav.cutmap
+    # run 0 cuts the south strip: the bar's swath (1.2 m, bar centre 0.5 m right) behind the bar
+    cut_m2 = float(m.cut.sum()) * m.cell_m ** 2
+    assert cut_m2 == pytest.approx(1.2 * 3.0, rel=0.08)
+    # the run's end by the map is the field's west boundary: the plan's length
+    assert b.nav.expected_run_m() == pytest.approx(b.nav.plan_run_m(), abs=0.05)
+
+
+def test_untrusted_map_keeps_the_plan_windows():
+    b = Bench(12.0, 8.0).to_follow()
+    b.step(Obs())
+    exp = b.nav.expected_run_m()
+    e = b.cfg.eof
+    assert b.nav.map_sigma_m() is None and not b.nav.map_trusted()
+    assert b.nav._end_windows(exp) == pytest.approx((e.plan_window_m, exp * e.plan_overrun_frac + e.plan_overrun_m))
+
+
+def test_trusted_map_ends_a_run_whose_cue_never_comes_near_the_map_end():
+    b = _trusted(Bench(12.0, 8.0).to_follow())
+    assert b.until(NavState.END_OF_FIELD, Obs(), max_steps=2000)
+    ev = b.nav.log.eof_events[-1]
+    assert ev["source"] == "odometry"
+    w = max(b.cfg.map.min_window_m, b.cfg.map.sigma_k * b.nav.map_sigma_m())
+    # bar about fire_offset + w past the end line: far earlier than the plan's 12 % + 1 m
+    assert ev["travelled_m"] - ev["expected_m"] == pytest.approx(b.cfg.eof.fire_offset_m + w, abs=0.05)
+
+
+def test_trusted_map_rejects_a_cue_before_its_window():
+    b = _trusted(Bench(12.0, 8.0).to_follow())
+    while b.nav.travelled_m < b.nav.expected_run_m() - 0.6:
+        b.step(Obs())
+    for _ in range(5):
+        b.step(FIELD_END)
+    assert b.nav.state is NavState.FOLLOW and len(b.nav.log.rejected_eof) >= 1
+
+
+def test_trusted_map_gates_vision_edges_far_from_its_edge():
+    b = _trusted(Bench(12.0, 8.0).to_follow())
+    while b.nav.travelled_m < 2.0:
+        b.step(Obs())
+    assert b.nav._map_edge is not None
+    n0 = b.nav.edge.prior_rejected
+    # a straw line 0.5 m left of the edge, on many frames
+    for _ in range(20):
+        b.step(Obs(edge_offset_m=0.5))
+    assert b.nav.edge.prior_rejected - n0 >= 15
+    y, a = line_in_vehicle(b.nav.edge.line, b.nav.pose)
+    assert abs(y - b.nav.edge.target_offset_m) < 0.05  # still on the real edge
+    # the real edge a little off is accepted
+    n1 = b.nav.edge.prior_rejected
+    for _ in range(5):
+        b.step(Obs(edge_offset_m=0.05))
+    assert b.nav.edge.prior_rejected == n1
+
+
+def test_without_trust_the_same_straw_line_is_not_gated_by_the_map():
+    b = Bench(12.0, 8.0).to_follow()
+    while b.nav.travelled_m < 2.0:
+        b.step(Obs())
+    for _ in range(20):
+        b.step(Obs(edge_offset_m=0.5))
+    assert b.nav.edge.prior_rejected == 0
+
+
+def test_trusted_map_edge_is_the_fallback_when_vision_has_none():
+    b = _trusted(Bench(12.0, 8.0).to_follow())
+    while b.nav.travelled_m < 2.0:
+        b.step(Obs())
+    fb = b.nav.fallback_edge()
+    assert fb is b.nav._map_edge
+    y, a = line_in_vehicle(fb, b.nav.pose)
+    # run 0's edge is the field's south boundary, where the bar's outer end reaches less the overlap
+    assert y + b.vp.cutter_forward_m * math.tan(a) == pytest.approx(b.nav.edge.target_offset_m, abs=0.03)
