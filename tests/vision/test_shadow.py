@@ -62,3 +62,26 @@ def test_bad_arguments_name_the_value():
         relative_contrast(v, 0)
     with pytest.raises(ValueError, match="value"):
         relative_contrast(np.zeros((4, 4), np.float32), 3)
+
+
+def test_default_region_needs_a_quarter_of_stalk_pixels():
+    # a crop-coloured block whose stalks run only along its left edge (a shadow's rim, 10 %)
+    # is ground; the same block with stalks over 30 % of it is a stand
+    from dataclasses import replace
+
+    from wheatnav.vision.profile import RegionParams
+    from wheatnav.vision.stages import stand_region
+
+    p = replace(RegionParams(), join_width_px=0, join_height_px=0, foot_width_px=0, close_width_px=0,
+                close_height_px=0, min_area_fraction=0.0)
+    assert p.min_seed_fraction == 0.25
+    colour = np.zeros((60, 60), np.uint8)
+    colour[10:50, 10:50] = 255
+    rim = np.zeros_like(colour)
+    rim[10:50, 10:14] = 255                   # 4 of 40 columns
+    assert not stand_region(colour, rim, p).any()
+    # the old 5 % kept it (here only its rim columns: a column without a stalk has no foot)
+    assert stand_region(colour, rim, replace(p, min_seed_fraction=0.05))[10:50, 10:14].all()
+    stand = np.zeros_like(colour)
+    stand[10:50, 10:50:3] = 255               # every third column: 14 of 40
+    assert stand_region(colour, stand, p)[10:50, 10:50].all()

@@ -190,7 +190,7 @@ class RegionParams:
     denoise_px: float = 0.0
     join_width_px: float = 5.0
     join_height_px: float = 5.0
-    min_seed_fraction: float = 0.05
+    min_seed_fraction: float = 0.25
     foot_width_px: float = 9.0
     foot_margin: float = 0.0
     close_width_px: float = 9.0
