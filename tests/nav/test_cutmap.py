@@ -81,3 +81,18 @@ def test_edge_lateral_finds_the_cut_line_left_of_the_vehicle():
 def test_bad_arguments_raise(bad):
     with pytest.raises(ValueError):
         CutMap(**bad)
+
+
+def test_end_ahead_ignores_a_sliver_beyond_an_earlier_strip():
+    m = CutMap((0.0, 0.0, 10.0, 6.0))
+    for y in np.linspace(0.0, 6.0, 200):  # west strip x in [0.1, 1.2]; a 0.1 m sliver x < 0.1 stands
+        m.sweep(np.array([[0.1, y], [1.2, y]]))
+    m.sweep(None)
+    assert m.uncut(np.array([0.05]), np.array([3.0]))[0]
+    assert m.end_ahead((8.0, 2.0), math.pi, 0.36) == pytest.approx(8.0 - 1.2, abs=0.04)
+    # a ragged end (gaps shorter than max_gap_m) is bridged
+    m2 = CutMap((0.0, 0.0, 10.0, 6.0))
+    for x0 in (3.0, 3.6):
+        _sweep_straight(m2, x0 + 0.3, x0, 3.0, 1.0, step=0.01)
+    assert m2.end_ahead((8.0, 2.0), math.pi, 0.36) == pytest.approx(8.0, abs=0.04)
+    assert m2.end_ahead((8.0, 2.0), math.pi, 0.36, max_gap_m=0.2) == pytest.approx(8.0 - 3.9, abs=0.04)

@@ -101,21 +101,16 @@ class CutMap:
         return ok & ~cut
 
     def end_ahead(self, bar_centre: tuple[float, float], heading_rad: float, half_width_m: float,
-                  max_m: float = 60.0, step_m: float = 0.02) -> float | None:
+                  max_m: float = 60.0, step_m: float = 0.02, max_gap_m: float = 0.5) -> float | None:
         """Distance along ``heading_rad`` from ``bar_centre`` to the end of the uncut crop in
-        the corridor of half width ``half_width_m`` (the last sample with at least half of the
-        corridor uncut), metres; None when there is no uncut crop ahead."""
-        ux, uy = math.cos(heading_rad), math.sin(heading_rad)
-        s = np.arange(-0.3, max_m, step_m)
-        lat = np.linspace(-half_width_m, half_width_m, 7)
-        S, La = np.meshgrid(s, lat, indexing="ij")
-        x = bar_centre[0] + S * ux - La * uy
-        y = bar_centre[1] + S * uy + La * ux
-        frac = self.uncut(x, y).mean(axis=1)
-        idx = np.flatnonzero(frac >= 0.5)
-        if idx.size == 0:
-            return None
-        return float(s[idx[-1]] + step_m / 2)
+        the corridor of half width ``half_width_m``, metres; None when there is no uncut crop
+        ahead.
+
+        The crop is the block that starts at the first sample with at least half of the
+        corridor uncut and goes on across gaps shorter than ``max_gap_m`` (a ragged end); a
+        sliver left standing beyond an earlier lap's strip is not this run's crop.
+        """
+        return corridor_end(self.uncut, bar_centre, heading_rad, half_width_m, max_m, step_m, max_gap_m)
 
     def edge_lateral(self, pose: Pose2D, forward_m: np.ndarray, lat_from_m: float, lat_to_m: float,
                      step_m: float = 0.02, run: int = 3) -> np.ndarray:
@@ -136,3 +131,24 @@ class CutMap:
         first = np.argmax(hit, axis=1) - (run - 1)
         out[any_hit] = lats[np.clip(first[any_hit], 0, lats.size - 1)]
         return out
+
+
+def corridor_end(uncut, bar_centre: tuple[float, float], heading_rad: float, half_width_m: float,
+                 max_m: float = 60.0, step_m: float = 0.02, max_gap_m: float = 0.5) -> float | None:
+    """End of the block of uncut crop ahead in a corridor (see `CutMap.end_ahead`).
+
+    ``uncut(x, y) -> bool array`` is any point test (the navigator's map, the simulator's
+    world), so that the navigator and the simulator's truth metric use one definition.
+    """
+    ux, uy = math.cos(heading_rad), math.sin(heading_rad)
+    s = np.arange(-0.3, max_m, step_m)
+    lat = np.linspace(-half_width_m, half_width_m, 7)
+    S, La = np.meshgrid(s, lat, indexing="ij")
+    x = bar_centre[0] + S * ux - La * uy
+    y = bar_centre[1] + S * uy + La * ux
+    idx = np.flatnonzero(np.asarray(uncut(x, y)).mean(axis=1) >= 0.5)
+    if idx.size == 0:
+        return None
+    gaps = np.flatnonzero(np.diff(idx) * step_m > max_gap_m)
+    last = idx[gaps[0]] if gaps.size else idx[-1]
+    return float(s[last] + step_m / 2)

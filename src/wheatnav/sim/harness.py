@@ -26,6 +26,7 @@ from shapely.geometry import MultiPoint, Point, Polygon
 from wheatnav.camera.model import CameraModel, Pose2D
 from wheatnav.interfaces import ActuatorState, DriveCommand, Frame, Odometry
 from wheatnav.nav.config import NavConfig, load_nav_config
+from wheatnav.nav.cutmap import corridor_end
 from wheatnav.nav.navigator import Navigator, NavState
 from wheatnav.nav.planner import RectSpiralPlanner, Run
 from wheatnav.sim.vehicle import (
@@ -319,16 +320,13 @@ def _run_end_truth(raster: _Raster, planner_run: Run, pose: Pose2D, vp: VehicleP
     h = planner_run.heading_rad
     ux, uy = math.cos(h), math.sin(h)
     bar = cutter_segment(vp, pose).mean(axis=0)
-    s = np.arange(-0.5, planner_run.length_m + 6.0, 0.02)
-    lat = np.linspace(-0.3, 0.3, 7) * vp.cutter_width_m
-    S, La = np.meshgrid(s, lat, indexing="ij")
-    x = bar[0] + S * ux - La * uy
-    y = bar[1] + S * uy + La * ux
-    frac = raster.uncut(x, y).mean(axis=1)
-    idx = np.nonzero(frac >= 0.5)[0]
-    if len(idx) == 0:
+    # The block of crop ahead (gaps < 0.5 m bridged): a sliver left beyond an earlier lap's
+    # strip is not where this run's crop ends.
+    d = corridor_end(raster.uncut, (float(bar[0]), float(bar[1])), h, 0.3 * vp.cutter_width_m,
+                     planner_run.length_m + 6.0)
+    if d is None:
         return None
-    return float(bar[0] * ux + bar[1] * uy + s[idx[-1]] + 0.01)
+    return float(bar[0] * ux + bar[1] * uy + d)
 
 
 def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "vision",
