@@ -94,3 +94,24 @@ def test_trusted_map_edge_is_the_fallback_when_vision_has_none():
     y, a = line_in_vehicle(fb, b.nav.pose)
     # run 0's edge is the field's south boundary, where the bar's outer end reaches less the overlap
     assert y + b.vp.cutter_forward_m * math.tan(a) == pytest.approx(b.nav.edge.target_offset_m, abs=0.03)
+
+
+def test_trusted_map_runs_the_cutter_only_over_standing_crop():
+    b = _trusted(Bench(12.0, 8.0).to_follow())
+    while b.nav.travelled_m < 2.0:
+        cmd = b.step(Obs())
+    assert cmd.cutter_on  # crop ahead of the bar
+    # drive on past the field's end with no cue: the cutter stops once the bar has left the crop
+    end = b.nav.expected_run_m()
+    on_past = []
+    while b.nav.state is NavState.FOLLOW:
+        cmd = b.step(Obs())
+        if b.nav.travelled_m > end + 0.12:
+            on_past.append(cmd.cutter_on)
+    assert on_past and not any(on_past)
+    # without trust the cutter runs as commanded to the end of the run
+    b2 = Bench(12.0, 8.0).to_follow()
+    end2 = b2.nav.expected_run_m()
+    while b2.nav.travelled_m < end2 + 0.2:
+        cmd = b2.step(Obs())
+    assert cmd.cutter_on

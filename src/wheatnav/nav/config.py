@@ -103,6 +103,8 @@ class MapConfig:
     edge_prior: bool = True
     edge_gate_m: float = 0.25
     trust_sigma_m: float = 0.15
+    cutter_by_map: bool = True
+    cutter_lead_m: float = 0.1
 
 
 @dataclass(frozen=True)

@@ -276,6 +276,22 @@ class Navigator:
         y0_ = c + k * f0
         return EdgeLine(p.x_m + cs * f0 - sn * y0_, p.y_m + sn * f0 + cs * y0_, p.heading_rad + math.atan(k))
 
+    def _cutter(self, wanted: bool) -> bool:
+        """The cutter runs where it is wanted and, by a trusted map, crop stands under or just
+        ahead of the bar (running it over the stubble of an earlier strip only cuts twice)."""
+        if not wanted or self.cutmap is None or not self.config.map.cutter_by_map or not self.map_trusted():
+            return wanted
+        v = self.vehicle
+        hw = v.cutter_width_m / 2.0
+        # the part of the bar that should be in crop: inner end .. outer end less the overlap
+        lat = np.linspace(v.cutter_left_m - hw, v.cutter_left_m + hw - self.config.drive.overlap_m - 0.02, 12)
+        lead = self.config.map.cutter_lead_m + abs(self._last_cmd.speed_mps) * self.vehicle.delay_s
+        fwd = v.cutter_forward_m + np.linspace(-0.03, lead, 6)
+        F, La = np.meshgrid(fwd, lat, indexing="ij")
+        p = self.pose
+        c, sn = math.cos(p.heading_rad), math.sin(p.heading_rad)
+        return bool(self.cutmap.uncut(p.x_m + c * F - sn * La, p.y_m + sn * F + c * La).any())
+
     def fallback_edge(self) -> EdgeLine:
         """The edge to follow when vision has none: the map's when trusted, else the plan's."""
         if self._map_edge is not None and self.map_trusted():
@@ -495,7 +511,7 @@ class Navigator:
         # The run starts with the bar margin_m back inside the strip just cut: the cutter
         # starts just before the crop.
         cutter = self.run.index == 0 or travelled >= cfg.turn.margin_m - cfg.turn.cutter_lead_m
-        return DriveCommand(steer, cfg.drive.speed_mps, cutter_on=cutter)
+        return DriveCommand(steer, cfg.drive.speed_mps, cutter_on=self._cutter(cutter))
 
     def _plan_nearly_done(self) -> bool:
         if self.run_index == 0:
@@ -521,7 +537,7 @@ class Navigator:
                                     "pose": [round(self.pose.x_m, 3), round(self.pose.y_m, 3)]})
         self.fire(Event.END_DETECTED, t_s, reason=reason, source=source)
         return DriveCommand(self.steer_deg, self.config.drive.eof_speed_mps,
-                            cutter_on=self.config.eof.cut_during_overrun)
+                            cutter_on=self._cutter(self.config.eof.cut_during_overrun))
 
     # ------------------------------------------------------------------ END_OF_FIELD
     def _end_of_field(self, t_s: float, obs, frame_t_s: float | None) -> DriveCommand:
@@ -532,7 +548,7 @@ class Navigator:
             # The cue means no crop is left in front of the bar: the cutter stops (cutting
             # stubble would only count as cut twice).
             steer = self._steering(t_s, obs, frame_t_s, measure=False)
-            return DriveCommand(steer, cfg.drive.eof_speed_mps, cutter_on=cfg.eof.cut_during_overrun)
+            return DriveCommand(steer, cfg.drive.eof_speed_mps, cutter_on=self._cutter(cfg.eof.cut_during_overrun))
         if self.run_index + 1 >= len(self.runs):
             self.fire(Event.FIELD_FINISHED, t_s, reason="last run finished")
             return STOP
