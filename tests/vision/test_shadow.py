@@ -64,9 +64,10 @@ def test_bad_arguments_name_the_value():
         relative_contrast(np.zeros((4, 4), np.float32), 3)
 
 
-def test_default_region_needs_a_quarter_of_stalk_pixels():
-    # a crop-coloured block whose stalks run only along its left edge (a shadow's rim, 10 %)
-    # is ground; the same block with stalks over 30 % of it is a stand
+def test_default_region_needs_a_quarter_of_stalk_pixels_else_keeps_only_its_stalks():
+    # a crop-coloured block whose stalks run only along its left edge (10 %: a shadow's rim, or
+    # a thin remnant of crop joined to a shadow) keeps only those stalks; the same block with
+    # stalks over 35 % of it is a stand, kept whole
     from dataclasses import replace
 
     from wheatnav.vision.profile import RegionParams
@@ -74,14 +75,35 @@ def test_default_region_needs_a_quarter_of_stalk_pixels():
 
     p = replace(RegionParams(), join_width_px=0, join_height_px=0, foot_width_px=0, close_width_px=0,
                 close_height_px=0, min_area_fraction=0.0)
-    assert p.min_seed_fraction == 0.25
+    assert (p.min_seed_fraction, p.stalk_seed_fraction) == (0.25, 0.05)
     colour = np.zeros((60, 60), np.uint8)
     colour[10:50, 10:50] = 255
     rim = np.zeros_like(colour)
     rim[10:50, 10:14] = 255                   # 4 of 40 columns
-    assert not stand_region(colour, rim, p).any()
-    # the old 5 % kept it (here only its rim columns: a column without a stalk has no foot)
-    assert stand_region(colour, rim, replace(p, min_seed_fraction=0.05))[10:50, 10:14].all()
+    out = stand_region(colour, rim, p)
+    assert out[10:50, 10:14].all() and not out[:, 18:].any() and not out[:8].any()
+    assert not stand_region(colour, rim, replace(p, stalk_seed_fraction=0.25)).any()   # tier off
+    assert not stand_region(colour, rim, replace(p, stalk_seed_fraction=0.15)).any()   # 10 % < 15 %
     stand = np.zeros_like(colour)
     stand[10:50, 10:50:3] = 255               # every third column: 14 of 40
     assert stand_region(colour, stand, p)[10:50, 10:50].all()
+
+
+def test_weak_region_stalks_exact():
+    from wheatnav.vision.shadow import weak_region_stalks
+
+    labels = np.zeros((6, 8), np.int32)
+    labels[1:5, 1:4] = 1                      # 12 px, 2 stalk px: 17 %
+    labels[1:5, 5:8] = 2                      # 12 px, kept whole already
+    stalks = np.zeros((6, 8), np.uint8)
+    stalks[2, 2] = stalks[3, 2] = 255
+    stalks[1:5, 6] = 255
+    seeds = np.array([0.0, 2.0, 4.0])
+    area = np.array([16.0, 12.0, 12.0])
+    keep = np.array([False, False, True])
+    out = weak_region_stalks(labels, seeds, area, stalks, keep, 0.1, 0.0)
+    want = np.zeros((6, 8), np.uint8)
+    want[1:5, 1:4] = 255                      # the stalks widened by one pixel, cut to region 1
+    assert np.array_equal(out, want)
+    assert weak_region_stalks(labels, seeds, area, stalks, keep, 0.2, 0.0) is None   # 17 % < 20 %
+    assert weak_region_stalks(labels, seeds, area, stalks, keep, 0.1, 13.0) is None  # too small

@@ -175,6 +175,10 @@ class RegionParams:
         Closing of the crop-coloured mask into regions, pixels of the input image.
     min_seed_fraction : float
         A region is standing crop when this share of it is stalk pixels, [0, 1].
+    stalk_seed_fraction : float
+        A region with at least this share of stalk pixels but below ``min_seed_fraction``
+        keeps only its stalks (`wheatnav.vision.shadow.weak_region_stalks`), [0, 1]; at or
+        above ``min_seed_fraction`` it is off.
     foot_width_px : float
         Width (input pixels) over which a column's lowest stalk bounds the stand from below.
     foot_margin : float
@@ -191,6 +195,7 @@ class RegionParams:
     join_width_px: float = 5.0
     join_height_px: float = 5.0
     min_seed_fraction: float = 0.25
+    stalk_seed_fraction: float = 0.05
     foot_width_px: float = 9.0
     foot_margin: float = 0.0
     close_width_px: float = 9.0
@@ -285,6 +290,7 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
         "join_width_px": (float, 0.0, 200.0, "px"),
         "join_height_px": (float, 0.0, 200.0, "px"),
         "min_seed_fraction": (float, 0.0, 1.0, ""),
+        "stalk_seed_fraction": (float, 0.0, 1.0, ""),
         "foot_width_px": (float, 0.0, 200.0, "px"),
         "foot_margin": (float, 0.0, 2.0, ""),
         "close_width_px": (float, 0.0, 200.0, "px"),

@@ -101,3 +101,41 @@ def textured_stalks(stalks: np.ndarray, value: np.ndarray, min_contrast: float, 
     textured = cv2.compare(num, den * np.float32(min_contrast * k), cv2.CMP_GE)
     out = cv2.bitwise_and(stalks, textured)
     return stalks if cv2.countNonZero(out) == cv2.countNonZero(stalks) else out
+
+
+def weak_region_stalks(labels: np.ndarray, seeds: np.ndarray, area: np.ndarray, stalks: np.ndarray,
+                       keep: np.ndarray, min_fraction: float, min_area_px: float) -> np.ndarray | None:
+    """The stalks of regions too poor in stalks to be a stand as a whole, or None.
+
+    A region of the colour mask below the stand's share of stalk pixels (`stand_region`'s
+    ``min_seed_fraction``) is mostly ground (a shadow, lit soil), but it may hold a thin
+    strip of standing crop that the closing joined to it (a remnant left between two runs).
+    Such a region keeps only its stalk pixels, widened by one pixel, when at least
+    ``min_fraction`` of it are stalk pixels; the rest of it is dropped.
+
+    Parameters
+    ----------
+    labels : ndarray, (rows, cols) int32
+        Region labels (0 = background), as from ``cv2.connectedComponentsWithStats``.
+    seeds, area : ndarray, (n,) float64
+        Stalk pixels (counted in whole pixels) and area of each region.
+    stalks : ndarray, (rows, cols) uint8
+        Stalk coverage on the label grid (> 0 = stalk).
+    keep : ndarray, (n,) bool
+        Regions kept whole.
+    min_fraction : float
+        Least share of stalk pixels of a region whose stalks are kept, [0, 1].
+    min_area_px : float
+        Regions smaller than this are not kept at all.
+
+    Returns
+    -------
+    ndarray, (rows, cols) uint8 {0, 255} or None when no region qualifies.
+    """
+    weak = (seeds >= np.maximum(1.0, min_fraction * area)) & (area >= min_area_px) & ~keep
+    weak[0] = False
+    if not weak.any():
+        return None
+    on = cv2.threshold(stalks, 0, 255, cv2.THRESH_BINARY)[1]
+    on = cv2.dilate(on, cv2.getStructuringElement(cv2.MORPH_RECT, (3, 3)))
+    return cv2.bitwise_and(np.take(np.where(weak, 255, 0).astype(np.uint8), labels), on)

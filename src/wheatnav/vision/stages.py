@@ -17,6 +17,7 @@ import numpy as np
 
 from wheatnav.camera import CameraModel
 from wheatnav.vision.profile import ColourParams, LineParams, RegionParams
+from wheatnav.vision.shadow import weak_region_stalks
 
 __all__ = [
     "bgr_to_work", "bgr_to_hsv", "hue_wedge_lut", "hue_wedge_mask", "exposure_scale",
@@ -849,6 +850,12 @@ def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, s
     keep[0] = False
     lut = np.where(keep, 255, 0).astype(np.uint8)
     kept_small = np.take(lut, lab)
+    if params.stalk_seed_fraction < params.min_seed_fraction:
+        # a thin remnant of standing crop joined to a shadow keeps its stalks
+        weak = weak_region_stalks(lab, seeds, area, seeds_small, keep, params.stalk_seed_fraction,
+                                  params.min_area_fraction * small.size)
+        if weak is not None:
+            cv2.bitwise_or(kept_small, weak, dst=kept_small)
     # A stand rises from the ground: in each column it lies at and above its lowest stalk
     # (canopy, farther crop), never below it (that is the ground in front: stubble, straw).
     seeds_kept = cv2.bitwise_and(cv2.threshold(seeds_small, 0, 255, cv2.THRESH_BINARY)[1], kept_small)
