@@ -103,6 +103,7 @@ class MapConfig:
     edge_prior: bool = True
     edge_gate_m: float = 0.25
     trust_sigma_m: float = 0.15
+    max_spread_m: float = 0.6
     cutter_by_map: bool = True
     cutter_lead_m: float = 0.1
 

@@ -218,19 +218,33 @@ class Navigator:
         return (r.length_m + (self.config.turn.margin_m if r.index > 0 else 0.0)) * self.odo_scale
 
     # ------------------------------------------------------------------ cut map
-    def map_sigma_m(self) -> float | None:
-        """How far the map's end lines have been from vision's (robust 1 sigma, metres) over
-        the last runs; None before two runs were ended by the cue (or without a map)."""
+    def map_agreement(self) -> tuple[float, float] | None:
+        """(bias, spread) of vision's field ends minus the map's over the last runs ended by
+        the cue (median and robust 1 sigma about it, metres); None before two such runs (or
+        without a map).
+
+        The map's error is odometry's, which builds up smoothly (wheel slip: a bias that
+        grows with distance); the cue's error is new on every run (a spread about zero). So
+        a small bias says the map holds, whatever the spread, and the spread says how much
+        to believe a single cue.
+        """
         if self.cutmap is None or len(self._map_resid) < 2:
             return None
-        r = np.abs(np.asarray(self._map_resid[-self.config.map.history_runs:]))
-        return float(1.4826 * np.median(r))
+        r = np.asarray(self._map_resid[-self.config.map.history_runs:])
+        b = float(np.median(r))
+        return b, float(1.4826 * np.median(np.abs(r - b)))
+
+    def map_sigma_m(self) -> float | None:
+        """The map's own uncertainty along the run (metres): its bias against vision, at least
+        3 cm; None while unknown."""
+        a = self.map_agreement()
+        return None if a is None else max(0.03, abs(a[0]))
 
     def map_trusted(self) -> bool:
-        """Whether the map has agreed with vision well enough to gate vision's edge by it."""
-        sig = self.map_sigma_m()
-        return (self.config.map.edge_prior and sig is not None and sig <= self.config.map.trust_sigma_m
-                and self.config.steering.controller == "edge")
+        """Whether the map has agreed with vision well enough to gate vision by it."""
+        a = self.map_agreement()
+        return (self.config.map.edge_prior and a is not None and abs(a[0]) <= self.config.map.trust_sigma_m
+                and a[1] <= self.config.map.max_spread_m and self.config.steering.controller == "edge")
 
     def _update_map(self) -> None:
         """Refresh the map's end line and edge for the current run (on each new frame)."""
@@ -532,8 +546,8 @@ class Navigator:
                                     "travelled_m": round(travelled, 3),
                                     "expected_m": round(self.expected_run_m(), 3),
                                     "reason": reason, "source": source,
-                                    "map_sigma_m": (None if self.map_sigma_m() is None
-                                                    else round(self.map_sigma_m(), 3)),
+                                    "map_agreement_m": (None if self.map_agreement() is None
+                                                        else [round(v, 3) for v in self.map_agreement()]),
                                     "pose": [round(self.pose.x_m, 3), round(self.pose.y_m, 3)]})
         self.fire(Event.END_DETECTED, t_s, reason=reason, source=source)
         return DriveCommand(self.steer_deg, self.config.drive.eof_speed_mps,
@@ -561,8 +575,9 @@ class Navigator:
                 end_ahead = end_map
             else:
                 sig = self.map_sigma_m()
-                w_map = 0.0 if sig is None else 1.0 / max(sig, 0.03) ** 2
-                w_cue = 1.0 / cfg.map.cue_sigma_m ** 2
+                agree = self.map_agreement()
+                w_map = 0.0 if sig is None else 1.0 / sig ** 2
+                w_cue = 1.0 / max(cfg.map.cue_sigma_m, 0.0 if agree is None else agree[1]) ** 2
                 end_ahead = (w_cue * end_ahead + w_map * end_map) / (w_cue + w_map)
         psi0 = self.heading_offset_rad()
         m = self.planner.turn(self.run, self.runs[self.run_index + 1], end_ahead, psi0)
@@ -638,12 +653,21 @@ class Navigator:
             self.log.turns[-1]["final_edge_angle_deg"] = round(tx.angles[-1], 2) if tx.angles else None
         self.run_index += 1
         self._begin_run(t_s)
-        if tx.aligns and tx.angles and self.config.steering.controller == "edge" and not self.map_trusted():
-            # The turn was off (slip): re-anchor the odometry heading on the new run's edge
-            # (parallel to the run), as the planned-edge fallback is only as good as it. Not
-            # while the cut map is trusted: it is in the odometry frame as it is (a rotated
-            # frame would tilt every edge and end line it holds).
-            h = self.run.heading_rad - math.radians(tx.angles[-1])
+        if tx.aligns and tx.angles and self.config.steering.controller == "edge":
+            # The turn was off (slip): re-anchor the odometry heading on the new run's edge, as
+            # the fallback edge is only as good as it. The edge's direction is the cut map's
+            # (the earlier lap's cut line, in this odometry frame) or else the plan's; the map
+            # holds it exactly when odometry was right, so only a disagreement larger than
+            # vision's own angle noise moves the heading (a rotated frame would tilt every
+            # edge and end line the map holds).
+            m = self._map_edge_line()
+            h = self.pose.heading_rad
+            if m is None:
+                h = self.run.heading_rad - math.radians(tx.angles[-1])
+            else:
+                d = line_in_vehicle(m, self.pose)[1] - math.radians(tx.angles[-1])
+                if abs(math.degrees(d)) >= self.config.turn.align_agree_deg:
+                    h = h + d
             self.pose = Pose2D(self.pose.x_m, self.pose.y_m, h)
             self._history.clear()
             self._history.append((t_s, self.pose))
