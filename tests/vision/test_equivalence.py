@@ -14,8 +14,9 @@ import pytest
 from vision_scenes import stand_image
 
 from wheatnav.camera import CameraModel
-from wheatnav.vision import stages
+from wheatnav.vision import fast, stages
 from wheatnav.vision.observe import observe
+from wheatnav.vision.profile import load_profile
 
 # name -> (sha256 prefix of all fields, crop_fraction, edge seen, end_of_field)
 PINNED = {
@@ -123,3 +124,43 @@ def test_work_to_input_equals_opencv_nearest(shape, size):
     got = stages.work_to_input(m, size[1], size[0])
     assert got.flags.c_contiguous and got.dtype == np.uint8
     assert np.array_equal(got, cv2.resize(m, size, interpolation=cv2.INTER_NEAREST))
+
+
+def _random_band_limits(rng, rows, max_len):
+    nb = int(rng.integers(1, 5))
+    bounds = [0, *sorted(rng.integers(0, rows, nb - 1).tolist()), rows]
+    lim = np.ones(rows, np.int32)
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        lim[a:b] = int(rng.integers(1, max_len))
+    return lim
+
+
+def test_fast_line_openings_equal_the_opencv_reference():
+    # random masks (noise, vertical runs of every length, both borders touched), random bands
+    # of minimum lengths up to 254 rows (the uint8 run counters saturate at 255), several tilts
+    rng = np.random.default_rng(2)
+    kept = 0
+    for i in range(160):
+        rows, cols = int(rng.integers(4, 300)), int(rng.integers(2, 70))
+        m = np.where(rng.random((rows, cols)) < rng.uniform(0.3, 0.98), 255, 0).astype(np.uint8)
+        if i % 2:
+            m = cv2.dilate(m, np.ones((int(rng.integers(1, 40)), 1), np.uint8))
+        lim = _random_band_limits(rng, rows, 60 if i % 4 else 255)
+        tilt = float(rng.choice([0.0, 2.0, 5.0, 12.0, 25.0]))
+        ref = stages.banded_vertical_lines(m, lim, tilt, 0)
+        got = fast.banded_vertical_lines(m, lim, tilt)
+        assert np.array_equal(got, ref), (i, rows, cols, tilt)
+        kept += int(np.count_nonzero(ref))
+    assert kept > 10000      # the openings kept something to compare
+
+
+def test_fast_line_openings_on_a_rendered_colour_mask():
+    cam = CameraModel(width=640, height=480)
+    img, _ = stand_image(cam, [(0.5, 12.0, -6.0, -0.4, 0.95)], seed=3)
+    prof = load_profile(None)
+    work = stages.bgr_to_work(img, prof.region.work_width_px)
+    colour, _ = stages.colour_mask(stages.bgr_to_hsv(work), prof.colour, None, work)
+    lim = stages.length_limits_px(cam, work.shape[0], work.shape[1], prof.lines)
+    ref = stages.banded_vertical_lines(colour, lim, prof.lines.tilt_deg, 0)
+    assert 0.05 < np.count_nonzero(ref) / ref.size < 0.6
+    assert np.array_equal(fast.banded_vertical_lines(colour, lim, prof.lines.tilt_deg), ref)

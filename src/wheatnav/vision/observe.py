@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 
 from wheatnav.camera import CameraModel
-from wheatnav.vision import stages
+from wheatnav.vision import fast, stages
 from wheatnav.vision.profile import Profile, load_profile
 from wheatnav.vision.shadow import textured_stalks
 
@@ -106,7 +106,7 @@ def _segment(image_bgr, camera, prof, debug, use_lines=True):
     limits = None
     if use_lines:
         limits = stages.length_limits_px(cam, work.shape[0], work.shape[1], prof.lines)
-        stalks = stages.banded_vertical_lines(colour, limits, prof.lines.tilt_deg, prof.lines.gap_px)
+        stalks = fast.banded_vertical_lines(colour, limits, prof.lines.tilt_deg, prof.lines.gap_px)
         if prof.lines.texture_ratio > 0:
             # a stalk is a line in the picture too: keep runs where the frame has vertical
             # texture nearby (a uniform shadow or blob in the colour mask is no stand)

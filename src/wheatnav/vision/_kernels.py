@@ -1,0 +1,97 @@
+"""Compiled inner loops of the vision fast path (numba, cached on disk after the first run).
+
+Each kernel computes exactly what a chain of OpenCV calls of the stage-by-stage reference in
+`wheatnav.vision.stages` computes (integer arithmetic only), in fewer passes over the image;
+`tests/vision/test_equivalence.py` pins every kernel to its reference bit for bit.
+Single-threaded by design (no ``parallel=True``): the benchmark and the robot run one thread.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, nogil=True)
+def line_openings(mpad, pad_r, pad_c, band_r0, band_r1, band_c, band_k, kern_s, segs, out):
+    """Union of openings with 1-px line kernels, per horizontal band, by vertical run lengths.
+
+    The same as OpenCV's ``morphologyEx(MORPH_OPEN, k, borderType=BORDER_REPLICATE)`` of the
+    whole mask with each kernel ``k`` of a band, ORed and kept on the band's rows: a kernel is
+    split into vertical segments (one per column offset ``dx``, rows ``lo..hi`` relative to the
+    anchor); the erosion holds where every segment's downward run of mask pixels is long
+    enough, the dilation where some segment meets an eroded pixel (replicated borders both).
+
+    Parameters
+    ----------
+    mpad : ndarray, (rows + 2 pad_r, cols + 2 pad_c) uint8
+        The mask with replicated borders (``cv2.copyMakeBorder(..., BORDER_REPLICATE)``),
+        ``pad_r`` >= every band's ``2 c`` rows and ``pad_c`` >= every ``|dx|`` columns. Run
+        lengths are counted in uint8, saturating at 255: every kernel must be <= 255 rows.
+    band_r0, band_r1, band_c : ndarray, (nb,) int64
+        Band rows ``[r0, r1)`` and the half height ``c`` of the band's kernels (``L = 2c + 1``).
+    band_k : ndarray, (nb + 1,) int64
+        The kernels of band ``b`` are ``band_k[b] .. band_k[b + 1] - 1``.
+    kern_s : ndarray, (nk + 1,) int64
+        The segments of kernel ``k`` are ``segs[kern_s[k] : kern_s[k + 1]]``.
+    segs : ndarray, (n, 3) int64
+        ``dx, lo, hi`` of each segment (column offset, first and last row offset).
+    out : ndarray, (rows, cols) uint8
+        Written on every band row: 255 on a kept pixel, else 0.
+    """
+    R, W = mpad.shape
+    rows, cols = R - 2 * pad_r, W - 2 * pad_c
+    # downward run length of mask pixels in the padded image
+    # (uint8, saturating at 255: the callers' run lengths are below 255)
+    run = np.empty((R + 1, W), np.uint8)
+    run[R, :] = 0
+    for r in range(R - 1, -1, -1):
+        mr, nr, cr = mpad[r], run[r + 1], run[r]
+        for x in range(W):
+            cr[x] = (min(nr[x], np.uint8(254)) + np.uint8(1)) * np.uint8(mr[x] != 0)
+    for b in range(band_r0.size):
+        r0, r1, c = band_r0[b], band_r1[b], band_c[b]
+        if r1 <= r0:
+            continue
+        out[r0:r1, :] = 0
+        e0 = max(0, r0 - c)
+        e1 = min(rows, r1 + c)
+        ebuf = np.empty((e1 - e0, W), np.uint8)
+        nu = r1 - r0 + 2 * c          # dilation rows r0 - c .. r1 - 1 + c
+        ubuf = np.empty((nu, W), np.uint8)
+        for k in range(band_k[b], band_k[b + 1]):
+            s0, s1 = kern_s[k], kern_s[k + 1]
+            # erosion on image rows e0 .. e1 - 1 (the source replicated through the padding)
+            for y in range(e1 - e0):
+                er = ebuf[y]
+                er[:] = 1
+                for j in range(s0, s1):
+                    dx, lo, hi = segs[j, 0], segs[j, 1], segs[j, 2]
+                    need = np.uint8(hi - lo + 1)
+                    rr = run[e0 + y + lo + pad_r, pad_c + dx : pad_c + dx + cols]
+                    ec = er[pad_c : pad_c + cols]
+                    for x in range(cols):
+                        ec[x] &= np.uint8(rr[x] >= need)
+                v0, v1 = er[pad_c], er[pad_c + cols - 1]
+                er[:pad_c] = v0
+                er[pad_c + cols :] = v1
+            # rows since the last eroded pixel at or above (rows beyond the image replicated)
+            for y in range(nu):
+                er = ebuf[min(max(r0 - c + y, 0), rows - 1) - e0]
+                ur = ubuf[y]
+                if y == 0:
+                    for x in range(W):
+                        ur[x] = np.uint8(255) - np.uint8(255) * er[x]
+                else:
+                    pr = ubuf[y - 1]
+                    for x in range(W):
+                        ur[x] = (min(pr[x], np.uint8(254)) + np.uint8(1)) * (np.uint8(1) - er[x])
+            # dilation: some segment of the kernel placed on the pixel meets an eroded pixel
+            for j in range(s0, s1):
+                dx, lo, hi = segs[j, 0], segs[j, 1], segs[j, 2]
+                span = np.uint8(hi - lo)
+                for r in range(r0, r1):
+                    ur = ubuf[r - r0 + c + hi, pad_c + dx : pad_c + dx + cols]
+                    orow = out[r]
+                    for x in range(cols):
+                        orow[x] |= np.uint8(255) * np.uint8(ur[x] <= span)
