@@ -164,3 +164,67 @@ def test_fast_line_openings_on_a_rendered_colour_mask():
     ref = stages.banded_vertical_lines(colour, lim, prof.lines.tilt_deg, 0)
     assert 0.05 < np.count_nonzero(ref) / ref.size < 0.6
     assert np.array_equal(fast.banded_vertical_lines(colour, lim, prof.lines.tilt_deg), ref)
+
+
+def _colour_frames():
+    for name, img, _cam in _frames():
+        if img.shape[1] == 640:
+            yield name, img
+    rng = np.random.default_rng(4)
+    # odd sizes (OpenCV's vector loops leave scalar tails), random colours around the wedge
+    for rows, cols in ((37, 53), (61, 101), (120, 161)):
+        hsv = np.stack([rng.integers(0, 60, (rows, cols)), rng.integers(0, 256, (rows, cols)),
+                        rng.integers(0, 256, (rows, cols))], axis=2).astype(np.uint8)
+        yield f"random{rows}", cv2.cvtColor(hsv, cv2.COLOR_HSV2BGR_FULL)
+
+
+_COLOUR_VARIANTS = (
+    {}, {"second_direction": False}, {"adaptive": False}, {"blur_px": 0}, {"band_drop_max": -1.0},
+    {"median_px": 3}, {"greener_hue_gap_deg": 0.0}, {"threshold_bands": 3, "greener_bands": 1},
+    {"hue_min_deg": 350.0, "hue_max_deg": 50.0}, {"plane_side": "below", "plane_b": 1.2},
+    {"greener_propagate": False},
+)
+
+
+@pytest.mark.parametrize("variant", _COLOUR_VARIANTS, ids=lambda v: ",".join(v) or "default")
+def test_fast_colour_mask_equals_the_reference(variant):
+    from dataclasses import replace
+    params = replace(load_profile(None).colour, **variant)
+    n_masks = 0
+    for name, img in _colour_frames():
+        work = stages.bgr_to_work(img, 320)
+        hsv = stages.bgr_to_hsv(work)
+        ref, t_ref = stages.colour_mask(hsv, params, None, work)
+        got, t_got = fast.colour_mask(hsv, params, None, work)
+        assert np.array_equal(got, ref), name
+        assert t_got == t_ref, name
+        n_masks += int(np.count_nonzero(ref) > 0)
+    assert n_masks >= 4
+
+
+def test_greener_split_happens_on_the_pinned_frame():
+    # the fast and the reference colour stages both drop the greener right part (not a no-op)
+    params = load_profile(None).colour
+    img = next(f[1] for f in _frames() if f[0] == "greener")
+    work = stages.bgr_to_work(img, 320)
+    hsv = cv2.blur(stages.bgr_to_hsv(work), (3, 3))
+    on = np.full(hsv.shape[:2], 255, np.uint8)
+    edges = stages._band_edges(hsv.shape[0], params.greener_bands)
+    stats = stages.greener_stats(cv2.extractChannel(hsv, 0), work, on, edges)
+    assert stages.greener_cuts(stats, params)          # at least one band is split
+
+
+def test_greener_statistics_give_cv2_mean_chromaticity():
+    # the chromaticity of a class from the integer sums is the one of cv2.mean's mean colour
+    rng = np.random.default_rng(8)
+    for _ in range(50):
+        rows, cols = int(rng.integers(8, 80)), int(rng.integers(8, 80))
+        bgr = rng.integers(0, 256, (rows, cols, 3), dtype=np.uint8)
+        hue = rng.integers(0, 256, (rows, cols), dtype=np.uint8)
+        mask = np.where(rng.random((rows, cols)) < rng.uniform(0, 1), 255, 0).astype(np.uint8)
+        cut = int(rng.integers(0, 256))
+        stats = stages.greener_stats(hue, bgr, mask, (0, rows))[0]
+        low = cv2.bitwise_and(mask, np.where(hue <= cut, 255, 0).astype(np.uint8))
+        n, g, r = (int(v) for v in stats[:, : cut + 1].sum(axis=1))
+        assert n == cv2.countNonZero(low)
+        assert stages._class_chromaticity(n, g, r) == stages.green_chromaticity(cv2.mean(bgr, low))

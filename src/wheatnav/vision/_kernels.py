@@ -95,3 +95,101 @@ def line_openings(mpad, pad_r, pad_c, band_r0, band_r1, band_c, band_k, kern_s, 
                     orow = out[r]
                     for x in range(cols):
                         orow[x] |= np.uint8(255) * np.uint8(ur[x] <= span)
+
+
+@njit(cache=True, nogil=True)
+def score_histograms(hsv, hue_lut, plane_lut, score_luts, band_of_row, step, hists):
+    """Score histograms of the colour candidates (wedge AND shade plane), per direction and band.
+
+    Parameters
+    ----------
+    hsv : ndarray, (rows, cols, 3) uint8, ``COLOR_BGR2HSV_FULL`` (already blurred)
+    hue_lut : ndarray, (256,) uint8
+        255 for the hue codes inside the wedge.
+    plane_lut, score_luts : ndarray, (65536,) and (nd, 65536) uint8
+        The shade plane's 255/0 and each direction's score code, indexed by ``S * 256 + V``.
+    band_of_row : ndarray, (rows,) int64
+        The threshold band of every row.
+    step : int
+        Every ``step``-th row and column only (from row and column 0).
+    hists : ndarray, (nd, bands, 256) int64
+        Out (added to).
+    """
+    rows, cols = hsv.shape[0], hsv.shape[1]
+    nd, nb = hists.shape[0], hists.shape[1]
+    # four interleaved copies of each histogram: neighbouring pixels of the same code would
+    # otherwise wait for each other's increment
+    part = np.zeros((4, nd, nb, 256), np.int32)
+    for r in range(0, rows, step):
+        src = hsv[r]
+        b = band_of_row[r]
+        k = 0
+        for x in range(0, cols, step):
+            i = (np.int64(src[x, 1]) << 8) | np.int64(src[x, 2])
+            if hue_lut[src[x, 0]] & plane_lut[i]:
+                for d in range(nd):
+                    part[k, d, b, score_luts[d, i]] += 1
+            k = (k + 1) & 3
+    for k in range(4):
+        for d in range(nd):
+            for b in range(nb):
+                for c in range(256):
+                    hists[d, b, c] += part[k, d, b, c]
+
+
+@njit(cache=True, nogil=True)
+def colour_threshold(hsv, hue_lut, plane_lut, score_luts, band_of_row, thresholds, bgr, gband_of_row,
+                     out, hue, gstats):
+    """The colour mask ``wedge AND plane AND (score_1 > t_1 OR score_2 > t_2 ...)``, the hue
+    plane and the statistics of `stages.greener_stats`, in one pass.
+
+    Parameters
+    ----------
+    thresholds : ndarray, (nd, bands) int64
+        Per direction and band the integer threshold code (``cv2.threshold(...,
+        THRESH_BINARY)`` of the 8-bit scores); every direction has the same bands.
+    bgr : ndarray, (rows, cols, 3) uint8
+        The image of the hues (for the greener statistics).
+    gband_of_row : ndarray, (rows,) int64
+        The greener band of every row.
+    out, hue : ndarray, (rows, cols) uint8
+        Out: the mask (255/0) and the hue plane.
+    gstats : ndarray, (gbands, 3, 256) int64
+        Out (added to): count, sum of G, sum of R of the mask's pixels per band and hue code.
+    """
+    rows, cols = out.shape
+    nd, nb = thresholds.shape
+    # one combined (S, V) table per band, then one lookup per pixel
+    comb = np.empty((nb, 65536), np.uint8)
+    for b in range(nb):
+        cb = comb[b]
+        for i in range(65536):
+            cb[i] = 0
+        for d in range(nd):
+            t = thresholds[d, b]
+            lut = score_luts[d]
+            for i in range(65536):
+                cb[i] |= np.uint8(lut[i] > t)
+        for i in range(65536):
+            cb[i] = plane_lut[i] & (np.uint8(255) * cb[i])
+    ng = gstats.shape[0]
+    # four interleaved copies of the sums (see score_histograms)
+    part = np.zeros((4, ng, 3, 256), np.int64)
+    for r in range(rows):
+        cb, src, orow, hrow, px = comb[band_of_row[r]], hsv[r], out[r], hue[r], bgr[r]
+        g = gband_of_row[r]
+        for x in range(cols):
+            h = src[x, 0]
+            hrow[x] = h
+            o = hue_lut[h] & cb[(np.int64(src[x, 1]) << 8) | np.int64(src[x, 2])]
+            orow[x] = o
+            if o:
+                gs = part[x & 3, g]
+                gs[0, h] += 1
+                gs[1, h] += px[x, 1]
+                gs[2, h] += px[x, 2]
+    for k in range(4):
+        for g in range(ng):
+            for j in range(3):
+                for c in range(256):
+                    gstats[g, j, c] += part[k, g, j, c]

@@ -8,12 +8,14 @@ image shape and the profile is built once and cached.
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import cv2
 import numpy as np
 
 from wheatnav.vision import _kernels, stages
+from wheatnav.vision.profile import ColourParams
 
 
 @lru_cache(maxsize=64)
@@ -71,3 +73,99 @@ def banded_vertical_lines(binary: np.ndarray, limits_px: np.ndarray, tilt_deg: f
     out = np.empty_like(binary)
     _kernels.line_openings(mpad, pad_r, pad_c, r0, r1, c, band_k, kern_s, segs, out)
     return out
+
+
+_second_params = stages._second_params
+
+_SV_GRID = (np.repeat(np.arange(256, dtype=np.uint8), 256).reshape(256, 256),
+            np.tile(np.arange(256, dtype=np.uint8), 256).reshape(256, 256))
+
+
+def _band_of_row(edges, rows: int) -> np.ndarray:
+    out = np.searchsorted(np.asarray(edges[1:-1]), np.arange(rows), side="right").astype(np.int64)
+    out.setflags(write=False)
+    return out
+
+
+@lru_cache(maxsize=32)
+def _colour_plan(params: ColourParams, rows: int):
+    # Lookup tables of the per-pixel tests indexed by S * 256 + V, made by the reference's own
+    # OpenCV calls on every (S, V) pair (element-wise, so each entry is what the image gets),
+    # and every direction's threshold band of each row.
+    s, v = _SV_GRID
+    dirs = (params, _second_params(params)) if params.second_direction else (params,)
+    plane = stages._plane(s, v, params, 1.0).ravel().copy()
+    scores = np.stack([stages._score(s, v, d, 1.0).ravel() for d in dirs])
+    edges = stages._band_edges(rows, params.threshold_bands)
+    adaptive = np.array([bool(d.adaptive and d.adaptive_range > 0) for d in dirs])
+    gedges = stages._band_edges(rows, int(params.greener_bands))
+    plan = (dirs, edges, len(edges) - 1, plane, scores, _band_of_row(edges, rows), adaptive,
+            gedges, _band_of_row(gedges, rows))
+    for a in (plane, scores, adaptive):
+        a.setflags(write=False)
+    return plan
+
+
+def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None,
+                bgr: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+    """`stages.colour_mask` in two compiled passes: the candidates' score histograms on every
+    second row and column, then the mask with the greener-population statistics (the
+    reference itself for exposure normalisation, the texture cue, and directions with
+    different bands)."""
+    stages._check_bgr(hsv, "hsv")
+    if params.exposure_percentile > 0 or params.texture_ratio > 0 or \
+            (params.second_direction and _second_params(params).threshold_bands != params.threshold_bands):
+        return stages.colour_mask(hsv, params, debug, bgr)
+    greener = params.greener_hue_gap_deg > 0 and bgr is not None
+    if greener:
+        stages._check_bgr(bgr, "bgr")
+        if bgr.shape != hsv.shape:
+            raise ValueError(f"bgr: expected shape {hsv.shape}, got {bgr.shape}")
+    if params.blur_px >= 3:
+        k = int(params.blur_px) | 1
+        hsv = cv2.blur(hsv, (k, k))
+    rows, cols = hsv.shape[:2]
+    dirs, edges, nb, plane, scores, band_of_row, adaptive, gedges, gband = _colour_plan(params, rows)
+    hue_lut = stages.hue_wedge_lut(params)
+    ithr = np.zeros((len(dirs), nb), np.int64)
+    if adaptive.any():
+        hists = np.zeros((len(dirs), nb, 256), np.int64)
+        _kernels.score_histograms(hsv, hue_lut, plane, scores, band_of_row,
+                                  2 if rows * cols > 8192 else 1, hists)
+        stack = hists[adaptive].reshape(-1, 256).astype(np.float64)
+        codes, seps = stages.otsu_thresholds(stack)
+        totals = stack.sum(axis=1)
+    ts0 = []
+    i = 0
+    for j, d in enumerate(dirs):
+        lo, hi = stages.score_range(d)
+        ts = []
+        for b in range(nb):
+            if adaptive[j]:
+                t = stages._threshold_from_otsu(totals[i], int(codes[i]), seps[i], d)
+                i += 1
+            else:
+                t = float(d.soil_threshold)
+            if ts and d.band_drop_max >= 0:
+                # near crop is no paler than far crop (see stages._banded_thresholds)
+                t = max(t, ts[-1] - d.band_drop_max)
+            ts.append(t)
+            ithr[j, b] = math.floor((t - lo) / (hi - lo) * 255.0)
+        if j == 0:
+            ts0 = ts
+    out = np.empty((rows, cols), np.uint8)
+    hue = np.empty((rows, cols), np.uint8)
+    gstats = np.zeros((len(gedges) - 1, 3, 256), np.int64)
+    _kernels.colour_threshold(hsv, hue_lut, plane, scores, band_of_row, ithr,
+                              bgr if greener else hsv, gband, out, hue, gstats)
+    if greener:
+        out = stages.apply_greener_cuts(hue, out, gedges, stages.greener_cuts(gstats, params), params)
+    if params.median_px >= 3:
+        out = cv2.medianBlur(out, int(params.median_px) | 1)
+    if debug is not None:
+        wedge = cv2.LUT(hue, hue_lut)
+        debug("hue_wedge", wedge)
+        s_, v_ = cv2.extractChannel(hsv, 1), cv2.extractChannel(hsv, 2)
+        debug("colour_candidates", cv2.bitwise_and(wedge, stages._plane(s_, v_, params, 1.0)))
+        debug("colour_mask", out)
+    return out, float(np.mean(ts0))

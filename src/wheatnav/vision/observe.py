@@ -102,7 +102,7 @@ def _segment(image_bgr, camera, prof, debug, use_lines=True):
     if debug is not None:
         debug("work_image", work)
     hsv = stages.bgr_to_hsv(work)
-    colour, thr = stages.colour_mask(hsv, prof.colour, debug, work)
+    colour, thr = fast.colour_mask(hsv, prof.colour, debug, work)
     limits = None
     if use_lines:
         limits = stages.length_limits_px(cam, work.shape[0], work.shape[1], prof.lines)

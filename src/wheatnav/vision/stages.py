@@ -541,54 +541,96 @@ def drop_greener(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, params: Col
     _check_bgr(bgr, "bgr")
     _check_mask(mask, "mask")
     edges = _band_edges(hue.shape[0], int(params.greener_bands))
+    return apply_greener_cuts(hue, mask, edges, greener_cuts(greener_stats(hue, bgr, mask, edges), params), params)
+
+
+def greener_stats(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, edges) -> np.ndarray:
+    """Per band and hue code: count, sum of green and sum of red of the mask's pixels.
+
+    Returns
+    -------
+    ndarray, (bands, 3, 256) int64
+        ``[b, 0]`` the hue histogram of band ``b`` under the mask, ``[b, 1]`` and ``[b, 2]``
+        the sums of the G and R bytes of those pixels per hue code (exact integers).
+    """
+    out = np.zeros((len(edges) - 1, 3, 256), np.int64)
+    for b in range(len(edges) - 1):
+        r0, r1 = edges[b], edges[b + 1]
+        on = mask[r0:r1] > 0
+        h = hue[r0:r1][on].astype(np.intp)
+        px = bgr[r0:r1][on]
+        out[b, 0] = np.bincount(h, minlength=256)
+        out[b, 1] = np.bincount(h, weights=px[:, 1], minlength=256).astype(np.int64)
+        out[b, 2] = np.bincount(h, weights=px[:, 2], minlength=256).astype(np.int64)
+    return out
+
+
+def _class_chromaticity(n: int, sum_g: int, sum_r: int) -> float:
+    # `green_chromaticity` of the mean colour of n pixels, the mean as cv2.mean forms it
+    # (the integer sums times 1 / n; all zero for no pixel)
+    scale = 1.0 / n if n else 0.0
+    return green_chromaticity((0.0, float(sum_g) * scale, float(sum_r) * scale))
+
+
+def greener_cuts(stats: np.ndarray, params: ColourParams) -> dict[int, int]:
+    """The decisions of `drop_greener` from its per-band statistics (`greener_stats`).
+
+    Returns
+    -------
+    dict band -> hue code: in band ``b`` only the hue codes from ``hue_min_deg``
+    counter-clockwise up to the code (inclusive) are kept; bands not listed keep all.
+    """
     lo = int(round(params.hue_min_deg * 256.0 / 360.0)) % 256
-    res = mask
-    hists = _sub_band_histograms(hue, mask, edges, 1)
-    bands = list(zip(edges[:-1], edges[1:], strict=True))
     # all bands' Otsu splits at once (hue read from the wedge's lower plane, as greener_hue_cut)
-    rolled = np.roll(hists.astype(np.float64), -lo, axis=1)
-    totals = rolled.sum(axis=1)
-    codes, seps = otsu_thresholds(rolled)
+    rolled = np.roll(stats.astype(np.float64), -lo, axis=2)
+    hists = rolled[:, 0]
+    totals = hists.sum(axis=1)
+    codes, seps = otsu_thresholds(hists)
 
     def split(b, cut):
-        r0, r1 = bands[b]
-        low = cv2.bitwise_and(mask[r0:r1], cv2.LUT(hue[r0:r1], _hue_keep_lut(lo, cut)))
-        high = cv2.bitwise_xor(mask[r0:r1], low)
-        return low, high
+        # (chromaticity of the pixels kept, of those dropped, number dropped) for a cut
+        k = (cut - lo) % 256
+        n0, g0, r0 = (int(v) for v in rolled[b, :, : k + 1].sum(axis=1))
+        n, g, r = (int(v) for v in rolled[b].sum(axis=1))
+        return _class_chromaticity(n0, g0, r0), _class_chromaticity(n - n0, g - g0, r - r0), n - n0
 
     found = {}   # band -> (hue cut, chromaticity of its ripe class)
-    lows = {}
-    for b in range(len(bands)):
-        cut = _greener_cut(rolled[b], totals[b], int(codes[b]), seps[b], lo, params)
+    cuts = {}
+    for b in range(len(hists)):
+        cut = _greener_cut(hists[b], totals[b], int(codes[b]), seps[b], lo, params)
         if cut is None:
             continue
-        r0, r1 = bands[b]
-        low, high = split(b, cut)
-        g_low = green_chromaticity(cv2.mean(bgr[r0:r1], low))
-        if green_chromaticity(cv2.mean(bgr[r0:r1], high)) - g_low >= params.greener_chroma_gap:
+        g_low, g_high, _ = split(b, cut)
+        if g_high - g_low >= params.greener_chroma_gap:
             found[b] = (cut, g_low)
-            lows[b] = low
+            cuts[b] = cut
     if found and params.greener_propagate:
         # A band that shows only the greener crop (a view into an unripe patch) has one
         # population of its own: judge it against the nearest band's confirmed ripe class.
-        for b in range(len(bands)):
-            if b in found or not hists[b].sum():
+        for b in range(len(hists)):
+            if b in found or not totals[b]:
                 continue
             near = min(found, key=lambda f: abs(f - b))
             cut, g_ref = found[near]
-            r0, r1 = bands[b]
-            low, high = split(b, cut)
-            n_high = cv2.countNonZero(high)
+            _, g_high, n_high = split(b, cut)
             # only where the greener crop fills most of the band (a view into a patch), not a
             # hazy far field with a tail of hues above the cut
-            if n_high >= 0.5 * hists[b].sum() and \
-                    green_chromaticity(cv2.mean(bgr[r0:r1], high)) - g_ref >= params.greener_chroma_gap:
-                lows[b] = low
-    for b, low in lows.items():
-        if res is mask:
-            res = mask.copy()
-        r0, r1 = bands[b]
-        res[r0:r1] = low
+            if n_high >= 0.5 * totals[b] and g_high - g_ref >= params.greener_chroma_gap:
+                cuts[b] = cut
+    return cuts
+
+
+def apply_greener_cuts(hue: np.ndarray, mask: np.ndarray, edges, cuts: dict[int, int],
+                       params: ColourParams) -> np.ndarray:
+    """``mask`` with the hues above each band's cut removed (`greener_cuts`); ``mask``
+    itself when there is no cut."""
+    if not cuts:
+        return mask
+    lo = int(round(params.hue_min_deg * 256.0 / 360.0)) % 256
+    res = mask.copy()
+    for b, cut in cuts.items():
+        r0, r1 = edges[b], edges[b + 1]
+        res[r0:r1] = cv2.bitwise_and(mask[r0:r1], cv2.LUT(hue[r0:r1], _hue_keep_lut(lo, cut)))
     return res
 
 
