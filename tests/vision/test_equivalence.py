@@ -228,3 +228,54 @@ def test_greener_statistics_give_cv2_mean_chromaticity():
         n, g, r = (int(v) for v in stats[:, : cut + 1].sum(axis=1))
         assert n == cv2.countNonZero(low)
         assert stages._class_chromaticity(n, g, r) == stages.green_chromaticity(cv2.mean(bgr, low))
+
+
+_REGION_VARIANTS = ({}, {"foot_margin": 0.5}, {"denoise_px": 3.0, "foot_width_px": 1.0},
+                    {"join_width_px": 0.0, "join_height_px": 0.0, "close_width_px": 0.0,
+                     "close_height_px": 0.0, "min_area_fraction": 0.0, "min_seed_fraction": 0.3})
+
+
+@pytest.mark.parametrize("variant", _REGION_VARIANTS, ids=lambda v: ",".join(v) or "default")
+def test_fast_stand_region_equals_the_reference(variant):
+    from dataclasses import replace
+    prof = load_profile(None)
+    rp = replace(prof.region, **variant)
+    rng = np.random.default_rng(6)
+    cases = []
+    for _name, img, cam in _frames():
+        work = stages.bgr_to_work(img, 320)
+        colour, _ = stages.colour_mask(stages.bgr_to_hsv(work), prof.colour, None, work)
+        lim = stages.length_limits_px(cam, work.shape[0], work.shape[1], prof.lines)
+        cases.append((colour, stages.banded_vertical_lines(colour, lim, 5.0, 0), lim, work.shape[1] / img.shape[1]))
+    for rows, cols in ((40, 60), (38, 94), (2, 2)):
+        colour = np.where(rng.random((rows, cols)) < 0.6, 255, 0).astype(np.uint8)
+        stalks = cv2.bitwise_and(colour, np.where(rng.random((rows, cols)) < 0.3, 255, 0).astype(np.uint8))
+        cases.append((colour, stalks, rng.integers(1, 30, rows).astype(np.int32), 1.0))
+    kept = 0
+    for colour, stalks, lim, scale in cases:
+        ref = stages.stand_region(colour, stalks, rp, scale, None, lim)
+        assert np.array_equal(fast.stand_region(colour, stalks, rp, scale, None, lim), ref)
+        kept += int(np.count_nonzero(ref))
+    assert kept > 1000
+
+
+def test_mask_scan_equals_the_numpy_and_opencv_reference():
+    from wheatnav.vision import _kernels
+    from wheatnav.vision.observe import column_extents
+    rng = np.random.default_rng(9)
+    for i in range(400):
+        rows, cols = int(rng.integers(1, 30)), int(rng.integers(1, 50))
+        m = np.where(rng.random((rows, cols)) < rng.uniform(0, 1), 255, 0).astype(np.uint8)
+        if i % 3 == 0:
+            m[:] = 255 * (rng.random((rows, 1)) < 0.5)    # whole rows: windows clipped both sides
+        k = int(rng.choice([3, 5, 7, 9]))
+        opened = cv2.morphologyEx(m, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_RECT, (k, 1)))
+        first = np.argmax(opened, axis=1)
+        ref_left = np.where(opened[np.arange(rows), first] > 0, first, -1)
+        top, bot = np.empty(cols, np.int16), np.empty(cols, np.int16)
+        n, s, left = np.empty(cols, np.int64), np.empty(cols, np.int64), np.empty(rows, np.int64)
+        _kernels.mask_scan(m, k // 2, top, bot, n, s, left)
+        ref_top, ref_bot = column_extents(m)
+        assert np.array_equal(left, ref_left) and np.array_equal(top, ref_top) and np.array_equal(bot, ref_bot)
+        assert np.array_equal(n, np.count_nonzero(m, axis=0))
+        assert np.array_equal(s, cv2.reduce(m, 0, cv2.REDUCE_SUM, dtype=cv2.CV_32S).ravel())

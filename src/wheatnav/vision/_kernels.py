@@ -193,3 +193,136 @@ def colour_threshold(hsv, hue_lut, plane_lut, score_luts, band_of_row, threshold
             for j in range(3):
                 for c in range(256):
                     gstats[g, j, c] += part[k, g, j, c]
+
+
+@njit(cache=True, nogil=True)
+def region_halves(joined, stalks, small, seeds_small):
+    """``joined |= stalks`` (in place), then both at half resolution as the reference makes
+    them: ``small`` the nearest neighbour (pixel ``2i, 2j``, `cv2.resize` INTER_NEAREST at an
+    exact factor 2), ``seeds_small`` the rounded 2x2 mean of the stalks (INTER_AREA at an
+    exact factor 2: ``(a + b + c + d + 2) >> 2``). Rows and columns of ``joined`` are even."""
+    h2, w2 = small.shape
+    for i in range(2 * h2):
+        jr, sr = joined[i], stalks[i]
+        for x in range(joined.shape[1]):
+            jr[x] |= sr[x]
+    for i in range(h2):
+        j0, s0, s1 = joined[2 * i], stalks[2 * i], stalks[2 * i + 1]
+        out, seeds = small[i], seeds_small[i]
+        for j in range(w2):
+            out[j] = j0[2 * j]
+            seeds[j] = (np.int32(s0[2 * j]) + s0[2 * j + 1] + s1[2 * j] + s1[2 * j + 1] + 2) >> 2
+
+
+@njit(cache=True, nogil=True)
+def region_keep(lab, n, area, seeds_small, min_seed_fraction, min_area, foot_half, limits, foot_scale,
+                joined, region):
+    """The stand-region decision of `stages.stand_region` after the labelling, in one call.
+
+    Regions (labels of the half-resolution ``lab``) with enough stalk coverage are kept, cut
+    in every column below the lowest kept stalk (widened by ``foot_half`` columns each side),
+    copied back to full resolution (factor 2, nearest), dilated 3x3 and cut by ``joined``
+    into ``region`` (uint8 255/0, the size of ``joined``). ``limits`` (rows of ``joined``)
+    with ``foot_scale = foot_margin / 2`` > 0 lets the stand reach below its lowest stalk.
+    """
+    h2, w2 = lab.shape
+    seeds = np.zeros(n, np.int64)
+    for i in range(h2):
+        for j in range(w2):
+            s = seeds_small[i, j]
+            if s:
+                seeds[lab[i, j]] += s
+    keep = np.zeros(n, np.uint8)
+    for k in range(1, n):
+        a = np.float64(area[k])
+        if seeds[k] / 255.0 >= max(1.0, min_seed_fraction * a) and a >= min_area:
+            keep[k] = 255
+    # the lowest kept stalk of every column (after a horizontal dilation by foot_half)
+    low_raw = np.full(w2, -1, np.int64)
+    for i in range(h2):
+        for j in range(w2):
+            if seeds_small[i, j] and keep[lab[i, j]]:
+                low_raw[j] = i
+    low = np.full(w2, -1, np.int64)
+    for j in range(w2):
+        m = -1
+        for d in range(max(0, j - foot_half), min(w2, j + foot_half + 1)):
+            m = max(m, low_raw[d])
+        if m >= 0 and foot_scale > 0:
+            m += np.int64(np.floor(limits[min(max(2 * m, 0), limits.size - 1)] * foot_scale))
+        low[j] = m
+    kept = np.zeros((h2, w2), np.uint8)
+    for i in range(h2):
+        for j in range(w2):
+            if i <= low[j]:
+                kept[i, j] = keep[lab[i, j]]
+    # nearest upscale by 2, 3x3 dilation (outside ignored), cut by joined
+    rows, cols = joined.shape
+    up = np.zeros((rows + 2, cols + 2), np.uint8)
+    for r in range(rows):
+        kr = kept[r >> 1]
+        ur = up[r + 1]
+        for x in range(cols):
+            ur[x + 1] = kr[x >> 1]
+    hor = np.zeros((rows + 2, cols), np.uint8)
+    for r in range(rows + 2):
+        ur, hr = up[r], hor[r]
+        for x in range(cols):
+            hr[x] = ur[x] | ur[x + 1] | ur[x + 2]
+    for r in range(rows):
+        a, b, c, jr, out = hor[r], hor[r + 1], hor[r + 2], joined[r], region[r]
+        for x in range(cols):
+            out[x] = (a[x] | b[x] | c[x]) & jr[x]
+
+
+@njit(cache=True, nogil=True)
+def mask_scan(mask, open_half, top, bot, count, colsum, left):
+    """Column extents, column counts and sums, and the left foot of every row, in one pass.
+
+    Parameters
+    ----------
+    mask : ndarray, (rows, cols) uint8
+    open_half : int
+        Half width of the horizontal opening (kernel ``2 * open_half + 1`` by 1, OpenCV's
+        default border: the image's outside neither erodes nor dilates) before the left foot.
+    top, bot : ndarray, (cols,) int16
+        Out: first and last nonzero row of each column, -1 where there is none.
+    count, colsum : ndarray, (cols,) int64
+        Out: nonzero pixels and sum of the values of each column.
+    left : ndarray, (rows,) int64
+        Out: leftmost pixel of each row of the opened mask, -1 where the row is empty.
+    """
+    rows, cols = mask.shape
+    t = np.full(cols, -1, np.int32)
+    bt = np.full(cols, -1, np.int32)
+    n = np.zeros(cols, np.int32)
+    sm = np.zeros(cols, np.int64)
+    h = open_half
+    for r in range(rows):
+        mr = mask[r]
+        for x in range(cols):
+            on = np.int32(mr[x] != 0)
+            n[x] += on
+            sm[x] += mr[x]
+            bt[x] = r if on else bt[x]
+            t[x] = r if (on and t[x] < 0) else t[x]
+        # opening: the leftmost eroded pixel q (its window, clipped to the image, all set),
+        # moved left by the half width (the dilation reaches that far, not beyond the image)
+        left[r] = -1
+        run = 0
+        for x in range(cols):
+            run = run + 1 if mr[x] != 0 else 0
+            if x >= h and run >= min(x + 1, 2 * h + 1):
+                left[r] = max(0, x - 2 * h)
+                break
+        if left[r] < 0 and run > 0:
+            # windows clipped by the right border (q + h beyond the last column)
+            for q in range(max(0, cols - h), cols):
+                if run >= cols - max(0, q - h):
+                    left[r] = max(0, q - h)
+                    break
+    for x in range(cols):
+        top[x] = t[x]
+        bot[x] = bt[x]
+        count[x] = n[x]
+        colsum[x] = sm[x]

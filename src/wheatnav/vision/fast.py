@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 
 from wheatnav.vision import _kernels, stages
-from wheatnav.vision.profile import ColourParams
+from wheatnav.vision.profile import ColourParams, RegionParams
 
 
 @lru_cache(maxsize=64)
@@ -169,3 +169,59 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None,
         debug("colour_candidates", cv2.bitwise_and(wedge, stages._plane(s_, v_, params, 1.0)))
         debug("colour_mask", out)
     return out, float(np.mean(ts0))
+
+
+@lru_cache(maxsize=256)
+def _rect(kw: int, kh: int) -> np.ndarray:
+    k = cv2.getStructuringElement(cv2.MORPH_RECT, (kw, kh))
+    k.setflags(write=False)
+    return k
+
+
+def _kernel_px(w: float, h: float, scale: float):
+    # the rectangle of stages.stand_region's kernel(): odd sizes in working pixels, None for 1x1
+    kw = max(1, int(round(w * scale)) | 1)
+    kh = max(1, int(round(h * scale)) | 1)
+    return None if kw == 1 and kh == 1 else _rect(kw, kh)
+
+
+_NO_LIMITS = np.zeros(1, np.int32)
+
+
+def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, scale: float = 1.0,
+                 debug=None, limits_px: np.ndarray | None = None) -> np.ndarray:
+    """`stages.stand_region`: the decision after the labelling (stalk coverage per region, the
+    per-column foot cut, the copy back, its dilation and cut) in two compiled calls around
+    OpenCV's labelling (the reference itself for odd image sizes)."""
+    stages._check_mask(colour, "colour")
+    stages._check_mask(stalks, "stalks")
+    rows, cols = colour.shape
+    if rows % 2 or cols % 2 or rows < 2 or cols < 2 or stalks.shape != colour.shape:
+        return stages.stand_region(colour, stalks, params, scale, debug, limits_px)
+    kd = _kernel_px(params.denoise_px, params.denoise_px, scale)
+    solid = colour if kd is None else cv2.morphologyEx(colour, cv2.MORPH_OPEN, kd)
+    kj = _kernel_px(params.join_width_px, params.join_height_px, scale)
+    if kj is None:
+        joined = solid.copy()
+    else:
+        joined = cv2.morphologyEx(solid, cv2.MORPH_CLOSE, kj, borderType=cv2.BORDER_REPLICATE)
+    h2, w2 = rows // 2, cols // 2
+    small = np.empty((h2, w2), np.uint8)
+    seeds_small = np.empty((h2, w2), np.uint8)
+    _kernels.region_halves(joined, stalks, small, seeds_small)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(small, connectivity=8)
+    kh = max(1, int(round(params.foot_width_px * scale / 2)) | 1)
+    if limits_px is not None and params.foot_margin > 0:
+        limits, foot_scale = np.ascontiguousarray(limits_px, dtype=np.int64), params.foot_margin / 2.0
+    else:
+        limits, foot_scale = _NO_LIMITS, 0.0
+    region = np.empty_like(joined)
+    _kernels.region_keep(lab, n, np.ascontiguousarray(stats[:, cv2.CC_STAT_AREA]), seeds_small,
+                         float(params.min_seed_fraction), params.min_area_fraction * small.size,
+                         kh // 2, limits, foot_scale, joined, region)
+    if debug is not None:
+        debug("joined", joined)
+    kc = _kernel_px(params.close_width_px, params.close_height_px, scale)
+    if kc is not None:
+        region = cv2.morphologyEx(region, cv2.MORPH_CLOSE, kc, borderType=cv2.BORDER_REPLICATE)
+    return region

@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 
 from wheatnav.camera import CameraModel
-from wheatnav.vision import fast, stages
+from wheatnav.vision import _kernels, fast, stages
 from wheatnav.vision.profile import Profile, load_profile
 from wheatnav.vision.shadow import textured_stalks
 
@@ -121,7 +121,7 @@ def _segment(image_bgr, camera, prof, debug, use_lines=True):
         stalks = colour
     if debug is not None:
         debug("stalks", stalks)
-    region = stages.stand_region(colour, stalks, prof.region, scale, debug,
+    region = fast.stand_region(colour, stalks, prof.region, scale, debug,
                                  limits if use_lines else None)
     if debug is not None:
         debug("region", region)
@@ -324,15 +324,24 @@ def _ground_table(camera: CameraModel, h: int, w: int) -> tuple[np.ndarray, np.n
     return dx, dy
 
 
+def _edge_open_px(cols: int) -> int:
+    # width of the horizontal opening before the left feet (odd, >= 3)
+    return max(3, int(round(cols / 64)) | 1)
+
+
 def _fit_edge_rows(mask, camera, row_in, col_in, max_angle_deg=60.0, inlier_m=0.04, min_points=8,
-                   table=None):
+                   table=None, left=None):
     # mask: (h, w) at any resolution; row_in/col_in map its pixels to input-image coordinates.
     # A horizontal opening drops lone stalks standing out of a ragged edge: the edge is where
-    # the stand becomes solid.
-    k = max(3, int(round(mask.shape[1] / 64)) | 1)
-    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_RECT, (k, 1)))
-    left = np.argmax(mask, axis=1)
-    has = mask[np.arange(mask.shape[0]), left] > 0
+    # the stand becomes solid. ``left``: the leftmost pixel of each row of that opened mask,
+    # -1 for none, when already known (`_kernels.mask_scan`).
+    if left is None:
+        k = _edge_open_px(mask.shape[1])
+        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_RECT, (k, 1)))
+        left = np.argmax(mask, axis=1)
+        has = mask[np.arange(mask.shape[0]), left] > 0
+    else:
+        has = left >= 0
     hz = camera.horizon_row()
     r_idx = np.flatnonzero(has & (left > 0) & (row_in > hz + 2))
     if r_idx.size < min_points:
@@ -404,21 +413,27 @@ def _measure(mask, region, camera, prof, thr) -> CropObservation:
     ri = stages.source_index(h, rows)
     ci = stages.source_index(w, cols)
     row_c, col_c = _footprint_centre(h, rows), _footprint_centre(w, cols)
+    # one compiled pass over the working region: column extents, counts and sums, and the
+    # left feet of the edge fit (the same numbers as column_extents, countNonZero, reduce)
+    top_w, bot_w = np.empty(w, np.int16), np.empty(w, np.int16)
+    col_n, col_sum, left = np.empty(w, np.int64), np.empty(w, np.int64), np.empty(h, np.int64)
+    _kernels.mask_scan(region, _edge_open_px(w) // 2, top_w, bot_w, col_n, col_sum, left)
     f = cols // w
     if f in (2, 4) and (rows, cols) == (h * f, w * f):
         # an exact 2x / 4x nearest upscale copies every working pixel f*f times
         # (see stages.work_to_input): count on the 4x / 16x smaller image
-        count = cv2.countNonZero(region) * f * f
+        count = int(col_n.sum()) * f * f
+    elif region is mask:
+        count = int(col_n.sum())
     else:
         count = cv2.countNonZero(mask)
     frac = count / float(mask.size)
     seen = count > 0 and frac >= g.min_crop_fraction
-    top_w, bot_w = column_extents(region)
     # exact extents of the upscaled mask: first/last input row copied from the work row
     top = np.where(top_w >= 0, np.searchsorted(ri, top_w, "left"), -1)[ci].astype(np.int16)
     bot = np.where(bot_w >= 0, np.searchsorted(ri, bot_w, "right") - 1, -1)[ci].astype(np.int16)
     centroid, steer = None, 0.0
-    colsum = cv2.reduce(region, 0, cv2.REDUCE_SUM, dtype=cv2.CV_32S).ravel().astype(np.float64)
+    colsum = col_sum.astype(np.float64)
     tot = colsum.sum()
     if count > 0 and tot > 0:
         cx = float(np.dot(colsum, col_c) / tot)
@@ -438,7 +453,7 @@ def _measure(mask, region, camera, prof, thr) -> CropObservation:
         dist = _ahead_distance(camera, r_near, ahead)
     eoff = eang = efar = None
     if seen:
-        edge = _fit_edge_rows(region, camera, row_c, col_c, table=_ground_table(camera, h, w))
+        edge = _fit_edge_rows(region, camera, row_c, col_c, table=_ground_table(camera, h, w), left=left)
         if edge is not None:
             eoff, eang, efar, corner = edge
             if corner:
