@@ -261,7 +261,6 @@ def test_fast_stand_region_equals_the_reference(variant):
 
 def test_mask_scan_equals_the_numpy_and_opencv_reference():
     from wheatnav.vision import _kernels
-    from wheatnav.vision.observe import column_extents
     rng = np.random.default_rng(9)
     for i in range(400):
         rows, cols = int(rng.integers(1, 30)), int(rng.integers(1, 50))
@@ -275,7 +274,10 @@ def test_mask_scan_equals_the_numpy_and_opencv_reference():
         top, bot = np.empty(cols, np.int16), np.empty(cols, np.int16)
         n, s, left = np.empty(cols, np.int64), np.empty(cols, np.int64), np.empty(rows, np.int64)
         _kernels.mask_scan(m, k // 2, top, bot, n, s, left)
-        ref_top, ref_bot = column_extents(m)
+        on = m > 0
+        any_ = on.any(axis=0)
+        ref_top = np.where(any_, np.argmax(on, axis=0), -1)
+        ref_bot = np.where(any_, rows - 1 - np.argmax(on[::-1], axis=0), -1)
         assert np.array_equal(left, ref_left) and np.array_equal(top, ref_top) and np.array_equal(bot, ref_bot)
         assert np.array_equal(n, np.count_nonzero(m, axis=0))
         assert np.array_equal(s, cv2.reduce(m, 0, cv2.REDUCE_SUM, dtype=cv2.CV_32S).ravel())
