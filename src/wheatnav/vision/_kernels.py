@@ -326,3 +326,45 @@ def mask_scan(mask, open_half, top, bot, count, colsum, left):
         bot[x] = bt[x]
         count[x] = n[x]
         colsum[x] = sm[x]
+
+
+@njit(cache=True, nogil=True)
+def otsu_rows(hists, codes, seps):
+    """`stages.otsu_threshold` of every row of a (m, 256) float64 stack of integer counts.
+
+    The same IEEE operations in the same order as the numpy reference (the sums of integer
+    counts are exact in any order), so the codes and separabilities are bit-identical.
+    """
+    m, nbin = hists.shape
+    w0 = np.empty(nbin)
+    mu = np.empty(nbin)
+    for i in range(m):
+        h = hists[i]
+        n = 0.0
+        sq = 0.0
+        a = 0.0
+        b = 0.0
+        for k in range(nbin):
+            a += h[k]
+            b += h[k] * k
+            sq += h[k] * (k * k)
+            w0[k] = a
+            mu[k] = b
+        n = a
+        if not n > 0:
+            codes[i] = 127
+            seps[i] = 0.0
+            continue
+        mu_t = mu[nbin - 1] / n
+        var_t = sq / n - mu_t * mu_t
+        best = -1.0
+        kb = 0
+        for k in range(nbin):
+            den = w0[k] * (n - w0[k])
+            d = mu_t * w0[k] - mu[k]
+            sb = d * d / den if den > 0 else 0.0
+            if sb > best:
+                best = sb
+                kb = k
+        codes[i] = kb
+        seps[i] = best / var_t if var_t > 1e-12 else 0.0

@@ -1,6 +1,7 @@
 """Vision speed: per-stage and total ms per frame beside one cv2.cvtColor(BGR2HSV) of the same frame.
 
-``wheatnav bench vision [--frames N] [--json]``. One thread (``cv2.setNumThreads(1)``), medians
+``wheatnav bench vision [--frames N] [--json]``. One thread (``cv2.setNumThreads(1)``; the
+compiled kernels are single-threaded, ``numba.set_num_threads(1)``), medians
 over N frames (>= 200) of rendered scenes (``wheatnav.sim.render``; when the renderer is not
 installed, synthetic stand/soil frames, reported as ``"frames_source": "synthetic"``).
 The ratio ``pipeline_ms / cvtcolor_ms`` is the number to compare (target <= 4).
@@ -13,10 +14,11 @@ import statistics
 import time
 
 import cv2
+import numba
 import numpy as np
 
 from wheatnav.camera import CameraModel
-from wheatnav.vision import stages
+from wheatnav.vision import fast, stages
 from wheatnav.vision.observe import observe
 from wheatnav.vision.profile import load_profile
 
@@ -94,14 +96,15 @@ def bench_resolution(width: int, height: int, n: int, scenes: int, profile, synt
     res: dict = {"width": width, "height": height, "frames": n, "frames_source": source}
     res["cvtcolor_ms"] = _median_ms(lambda f: cv2.cvtColor(f, cv2.COLOR_BGR2HSV), frames, n)
     res["pipeline_ms"] = _median_ms(lambda f: observe(f, cam, prof), frames, n)
-    # per stage, on the stage's own input from the previous stage
+    # per stage, on the stage's own input from the previous stage, with the functions observe()
+    # runs (the compiled fast path of `wheatnav.vision.fast`)
     works = [stages.bgr_to_work(f, work_w) for f in frames]
     hsvs = [stages.bgr_to_hsv(w) for w in works]
-    cols = [stages.colour_mask(h, prof.colour, None, w)[0] for h, w in zip(hsvs, works, strict=True)]
+    cols = [fast.colour_mask(h, prof.colour, None, w)[0] for h, w in zip(hsvs, works, strict=True)]
     limits = stages.length_limits_px(cam, works[0].shape[0], works[0].shape[1], prof.lines)
-    stalks = [stages.banded_vertical_lines(c, limits, prof.lines.tilt_deg, prof.lines.gap_px) for c in cols]
+    stalks = [fast.banded_vertical_lines(c, limits, prof.lines.tilt_deg, prof.lines.gap_px) for c in cols]
     scale = works[0].shape[1] / width
-    regions = [stages.stand_region(c, s, prof.region, scale) for c, s in zip(cols, stalks, strict=True)]
+    regions = [fast.stand_region(c, s, prof.region, scale, None, limits) for c, s in zip(cols, stalks, strict=True)]
     from wheatnav.vision.observe import _measure
     masks = [stages.work_to_input(r, height, width) for r in regions]
     idx = {id(f): i for i, f in enumerate(frames)}
@@ -109,10 +112,11 @@ def bench_resolution(width: int, height: int, n: int, scenes: int, profile, synt
     st["resample"] = _median_ms(lambda f: stages.bgr_to_work(f, work_w), frames, n)
     st["hsv"] = _median_ms(lambda f: stages.bgr_to_hsv(works[idx[id(f)]]), frames, n)
     st["colour"] = _median_ms(
-        lambda f: stages.colour_mask(hsvs[idx[id(f)]], prof.colour, None, works[idx[id(f)]]), frames, n)
+        lambda f: fast.colour_mask(hsvs[idx[id(f)]], prof.colour, None, works[idx[id(f)]]), frames, n)
     st["lines"] = _median_ms(
-        lambda f: stages.banded_vertical_lines(cols[idx[id(f)]], limits, prof.lines.tilt_deg, prof.lines.gap_px), frames, n)
-    st["region"] = _median_ms(lambda f: stages.stand_region(cols[idx[id(f)]], stalks[idx[id(f)]], prof.region, scale), frames, n)
+        lambda f: fast.banded_vertical_lines(cols[idx[id(f)]], limits, prof.lines.tilt_deg, prof.lines.gap_px), frames, n)
+    st["region"] = _median_ms(
+        lambda f: fast.stand_region(cols[idx[id(f)]], stalks[idx[id(f)]], prof.region, scale, None, limits), frames, n)
     st["upscale"] = _median_ms(lambda f: stages.work_to_input(regions[idx[id(f)]], height, width), frames, n)
     st["measure"] = _median_ms(lambda f: _measure(masks[idx[id(f)]], regions[idx[id(f)]], cam, prof, 0.0), frames, n)
     res["stages_ms"] = {k: round(v, 4) for k, v in st.items()}
@@ -129,6 +133,8 @@ def run(args) -> int:
     if args.scenes < 1:
         raise ValueError(f"--scenes={args.scenes}: must be >= 1")
     cv2.setNumThreads(1)
+    # the compiled kernels are single-threaded; say so for numba's own pool as well
+    numba.set_num_threads(1)
     prof = load_profile(args.profile)
     for w, h in RESOLUTIONS:
         r = bench_resolution(w, h, args.frames, args.scenes, prof, args.synthetic)

@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 
 from wheatnav.camera import CameraModel
+from wheatnav.vision import _kernels
 from wheatnav.vision.profile import ColourParams, LineParams, RegionParams
 from wheatnav.vision.shadow import weak_region_stalks
 
@@ -277,25 +278,14 @@ def otsu_thresholds(hists: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     codes : ndarray, (m,) int64
     separabilities : ndarray, (m,) float64
     """
-    h = np.asarray(hists, dtype=np.float64)
+    h = np.ascontiguousarray(hists, dtype=np.float64)
     if h.ndim != 2 or h.shape[1] != 256:
         raise ValueError(f"hists: expected shape (m, 256), got {h.shape}")
-    n = h.sum(axis=1)
-    w0 = np.cumsum(h, axis=1)
-    mu = np.cumsum(h * _ARANGE256, axis=1)
-    ok = n > 0
-    nn = np.where(ok, n, 1.0)
-    mu_t = mu[:, -1] / nn
-    var_t = (h @ _ARANGE256_SQ) / nn - mu_t * mu_t
-    den = w0 * (n[:, None] - w0)
-    sb = np.square(mu_t[:, None] * w0 - mu)
-    np.divide(sb, den, out=sb, where=den > 0)
-    sb[den <= 0] = 0.0
-    k = np.argmax(sb, axis=1)
-    sbk = sb[np.arange(h.shape[0]), k]
-    big = var_t > 1e-12
-    sep = np.where(big, sbk / np.where(big, var_t, 1.0), 0.0)
-    return np.where(ok, k, 127), np.where(ok, sep, 0.0)
+    codes = np.empty(h.shape[0], np.int64)
+    seps = np.empty(h.shape[0], np.float64)
+    # compiled: the numpy form of the same arithmetic costs ~25 us of call overhead per stack
+    _kernels.otsu_rows(h, codes, seps)
+    return codes, seps
 
 
 def soil_threshold(score: np.ndarray, candidate: np.ndarray, params: ColourParams) -> float:
@@ -553,15 +543,16 @@ def greener_stats(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, edges) -> 
         ``[b, 0]`` the hue histogram of band ``b`` under the mask, ``[b, 1]`` and ``[b, 2]``
         the sums of the G and R bytes of those pixels per hue code (exact integers).
     """
-    out = np.zeros((len(edges) - 1, 3, 256), np.int64)
-    for b in range(len(edges) - 1):
-        r0, r1 = edges[b], edges[b + 1]
-        on = mask[r0:r1] > 0
-        h = hue[r0:r1][on].astype(np.intp)
-        px = bgr[r0:r1][on]
-        out[b, 0] = np.bincount(h, minlength=256)
-        out[b, 1] = np.bincount(h, weights=px[:, 1], minlength=256).astype(np.int64)
-        out[b, 2] = np.bincount(h, weights=px[:, 2], minlength=256).astype(np.int64)
+    nb = len(edges) - 1
+    band = np.repeat(np.arange(nb, dtype=np.intp), np.diff(np.asarray(edges)))
+    on = mask > 0
+    # one bincount per quantity over (band, hue) pairs; the sums of bytes are exact integers
+    key = (band[:, None] * 256 + hue)[on]
+    px = bgr[on]
+    out = np.empty((nb, 3, 256), np.int64)
+    out[:, 0] = np.bincount(key, minlength=nb * 256).reshape(nb, 256)
+    out[:, 1] = np.bincount(key, weights=px[:, 1], minlength=nb * 256).reshape(nb, 256)
+    out[:, 2] = np.bincount(key, weights=px[:, 2], minlength=nb * 256).reshape(nb, 256)
     return out
 
 
