@@ -281,3 +281,22 @@ def test_mask_scan_equals_the_numpy_and_opencv_reference():
         assert np.array_equal(left, ref_left) and np.array_equal(top, ref_top) and np.array_equal(bot, ref_bot)
         assert np.array_equal(n, np.count_nonzero(m, axis=0))
         assert np.array_equal(s, cv2.reduce(m, 0, cv2.REDUCE_SUM, dtype=cv2.CV_32S).ravel())
+
+
+def test_fast_textured_stalks_equals_the_reference():
+    from wheatnav.vision.shadow import textured_stalks
+    rng = np.random.default_rng(10)
+    removed = kept = 0
+    for i in range(300):
+        rows, cols = int(rng.integers(1, 60)), int(rng.integers(1, 60))
+        hsv = rng.integers(0, 256, (rows, cols, 3), dtype=np.uint8)
+        if i % 2:   # vertical stripes (stalk texture) on a smooth ground
+            hsv[..., 2] = (rng.integers(0, 2, (1, cols)) * rng.integers(5, 120) + rng.integers(0, 120)).astype(np.uint8)
+        stalks = np.where(rng.random((rows, cols)) < 0.5, 255, 0).astype(np.uint8)
+        mc, w = float(rng.choice([0.0, 0.01, 0.02, 0.1, 0.5, 1.0])), int(rng.integers(1, 32))
+        ref = textured_stalks(stalks, np.ascontiguousarray(hsv[..., 2]), mc, w)
+        got = fast.textured_stalks(stalks, hsv, mc, w)
+        assert np.array_equal(got, ref), (i, rows, cols, mc, w)
+        removed += int(np.count_nonzero(stalks) - np.count_nonzero(ref))
+        kept += int(np.count_nonzero(ref))
+    assert removed > 1000 and kept > 1000      # both outcomes compared

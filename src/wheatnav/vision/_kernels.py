@@ -368,3 +368,92 @@ def otsu_rows(hists, codes, seps):
                 kb = k
         codes[i] = kb
         seps[i] = best / var_t if var_t > 1e-12 else 0.0
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _reflect(p, n):
+    # OpenCV's borderInterpolate for BORDER_REFLECT (fedcba|abcdefgh|hgfedcba)
+    if n == 1:
+        return 0
+    while p < 0 or p >= n:
+        p = -p - 1 if p < 0 else n - 1 - (p - n)
+    return p
+
+
+@njit(cache=True, nogil=True)
+def textured_gate(stalks, value, k, ratio, out):
+    """`wheatnav.vision.shadow.textured_stalks` of a {0, 255} stalk mask.
+
+    The same integer box sums as the reference's ``cv2.boxFilter`` calls (BORDER_REFLECT):
+    ``col`` the k-row column sums of ``value``, ``step`` their forward column-to-column
+    differences (the last column repeats its neighbour's), ``num`` the k x k box sums of
+    ``step``, ``den`` of ``value`` (the k-column box sums of ``col``); a stalk pixel is kept
+    where ``num >= float32(den) * ratio`` in float32 (``ratio`` the float32
+    ``min_contrast * k``), exactly the reference's ``cv2.compare``. ``out`` (rows, cols)
+    uint8 receives the kept stalks (255/0). Returns the number of stalk pixels removed.
+    """
+    rows, cols = stalks.shape
+    r = k // 2
+    w = cols + 2 * r
+    # column sums over k rows (vertical sliding window, reflected rows), stored with r
+    # reflected columns on each side so that the horizontal boxes are plain shifted adds
+    xi = np.empty(w, np.int64)
+    for j in range(w):
+        xi[j] = _reflect(j - r, cols)
+    acc = np.zeros(cols, np.int32)
+    for dy in range(-r, r + 1):
+        src = value[_reflect(dy, rows)]
+        for x in range(cols):
+            acc[x] += src[x]
+    hs = np.empty((rows, cols), np.int32)
+    hd = np.empty((rows, cols), np.int32)
+    cpad = np.empty(w, np.int32)
+    spad = np.empty(w, np.int32)
+    stp = np.empty(cols, np.int32)
+    for y in range(rows):
+        if y > 0:
+            a, b = value[_reflect(y + r, rows)], value[_reflect(y - r - 1, rows)]
+            for x in range(cols):
+                acc[x] += np.int32(a[x]) - np.int32(b[x])
+        if cols >= 2:
+            for x in range(cols - 1):
+                stp[x] = abs(acc[x + 1] - acc[x])
+            stp[cols - 1] = stp[cols - 2]
+        else:
+            stp[0] = 0
+        cpad[r : r + cols] = acc
+        spad[r : r + cols] = stp
+        for j in range(r):
+            cpad[j] = acc[xi[j]]
+            spad[j] = stp[xi[j]]
+            cpad[r + cols + j] = acc[xi[r + cols + j]]
+            spad[r + cols + j] = stp[xi[r + cols + j]]
+        hsy, hdy = hs[y], hd[y]
+        for x in range(cols):
+            hsy[x] = 0
+            hdy[x] = 0
+        for j in range(2 * r + 1):
+            for x in range(cols):
+                hsy[x] += spad[x + j]
+                hdy[x] += cpad[x + j]
+    # vertical k-box sums of the step boxes (the column sums already span k rows)
+    num = np.zeros(cols, np.int32)
+    for dy in range(-r, r + 1):
+        hy = hs[_reflect(dy, rows)]
+        for x in range(cols):
+            num[x] += hy[x]
+    kept = 0
+    total = 0
+    for y in range(rows):
+        if y > 0:
+            ha, hb = hs[_reflect(y + r, rows)], hs[_reflect(y - r - 1, rows)]
+            for x in range(cols):
+                num[x] += ha[x] - hb[x]
+        sr, orow, den = stalks[y], out[y], hd[y]
+        for x in range(cols):
+            on = np.uint8(sr[x] != 0)
+            ok = np.uint8(np.float32(num[x]) >= np.float32(den[x]) * ratio)
+            orow[x] = np.uint8(255) * (on & ok)
+            total += on
+            kept += on & ok
+    return total - kept

@@ -225,3 +225,21 @@ def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, s
     if kc is not None:
         region = cv2.morphologyEx(region, cv2.MORPH_CLOSE, kc, borderType=cv2.BORDER_REPLICATE)
     return region
+
+
+def textured_stalks(stalks: np.ndarray, hsv: np.ndarray, min_contrast: float, window_px: int) -> np.ndarray:
+    """`wheatnav.vision.shadow.textured_stalks` of the V plane of ``hsv`` in one compiled call
+    (the same integer box sums and float32 comparison). Returns ``stalks`` itself when
+    nothing is removed."""
+    if not 0.0 <= float(min_contrast) <= 1.0:
+        raise ValueError(f"min_contrast={min_contrast}: must be in [0, 1]")
+    if min_contrast <= 0:
+        return stalks
+    if int(window_px) < 1:
+        raise ValueError(f"window_px={window_px}: must be >= 1")
+    if hsv.shape[:2] != stalks.shape:
+        raise ValueError(f"stalks {stalks.shape} and value {hsv.shape[:2]} differ in shape")
+    k = int(window_px) | 1
+    out = np.empty_like(stalks)
+    removed = _kernels.textured_gate(stalks, cv2.extractChannel(hsv, 2), k, np.float32(min_contrast * k), out)
+    return out if removed else stalks

@@ -13,7 +13,6 @@ import numpy as np
 from wheatnav.camera import CameraModel
 from wheatnav.vision import _kernels, fast, stages
 from wheatnav.vision.profile import Profile, load_profile
-from wheatnav.vision.shadow import textured_stalks
 
 DebugHook = Callable[[str, np.ndarray], None]
 
@@ -115,8 +114,7 @@ def _segment(image_bgr, camera, prof, debug, use_lines=True):
             k = max(1, int(prof.lines.texture_reach_px) | 1)
             tex = cv2.dilate(tex, cv2.getStructuringElement(cv2.MORPH_RECT, (k, k)))
             stalks = cv2.bitwise_and(stalks, tex)
-        stalks = textured_stalks(stalks, cv2.extractChannel(hsv, 2), prof.lines.min_contrast,
-                                 prof.lines.contrast_window_px)
+        stalks = fast.textured_stalks(stalks, hsv, prof.lines.min_contrast, prof.lines.contrast_window_px)
     else:
         stalks = colour
     if debug is not None:
