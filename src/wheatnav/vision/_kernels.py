@@ -457,3 +457,26 @@ def textured_gate(stalks, value, k, ratio, out):
             total += on
             kept += on & ok
     return total - kept
+
+
+@njit(cache=True, nogil=True)
+def band_medians(top, bot, c0, c1):
+    """Medians of the crop height ``bot - top + 1`` and of ``bot`` over the columns
+    ``c0 .. c1 - 1`` that hold crop (``bot >= 0``), as `np.median` forms them (the middle
+    value, or the mean of the two middle values). Returns ``(n, height, bottom)``; the
+    medians are NaN when no column holds crop."""
+    n = 0
+    hs = np.empty(max(0, c1 - c0), np.float64)
+    bs = np.empty(max(0, c1 - c0), np.float64)
+    for c in range(c0, c1):
+        if bot[c] >= 0:
+            hs[n] = np.float64(np.int16(bot[c] - top[c] + 1))
+            bs[n] = np.float64(bot[c])
+            n += 1
+    if n == 0:
+        return 0, np.nan, np.nan
+    hs = np.sort(hs[:n])
+    bs = np.sort(bs[:n])
+    if n % 2:
+        return n, hs[n // 2], bs[n // 2]
+    return n, (hs[n // 2 - 1] + hs[n // 2]) / 2.0, (bs[n // 2 - 1] + bs[n // 2]) / 2.0

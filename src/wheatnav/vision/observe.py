@@ -92,6 +92,13 @@ class CropObservation:
 
 
 # ----------------------------------------------------------------------------- mask
+@lru_cache(maxsize=1)
+def _default_profile() -> Profile:
+    # the embedded default, parsed once (a frozen Profile; parsing the TOML costs more than
+    # the whole pipeline)
+    return load_profile(None)
+
+
 def _segment(image_bgr, camera, prof, debug, use_lines=True):
     stages._check_bgr(image_bgr, min_px=2)
     rows, cols = image_bgr.shape[:2]
@@ -147,7 +154,7 @@ def segment(image_bgr: np.ndarray, camera: CameraModel, profile: Profile | None 
     mask : ndarray, (rows, cols) uint8 {0, 255}
     soil_threshold : float
     """
-    mask, _region, _cam, thr = _segment(image_bgr, camera, profile or load_profile(None), debug, use_lines)
+    mask, _region, _cam, thr = _segment(image_bgr, camera, profile or _default_profile(), debug, use_lines)
     return mask, thr
 
 
@@ -377,7 +384,7 @@ def observe(image_bgr: np.ndarray, camera: CameraModel, profile: Profile | None 
     -------
     CropObservation
     """
-    prof = profile or load_profile(None)
+    prof = profile or _default_profile()
     mask, region, cam, thr = _segment(image_bgr, camera, prof, debug)
     return _measure(mask, region, cam, prof, thr)
 
@@ -442,13 +449,14 @@ def _measure(mask, region, camera, prof, thr) -> CropObservation:
     ahead = _ahead_column(camera)
     bw = max(1, int(round(g.centre_band_fraction * cols / 2)))
     c0, c1 = max(0, int(round(ahead)) - bw), min(cols, int(round(ahead)) + bw + 1)
-    band_top, band_bot = top[c0:c1], bot[c0:c1]
-    have = band_bot >= 0
     app_h = dist = None
-    if seen and have.any():
-        app_h = float(np.median((band_bot[have] - band_top[have] + 1).astype(float)))
-        r_near = float(np.median(band_bot[have]))
-        dist = _ahead_distance(camera, r_near, ahead)
+    if seen:
+        # medians of the straight-ahead columns' crop height and foot row (np.median's values)
+        n_have, med_h, med_b = _kernels.band_medians(top, bot, c0, c1)
+        if n_have:
+            app_h = float(med_h)
+            r_near = float(med_b)
+            dist = _ahead_distance(camera, r_near, ahead)
     eoff = eang = efar = None
     if seen:
         edge = _fit_edge_rows(region, camera, row_c, col_c, table=_ground_table(camera, h, w), left=left)

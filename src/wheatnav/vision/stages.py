@@ -498,6 +498,14 @@ def _greener_cut(hr, n, k, sep, lo, params):
 
 
 @lru_cache(maxsize=256)
+def _roll_index(lo: int) -> np.ndarray:
+    # hue codes read from code lo counter-clockwise (np.roll(..., -lo) as an index)
+    idx = (np.arange(256) + lo) % 256
+    idx.setflags(write=False)
+    return idx
+
+
+@lru_cache(maxsize=256)
 def _hue_keep_lut(lo: int, cut: int) -> np.ndarray:
     # 255 for the hue codes from lo counter-clockwise to cut (inclusive), else 0
     keep = np.zeros(256, np.uint8)
@@ -573,16 +581,18 @@ def greener_cuts(stats: np.ndarray, params: ColourParams) -> dict[int, int]:
     """
     lo = int(round(params.hue_min_deg * 256.0 / 360.0)) % 256
     # all bands' Otsu splits at once (hue read from the wedge's lower plane, as greener_hue_cut)
-    rolled = np.roll(stats.astype(np.float64), -lo, axis=2)
+    rolled_i = stats[:, :, _roll_index(lo)]
+    rolled = rolled_i.astype(np.float64)
     hists = rolled[:, 0]
     totals = hists.sum(axis=1)
     codes, seps = otsu_thresholds(hists)
+    # integer running sums: a class's count and colour sums are two lookups
+    cum = np.cumsum(rolled_i, axis=2).tolist()
 
     def split(b, cut):
         # (chromaticity of the pixels kept, of those dropped, number dropped) for a cut
         k = (cut - lo) % 256
-        n0, g0, r0 = (int(v) for v in rolled[b, :, : k + 1].sum(axis=1))
-        n, g, r = (int(v) for v in rolled[b].sum(axis=1))
+        (n0, n), (g0, g), (r0, r) = ((c[k], c[255]) for c in cum[b])
         return _class_chromaticity(n0, g0, r0), _class_chromaticity(n - n0, g - g0, r - r0), n - n0
 
     found = {}   # band -> (hue cut, chromaticity of its ripe class)
