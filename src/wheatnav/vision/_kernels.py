@@ -126,9 +126,10 @@ def score_histograms(hsv, hue_lut, plane_lut, score_luts, band_of_row, step, his
         k = 0
         for x in range(0, cols, step):
             i = (np.int64(src[x, 1]) << 8) | np.int64(src[x, 2])
-            if hue_lut[src[x, 0]] & plane_lut[i]:
-                for d in range(nd):
-                    part[k, d, b, score_luts[d, i]] += 1
+            # added without a branch (a candidate is as likely as not)
+            m = np.int32((hue_lut[src[x, 0]] & plane_lut[i]) >> 7)
+            for d in range(nd):
+                part[k, d, b, score_luts[d, i]] += m
             k = (k + 1) & 3
     for k in range(4):
         for d in range(nd):
