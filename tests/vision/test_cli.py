@@ -147,7 +147,8 @@ def test_bench_json_keys(capsys):
     for r in recs:
         assert r["pipeline_ms"] > 0 and r["cvtcolor_ms"] > 0
         assert r["ratio"] == pytest.approx(r["pipeline_ms"] / r["cvtcolor_ms"], rel=0.01)
-        assert set(r["stages_ms"]) == {"resample", "hsv", "colour", "lines", "region", "upscale", "measure"}
+        assert r["ratio_cpu"] == pytest.approx(r["pipeline_cpu_ms"] / r["cvtcolor_cpu_ms"], rel=0.01)
+        assert set(r["stages_ms"]) == {"resample", "hsv", "colour", "lines", "shadow", "region", "upscale", "measure"}
 
 
 def test_end_label_and_groups_from_renderer_labels(tmp_path):

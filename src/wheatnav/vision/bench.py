@@ -4,7 +4,9 @@
 compiled kernels are single-threaded, ``numba.set_num_threads(1)``), medians
 over N frames (>= 200) of rendered scenes (``wheatnav.sim.render``; when the renderer is not
 installed, synthetic stand/soil frames, reported as ``"frames_source": "synthetic"``).
-The ratio ``pipeline_ms / cvtcolor_ms`` is the number to compare (target <= 4).
+The ratio ``pipeline_ms / cvtcolor_ms`` is the number to compare (target <= 4); the same
+medians in thread CPU time (``*_cpu_ms``, ``ratio_cpu``) are printed beside them, as a check
+on a shared machine, where preemption inflates wall times.
 """
 
 from __future__ import annotations
@@ -73,13 +75,21 @@ def _rendered_frames(width: int, height: int, n: int):
 
 
 def _median_ms(fn, frames, n: int) -> float:
-    times = []
+    return _medians_ms(fn, frames, n)[0]
+
+
+def _medians_ms(fn, frames, n: int) -> tuple[float, float]:
+    # medians of the wall time and of this thread's CPU time per call (the CPU time is what a
+    # loaded, shared machine does not inflate by preempting the process)
+    wall, cpu = [], []
     for i in range(n):
         f = frames[i % len(frames)]
+        c0 = time.thread_time()
         t0 = time.perf_counter()
         fn(f)
-        times.append((time.perf_counter() - t0) * 1e3)
-    return statistics.median(times)
+        wall.append((time.perf_counter() - t0) * 1e3)
+        cpu.append((time.thread_time() - c0) * 1e3)
+    return statistics.median(wall), statistics.median(cpu)
 
 
 def bench_resolution(width: int, height: int, n: int, scenes: int, profile, synthetic: bool = False) -> dict:
@@ -94,15 +104,17 @@ def bench_resolution(width: int, height: int, n: int, scenes: int, profile, synt
     for f in frames:
         observe(f, cam, prof)
     res: dict = {"width": width, "height": height, "frames": n, "frames_source": source}
-    res["cvtcolor_ms"] = _median_ms(lambda f: cv2.cvtColor(f, cv2.COLOR_BGR2HSV), frames, n)
-    res["pipeline_ms"] = _median_ms(lambda f: observe(f, cam, prof), frames, n)
+    res["cvtcolor_ms"], res["cvtcolor_cpu_ms"] = _medians_ms(lambda f: cv2.cvtColor(f, cv2.COLOR_BGR2HSV), frames, n)
+    res["pipeline_ms"], res["pipeline_cpu_ms"] = _medians_ms(lambda f: observe(f, cam, prof), frames, n)
     # per stage, on the stage's own input from the previous stage, with the functions observe()
     # runs (the compiled fast path of `wheatnav.vision.fast`)
     works = [stages.bgr_to_work(f, work_w) for f in frames]
     hsvs = [stages.bgr_to_hsv(w) for w in works]
     cols = [fast.colour_mask(h, prof.colour, None, w)[0] for h, w in zip(hsvs, works, strict=True)]
     limits = stages.length_limits_px(cam, works[0].shape[0], works[0].shape[1], prof.lines)
-    stalks = [fast.banded_vertical_lines(c, limits, prof.lines.tilt_deg, prof.lines.gap_px) for c in cols]
+    lines = [fast.banded_vertical_lines(c, limits, prof.lines.tilt_deg, prof.lines.gap_px) for c in cols]
+    lp = prof.lines
+    stalks = [fast.textured_stalks(s, h, lp.min_contrast, lp.contrast_window_px) for s, h in zip(lines, hsvs, strict=True)]
     scale = works[0].shape[1] / width
     regions = [fast.stand_region(c, s, prof.region, scale, None, limits) for c, s in zip(cols, stalks, strict=True)]
     from wheatnav.vision.observe import _measure
@@ -115,14 +127,17 @@ def bench_resolution(width: int, height: int, n: int, scenes: int, profile, synt
         lambda f: fast.colour_mask(hsvs[idx[id(f)]], prof.colour, None, works[idx[id(f)]]), frames, n)
     st["lines"] = _median_ms(
         lambda f: fast.banded_vertical_lines(cols[idx[id(f)]], limits, prof.lines.tilt_deg, prof.lines.gap_px), frames, n)
+    st["shadow"] = _median_ms(
+        lambda f: fast.textured_stalks(lines[idx[id(f)]], hsvs[idx[id(f)]], lp.min_contrast, lp.contrast_window_px), frames, n)
     st["region"] = _median_ms(
         lambda f: fast.stand_region(cols[idx[id(f)]], stalks[idx[id(f)]], prof.region, scale, None, limits), frames, n)
     st["upscale"] = _median_ms(lambda f: stages.work_to_input(regions[idx[id(f)]], height, width), frames, n)
     st["measure"] = _median_ms(lambda f: _measure(masks[idx[id(f)]], regions[idx[id(f)]], cam, prof, 0.0), frames, n)
     res["stages_ms"] = {k: round(v, 4) for k, v in st.items()}
     res["ratio"] = res["pipeline_ms"] / res["cvtcolor_ms"]
+    res["ratio_cpu"] = res["pipeline_cpu_ms"] / res["cvtcolor_cpu_ms"]
     res["fps"] = 1000.0 / res["pipeline_ms"]
-    for k in ("cvtcolor_ms", "pipeline_ms", "ratio", "fps"):
+    for k in ("cvtcolor_ms", "pipeline_ms", "ratio", "fps", "cvtcolor_cpu_ms", "pipeline_cpu_ms", "ratio_cpu"):
         res[k] = round(res[k], 4)
     return res
 
@@ -143,6 +158,8 @@ def run(args) -> int:
         else:
             stages_txt = "  ".join(f"{k} {v:.3f}" for k, v in r["stages_ms"].items())
             print(f"{w}x{h} ({r['frames_source']}, median of {r['frames']}): pipeline {r['pipeline_ms']:.3f} ms "
-                  f"= {r['ratio']:.2f} x cvtColor(BGR2HSV) {r['cvtcolor_ms']:.3f} ms, {r['fps']:.0f} fps", flush=True)
+                  f"= {r['ratio']:.2f} x cvtColor(BGR2HSV) {r['cvtcolor_ms']:.3f} ms, {r['fps']:.0f} fps; "
+                  f"thread CPU time {r['pipeline_cpu_ms']:.3f} ms = {r['ratio_cpu']:.2f} x {r['cvtcolor_cpu_ms']:.3f} ms",
+                  flush=True)
             print(f"    stages ms: {stages_txt}", flush=True)
     return 0
