@@ -587,12 +587,11 @@ def greener_cuts(stats: np.ndarray, params: ColourParams) -> dict[int, int]:
     totals = hists.sum(axis=1)
     codes, seps = otsu_thresholds(hists)
     # integer running sums: a class's count and colour sums are two lookups
-    cum = np.cumsum(rolled_i, axis=2).tolist()
+    cum = np.cumsum(rolled_i, axis=2)
 
     def split(b, cut):
         # (chromaticity of the pixels kept, of those dropped, number dropped) for a cut
-        k = (cut - lo) % 256
-        (n0, n), (g0, g), (r0, r) = ((c[k], c[255]) for c in cum[b])
+        (n0, g0, r0), (n, g, r) = cum[b][:, [(cut - lo) % 256, 255]].T.tolist()
         return _class_chromaticity(n0, g0, r0), _class_chromaticity(n - n0, g - g0, r - r0), n - n0
 
     found = {}   # band -> (hue cut, chromaticity of its ripe class)
