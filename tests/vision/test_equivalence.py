@@ -231,6 +231,8 @@ def test_greener_statistics_give_cv2_mean_chromaticity():
 
 
 _REGION_VARIANTS = ({}, {"foot_margin": 0.5}, {"denoise_px": 3.0, "foot_width_px": 1.0},
+                    {"min_seed_fraction": 0.7, "stalk_seed_fraction": 0.02},     # many weak regions
+                    {"stalk_seed_fraction": 1.0},
                     {"join_width_px": 0.0, "join_height_px": 0.0, "close_width_px": 0.0,
                      "close_height_px": 0.0, "min_area_fraction": 0.0, "min_seed_fraction": 0.3})
 
@@ -300,3 +302,21 @@ def test_fast_textured_stalks_equals_the_reference():
         removed += int(np.count_nonzero(stalks) - np.count_nonzero(ref))
         kept += int(np.count_nonzero(ref))
     assert removed > 1000 and kept > 1000      # both outcomes compared
+
+
+def test_fast_stand_region_keeps_the_stalks_of_weak_regions_like_the_reference():
+    # regions poorer in stalks than min_seed_fraction keep only their (widened) stalks
+    from dataclasses import replace
+    rp = replace(load_profile(None).region, min_seed_fraction=0.7, stalk_seed_fraction=0.02,
+                 min_area_fraction=0.0)
+    rng = np.random.default_rng(12)
+    changed = 0
+    for rows, cols in ((40, 60), (38, 94), (64, 64)):
+        colour = np.where(rng.random((rows, cols)) < 0.6, 255, 0).astype(np.uint8)
+        stalks = cv2.bitwise_and(colour, np.where(rng.random((rows, cols)) < 0.3, 255, 0).astype(np.uint8))
+        lim = rng.integers(1, 30, rows).astype(np.int32)
+        ref = stages.stand_region(colour, stalks, rp, 1.0, None, lim)
+        assert np.array_equal(fast.stand_region(colour, stalks, rp, 1.0, None, lim), ref)
+        off = stages.stand_region(colour, stalks, replace(rp, stalk_seed_fraction=1.0), 1.0, None, lim)
+        changed += int(np.count_nonzero(ref != off))
+    assert changed > 500

@@ -216,8 +216,8 @@ def region_halves(joined, stalks, small, seeds_small):
 
 
 @njit(cache=True, nogil=True)
-def region_keep(lab, n, area, seeds_small, min_seed_fraction, min_area, foot_half, limits, foot_scale,
-                joined, region):
+def region_keep(lab, n, area, seeds_small, min_seed_fraction, stalk_seed_fraction, min_area, foot_half,
+                limits, foot_scale, joined, region):
     """The stand-region decision of `stages.stand_region` after the labelling, in one call.
 
     Regions (labels of the half-resolution ``lab``) with enough stalk coverage are kept, cut
@@ -225,6 +225,9 @@ def region_keep(lab, n, area, seeds_small, min_seed_fraction, min_area, foot_hal
     copied back to full resolution (factor 2, nearest), dilated 3x3 and cut by ``joined``
     into ``region`` (uint8 255/0, the size of ``joined``). ``limits`` (rows of ``joined``)
     with ``foot_scale = foot_margin / 2`` > 0 lets the stand reach below its lowest stalk.
+    Regions below ``min_seed_fraction`` but at or above ``stalk_seed_fraction`` (when that is
+    the smaller) keep only their stalk pixels, widened 3x3
+    (`wheatnav.vision.shadow.weak_region_stalks`).
     """
     h2, w2 = lab.shape
     seeds = np.zeros(n, np.int64)
@@ -234,15 +237,38 @@ def region_keep(lab, n, area, seeds_small, min_seed_fraction, min_area, foot_hal
             if s:
                 seeds[lab[i, j]] += s
     keep = np.zeros(n, np.uint8)
+    weak = np.zeros(n, np.uint8)
+    any_weak = False
     for k in range(1, n):
         a = np.float64(area[k])
-        if seeds[k] / 255.0 >= max(1.0, min_seed_fraction * a) and a >= min_area:
+        sd = seeds[k] / 255.0
+        if sd >= max(1.0, min_seed_fraction * a) and a >= min_area:
             keep[k] = 255
+        elif stalk_seed_fraction < min_seed_fraction and sd >= max(1.0, stalk_seed_fraction * a) \
+                and a >= min_area:
+            weak[k] = 255
+            any_weak = True
+    # the kept regions, and the stalks of the weak ones widened 3x3 (outside ignored)
+    full = np.empty((h2, w2), np.uint8)
+    for i in range(h2):
+        for j in range(w2):
+            full[i, j] = keep[lab[i, j]]
+    if any_weak:
+        for i in range(h2):
+            for j in range(w2):
+                if weak[lab[i, j]]:
+                    on = False
+                    for ii in range(max(0, i - 1), min(h2, i + 2)):
+                        for jj in range(max(0, j - 1), min(w2, j + 2)):
+                            if seeds_small[ii, jj]:
+                                on = True
+                    if on:
+                        full[i, j] = 255
     # the lowest kept stalk of every column (after a horizontal dilation by foot_half)
     low_raw = np.full(w2, -1, np.int64)
     for i in range(h2):
         for j in range(w2):
-            if seeds_small[i, j] and keep[lab[i, j]]:
+            if seeds_small[i, j] and full[i, j]:
                 low_raw[j] = i
     low = np.full(w2, -1, np.int64)
     for j in range(w2):
@@ -256,7 +282,7 @@ def region_keep(lab, n, area, seeds_small, min_seed_fraction, min_area, foot_hal
     for i in range(h2):
         for j in range(w2):
             if i <= low[j]:
-                kept[i, j] = keep[lab[i, j]]
+                kept[i, j] = full[i, j]
     # nearest upscale by 2, 3x3 dilation (outside ignored), cut by joined
     rows, cols = joined.shape
     up = np.zeros((rows + 2, cols + 2), np.uint8)

@@ -217,7 +217,8 @@ def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, s
         limits, foot_scale = _NO_LIMITS, 0.0
     region = np.empty_like(joined)
     _kernels.region_keep(lab, n, np.ascontiguousarray(stats[:, cv2.CC_STAT_AREA]), seeds_small,
-                         float(params.min_seed_fraction), params.min_area_fraction * small.size,
+                         float(params.min_seed_fraction), float(params.stalk_seed_fraction),
+                         params.min_area_fraction * small.size,
                          kh // 2, limits, foot_scale, joined, region)
     if debug is not None:
         debug("joined", joined)
