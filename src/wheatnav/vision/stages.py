@@ -234,7 +234,6 @@ def soil_score(hsv: np.ndarray, params: ColourParams, v_scale: float = 1.0) -> n
 # share of the upper hue class in the wedge's last 3 deg above which it counts as a cut-off tail
 _EDGE_SHARE = 0.7
 _ARANGE256 = np.arange(256, dtype=np.float64)
-_ARANGE256_SQ = _ARANGE256 * _ARANGE256
 
 
 def otsu_threshold(hist: np.ndarray) -> tuple[int, float]:
