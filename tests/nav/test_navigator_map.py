@@ -11,8 +11,9 @@ from wheatnav.nav.control import line_in_vehicle
 from wheatnav.nav.navigator import NavState
 
 
-def _trusted(b: Bench, resid=(0.02, -0.03, 0.01)) -> Bench:
-    b.nav._map_resid = list(resid)  # as if earlier runs ended by the cue agreed with the map
+def _trusted(b: Bench, resid=(0.02, -0.03, 0.01, 0.0)) -> Bench:
+    b.nav._map_resid = list(resid)  # as if earlier runs ended by the cue agreed with the map ...
+    b.nav._lat_stat = [0.02, 0.01]  # ... and their edges lay where the map has them
     assert b.nav.map_trusted()
     return b
 
@@ -26,7 +27,21 @@ def test_map_records_the_cut_and_predicts_the_run_end():
     cut_m2 = float(m.cut.sum()) * m.cell_m ** 2
     assert cut_m2 == pytest.approx(1.2 * 3.0, rel=0.08)
     # the run's end by the map is the field's west boundary: the plan's length
-    assert b.nav.expected_run_m() == pytest.approx(b.nav.plan_run_m(), abs=0.05)
+    assert b.nav._map_end_m == pytest.approx(b.nav.plan_run_m(), abs=0.05)
+    # ... used once the map has earned trust
+    b.nav._map_end_m += 0.5
+    assert b.nav.expected_run_m() == pytest.approx(b.nav.plan_run_m())
+    _trusted(b)
+    assert b.nav.expected_run_m() == pytest.approx(b.nav._map_end_m)
+
+
+def test_map_biased_against_vision_is_not_trusted():
+    b = Bench(12.0, 8.0).to_follow()
+    b.nav._lat_stat = [0.02, 0.01]  # edges agreed
+    b.nav._map_resid = [0.35, 0.3, 0.4, 0.3]  # wheel slip: vision's ends keep coming later than the map's
+    assert not b.nav.map_trusted()
+    b.nav._map_resid = [0.2, -0.18, 0.02, 0.25, -0.2]  # a scattered cue about an unbiased map
+    assert b.nav.map_agreement()[0] == pytest.approx(0.02) and b.nav.map_trusted()
 
 
 def test_untrusted_map_keeps_the_plan_windows():
@@ -115,3 +130,12 @@ def test_trusted_map_runs_the_cutter_only_over_standing_crop():
     while b2.nav.travelled_m < end2 + 0.2:
         cmd = b2.step(Obs())
     assert cmd.cutter_on
+
+
+def test_map_whose_edges_miss_vision_is_not_trusted():
+    b = _trusted(Bench(12.0, 8.0).to_follow())
+    b.nav._lat_stat = [0.15, 0.12, 0.2]  # side slip: the map's edges drift from vision's
+    assert not b.nav.map_trusted()
+    b.nav._lat_stat = [0.02, 0.01]
+    b.nav._lat_diffs = [0.2] * 12  # ... or drift in this run
+    assert not b.nav.map_trusted()

@@ -100,10 +100,12 @@ class MapConfig:
     sigma_k: float = 2.0
     cue_sigma_m: float = 0.12
     history_runs: int = 6
+    min_runs: int = 4
     edge_prior: bool = True
     edge_gate_m: float = 0.25
     trust_sigma_m: float = 0.15
-    max_spread_m: float = 0.6
+    max_spread_m: float = 0.35
+    max_edge_diff_m: float = 0.06
     cutter_by_map: bool = True
     cutter_lead_m: float = 0.1
 

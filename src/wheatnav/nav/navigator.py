@@ -164,6 +164,8 @@ class Navigator:
         self._map_resid: list[float] = []  # cue minus map at each end fired by the cue, metres
         self._map_edge: EdgeLine | None = None
         self._eof_source = "vision"
+        self._lat_diffs: list[float] = []  # |vision edge - map edge| at the bar, this run
+        self._lat_stat: list[float] = []  # their median per finished run
 
     def _expected_front_m(self, lat: float) -> float | None:
         """Camera -> crop front distance inside the field at lateral ``lat``: the crop stands right
@@ -206,8 +208,8 @@ class Navigator:
 
     def expected_run_m(self) -> float:
         """Expected distance from the run's start to its end line (bar travel), odometry
-        metres: from the cut map when it has one, else from the plan."""
-        if self._map_end_m is not None:
+        metres: from the cut map while it is trusted (`map_trusted`), else from the plan."""
+        if self._map_end_m is not None and self.map_trusted():
             return self._map_end_m
         return self.plan_run_m()
 
@@ -220,15 +222,15 @@ class Navigator:
     # ------------------------------------------------------------------ cut map
     def map_agreement(self) -> tuple[float, float] | None:
         """(bias, spread) of vision's field ends minus the map's over the last runs ended by
-        the cue (median and robust 1 sigma about it, metres); None before two such runs (or
-        without a map).
+        the cue (median and robust 1 sigma about it, metres); None before ``map.min_runs``
+        such runs (or without a map).
 
         The map's error is odometry's, which builds up smoothly (wheel slip: a bias that
         grows with distance); the cue's error is new on every run (a spread about zero). So
         a small bias says the map holds, whatever the spread, and the spread says how much
         to believe a single cue.
         """
-        if self.cutmap is None or len(self._map_resid) < 2:
+        if self.cutmap is None or len(self._map_resid) < self.config.map.min_runs:
             return None
         r = np.asarray(self._map_resid[-self.config.map.history_runs:])
         b = float(np.median(r))
@@ -243,8 +245,17 @@ class Navigator:
     def map_trusted(self) -> bool:
         """Whether the map has agreed with vision well enough to gate vision by it."""
         a = self.map_agreement()
-        return (self.config.map.edge_prior and a is not None and abs(a[0]) <= self.config.map.trust_sigma_m
-                and a[1] <= self.config.map.max_spread_m and self.config.steering.controller == "edge")
+        mc = self.config.map
+        if not (mc.edge_prior and a is not None and abs(a[0]) <= mc.trust_sigma_m and a[1] <= mc.max_spread_m
+                and self.config.steering.controller == "edge" and self._lat_stat):
+            return False
+        # ... and its edges lie where vision sees them (side slip drifts odometry sideways)
+        lat = self._lat_stat[-mc.history_runs:]
+        return float(np.median(lat)) <= mc.max_edge_diff_m and self._run_lat_ok()
+
+    def _run_lat_ok(self) -> bool:
+        d = self._lat_diffs
+        return len(d) < 10 or float(np.median(d[-25:])) <= self.config.map.max_edge_diff_m
 
     def _update_map(self) -> None:
         """Refresh the map's end line and edge for the current run (on each new frame)."""
@@ -318,7 +329,7 @@ class Navigator:
         e = self.config.eof
         early, late = e.plan_window_m, expected * e.plan_overrun_frac + e.plan_overrun_m
         sig = self.map_sigma_m()
-        if sig is not None and self._map_end_m is not None:
+        if sig is not None and self._map_end_m is not None and self.map_trusted():
             w = max(self.config.map.min_window_m, self.config.map.sigma_k * sig)
             early = min(early, w)
             late = min(late, e.fire_offset_m + w)
@@ -459,6 +470,9 @@ class Navigator:
         self.centroid.reset()
         self._map_end_m = None
         self._map_edge = None
+        if len(self._lat_diffs) >= 10:
+            self._lat_stat.append(float(np.median(self._lat_diffs)))
+        self._lat_diffs = []
         self._update_map()
 
     # ------------------------------------------------------------------ FOLLOW
@@ -472,9 +486,13 @@ class Navigator:
             if obs is not None and measure:
                 pose = self.pose_at(frame_t_s if frame_t_s is not None else t_s)
                 prior = self._map_edge if self.map_trusted() else None
-                self.edge.measure(pose, getattr(obs, "edge_offset_m", None),
-                                  getattr(obs, "edge_angle_deg", None), t_s,
-                                  prior=prior, prior_gate_m=self.config.map.edge_gate_m)
+                used = self.edge.measure(pose, getattr(obs, "edge_offset_m", None),
+                                         getattr(obs, "edge_angle_deg", None), t_s,
+                                         prior=prior, prior_gate_m=self.config.map.edge_gate_m)
+                if used and self._map_edge is not None and self.edge.line is not None:
+                    xb = self.vehicle.cutter_forward_m
+                    (y1, a1), (y2, a2) = (line_in_vehicle(ln, self.pose) for ln in (self.edge.line, self._map_edge))
+                    self._lat_diffs.append(abs(y1 + xb * math.tan(a1) - y2 - xb * math.tan(a2)))
             d = self.edge.steer(self.pose, dt, t_s, fallback=self.fallback_edge())
         else:
             if obs is not None:
@@ -569,7 +587,7 @@ class Navigator:
         # When the cue fired the bar had cleared the end line by about fire_offset_m; the map
         # says where the line is too: the two are weighed by their uncertainties.
         end_ahead = self.vehicle.cutter_forward_m - cfg.eof.fire_offset_m - done_m
-        if self._map_end_m is not None:
+        if self._map_end_m is not None and self.map_trusted():
             end_map = self.vehicle.cutter_forward_m + self._map_end_m - self.travelled_m
             if self._eof_source != "vision":
                 end_ahead = end_map
@@ -660,7 +678,7 @@ class Navigator:
             # holds it exactly when odometry was right, so only a disagreement larger than
             # vision's own angle noise moves the heading (a rotated frame would tilt every
             # edge and end line the map holds).
-            m = self._map_edge_line()
+            m = self._map_edge_line() if self.map_trusted() else None
             h = self.pose.heading_rad
             if m is None:
                 h = self.run.heading_rad - math.radians(tx.angles[-1])
