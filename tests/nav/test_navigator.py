@@ -115,8 +115,11 @@ def test_follow_fires_from_odometry_when_the_cue_never_comes():
     ev = b.nav.log.eof_events[-1]
     assert ev["source"] == "odometry"
     exp = b.nav.expected_run_m()
-    assert ev["travelled_m"] == pytest.approx(exp * (1 + b.cfg.eof.plan_overrun_frac) + b.cfg.eof.plan_overrun_m,
-                                              abs=0.1)
+    # the plan's 12 % + 1 m, but never farther past the end line than the gap leaves the turn room
+    room = b.planner.gap_m - b.cfg.turn.clearance_m - 0.5
+    assert ev["travelled_m"] == pytest.approx(
+        exp + min(exp * b.cfg.eof.plan_overrun_frac + b.cfg.eof.plan_overrun_m, room), abs=0.1)
+    assert room < exp * b.cfg.eof.plan_overrun_frac + b.cfg.eof.plan_overrun_m  # the cap is what acts here
 
 
 def test_follow_to_done_when_no_crop_is_left():
@@ -231,3 +234,15 @@ def test_turn_manoeuvre_geometry_is_what_the_planner_promised():
     for sg in m.segments:
         p = arc_step(p, sg.distance_m, math.tan(math.radians(sg.steer_deg)) / b.vp.wheelbase_m)
     assert (p.x_m, p.y_m) == pytest.approx((m.end_local.x_m, m.end_local.y_m), abs=0.002)
+
+
+def test_turn_after_an_odometry_end_starts_from_the_expected_end_line():
+    b = Bench().to_follow()
+    assert b.until(NavState.END_OF_FIELD, Obs(), max_steps=2000)
+    exp = b.nav.expected_run_m()
+    assert b.until(NavState.TURN_RIGHT, Obs(), max_steps=400)
+    tr = b.nav.log.turns[-1]
+    # the bar passed the end line by (travelled - expected), not by the cue's fire offset
+    want = b.vp.cutter_forward_m + exp - b.nav.travelled_m
+    assert tr["end_ahead_m"] == pytest.approx(want, abs=0.02)
+    assert tr["end_ahead_m"] < b.vp.cutter_forward_m - b.cfg.eof.fire_offset_m - 0.3

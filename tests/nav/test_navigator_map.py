@@ -50,7 +50,9 @@ def test_untrusted_map_keeps_the_plan_windows():
     exp = b.nav.expected_run_m()
     e = b.cfg.eof
     assert b.nav.map_sigma_m() is None and not b.nav.map_trusted()
-    assert b.nav._end_windows(exp) == pytest.approx((e.plan_window_m, exp * e.plan_overrun_frac + e.plan_overrun_m))
+    room = b.planner.gap_m - b.cfg.turn.clearance_m - 0.5  # the turn's room past the field's border
+    assert b.nav._end_windows(exp) == pytest.approx(
+        (e.plan_window_m, min(exp * e.plan_overrun_frac + e.plan_overrun_m, room)), abs=0.02)
 
 
 def test_trusted_map_ends_a_run_whose_cue_never_comes_near_the_map_end():

@@ -100,7 +100,7 @@ class MapConfig:
     sigma_k: float = 2.0
     cue_sigma_m: float = 0.12
     history_runs: int = 6
-    min_runs: int = 4
+    min_runs: int = 3
     edge_prior: bool = True
     edge_gate_m: float = 0.25
     trust_sigma_m: float = 0.15

@@ -164,6 +164,7 @@ class Navigator:
         self._map_resid: list[float] = []  # cue minus map at each end fired by the cue, metres
         self._map_edge: EdgeLine | None = None
         self._eof_source = "vision"
+        self._eof_expected_m = 0.0
         self._lat_diffs: list[float] = []  # |vision edge - map edge| at the bar, this run
         self._lat_stat: list[float] = []  # their median per finished run
 
@@ -333,7 +334,31 @@ class Navigator:
             w = max(self.config.map.min_window_m, self.config.map.sigma_k * sig)
             early = min(early, w)
             late = min(late, e.fire_offset_m + w)
+        # Never drive on past the end line farther than field + gap leaves room for the turn
+        # (a missed cue at the field's border would otherwise take the vehicle out of the gap).
+        late = min(late, max(e.fire_offset_m + self.config.map.min_window_m, self._room_past_end_m(expected)))
         return early, late
+
+    def _room_past_end_m(self, expected: float) -> float:
+        """How far the bar may travel past the expected end line and still leave the turn its
+        room inside field + gap (clearance and half a metre), metres."""
+        h = self.run.heading_rad
+        ux, uy = math.cos(h), math.sin(h)
+        bar = cutter_segment(self.vehicle, self.pose).mean(axis=0)
+        ahead = (expected - self.travelled_m) / max(self.odo_scale, 1e-6)
+        ex, ey = bar[0] + ahead * ux, bar[1] + ahead * uy
+        x0, y0, x1, y1 = self.planner.allowed.bounds
+        dist = []
+        if ux > 1e-6:
+            dist.append((x1 - ex) / ux)
+        if ux < -1e-6:
+            dist.append((x0 - ex) / ux)
+        if uy > 1e-6:
+            dist.append((y1 - ey) / uy)
+        if uy < -1e-6:
+            dist.append((y0 - ey) / uy)
+        room = min(dist) if dist else math.inf
+        return (room - self.config.turn.clearance_m - 0.5) * self.odo_scale
 
     def _learn_odo_scale(self, travelled: float) -> None:
         # Wheel slip makes odometry read long: each run ended by the vision cue measures the
@@ -555,6 +580,7 @@ class Navigator:
     def _end_detected(self, t_s: float, travelled: float, reason: str, source: str) -> DriveCommand:
         self._eof_odo_m = self.odo_m
         self._eof_source = source
+        self._eof_expected_m = self.expected_run_m()
         if source == "vision" and self.config.eof.learn_slip:
             self._learn_odo_scale(travelled)
         map_end = self._map_end_m
@@ -587,6 +613,9 @@ class Navigator:
         # When the cue fired the bar had cleared the end line by about fire_offset_m; the map
         # says where the line is too: the two are weighed by their uncertainties.
         end_ahead = self.vehicle.cutter_forward_m - cfg.eof.fire_offset_m - done_m
+        if self._eof_source != "vision":
+            # No cue: the end line is where odometry expected it, not fire_offset behind the bar.
+            end_ahead = self.vehicle.cutter_forward_m + (self._eof_expected_m - self.travelled_m) / self.odo_scale
         if self._map_end_m is not None and self.map_trusted():
             end_map = self.vehicle.cutter_forward_m + self._map_end_m - self.travelled_m
             if self._eof_source != "vision":
