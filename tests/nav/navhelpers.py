@@ -70,9 +70,10 @@ class Bench:
         assert self.nav.state is NavState.FOLLOW
         return self
 
-    def drive_to_end(self, obs=Obs()):
-        """Follow until just past the planned end of the current run."""
-        target = self.nav.expected_run_m()
+    def drive_to_end(self, obs=Obs(), extra_m: float = 0.0):
+        """Follow until just past the planned end of the current run (plus ``extra_m``: the
+        real cue fires with the bar ``eof.fire_offset_m`` past the end line)."""
+        target = self.nav.expected_run_m() + extra_m
         while self.nav.travelled_m < target and self.nav.state is NavState.FOLLOW:
             self.step(obs)
         return self

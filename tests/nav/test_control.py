@@ -190,3 +190,60 @@ def test_distrust_replaces_the_edge_and_blocks_relocking():
         assert not f.measure(pose, 1.0, 0.0, 1.2 + 0.2 * k)
     assert f.lateral_error_m(pose) == pytest.approx(0.0)
     assert [f.measure(pose, 1.0, 0.0, 4.5 + 0.2 * k) for k in range(3)][-1]  # later it may
+
+
+def _dead_reckoned_loop(slip, seed, distance_m=30.0, **cfg):
+    """Follow a straight edge (y = 0, along +x) with the follower on wheel odometry only (the
+    pose the wheels and the steering report, without the drift the slip adds), like the
+    navigator; returns (follower, x positions, bar errors in m, true lateral slip ratios)."""
+    from wheatnav.sim.vehicle import arc_step
+
+    vp = VehicleParams(slip=slip, cutter_left_m=0.0)
+    v = Vehicle(vp, Pose2D(0.0, -0.5, 0.0), seed=seed)
+    f = EdgeFollower(vp, EdgeConfig(**cfg), 0.10, camera_forward_m=0.5)
+    odo = v.pose
+    t, dt, k = 0.0, 0.05, 0
+    xs, errs, lat = [], [], []
+    while v.pose.x_m < distance_m:
+        if k % 4 == 0:
+            cam_x = v.pose.x_m + math.cos(v.pose.heading_rad) * 0.5
+            cam_y = v.pose.y_m + math.sin(v.pose.heading_rad) * 0.5
+            _, off = world_to_local(Pose2D(cam_x, cam_y, v.pose.heading_rad), cam_x, 0.0)
+            f.measure(odo, float(off) / math.cos(v.pose.heading_rad), -math.degrees(v.pose.heading_rad), t)
+        d = f.steer(odo, dt, t) or 0.0
+        v.command(DriveCommand(max(-40, min(40, d)), 0.6))
+        before = v.state
+        v.step(dt)
+        ds = 0.5 * (before.speed_mps + v.state.speed_mps) * dt
+        steer = 0.5 * (before.steer_deg + v.state.steer_deg)
+        odo = arc_step(odo, ds, math.tan(math.radians(steer)) / vp.wheelbase_m)
+        if f.crab_rad:  # what the navigator's dead reckoning does with the learnt crab angle
+            lat_m = math.tan(f.crab_rad) * abs(ds)
+            odo = Pose2D(odo.x_m - math.sin(odo.heading_rad) * lat_m, odo.y_m + math.cos(odo.heading_rad) * lat_m,
+                         odo.heading_rad)
+        t += dt
+        k += 1
+        bar_left_y = v.pose.y_m + math.sin(v.pose.heading_rad) * vp.cutter_forward_m + 0.6 * math.cos(
+            v.pose.heading_rad)
+        errs.append(0.0 - (bar_left_y - 0.10))
+        xs.append(v.pose.x_m)
+        lat.append(v.last_slip[1])
+    return f, np.array(xs), np.array(errs), np.array(lat)
+
+
+def test_crab_angle_is_learnt_from_the_edge_creep_under_side_slip():
+    # 10 % slip, seed 3: the vehicle drifts sideways ~4 deg; the follower works on wheel
+    # odometry (no drift in it), so the edge creeps across the odometry frame. The learnt
+    # crab angle matches the true drift angle of the last 10 m within 1 deg, and the bar
+    # holds its line within 2 cm RMS.
+    f, xs, e, lat = _dead_reckoned_loop(0.10, seed=3)
+    true_deg = math.degrees(math.atan(float(np.mean(lat[xs > xs[-1] - 10.0]))))
+    assert abs(true_deg) > 3.0
+    assert math.degrees(f.crab_rad) == pytest.approx(true_deg, abs=1.0)
+    settled = e[xs > 8.0]
+    assert np.sqrt(np.mean(settled**2)) < 0.02
+    # Learning off: nothing learnt; no slip: nothing (noise) learnt either.
+    g, _, _, _ = _dead_reckoned_loop(0.10, seed=3, crab_gain=0.0)
+    assert g.crab_rad == 0.0
+    h, _, _, _ = _dead_reckoned_loop(0.0, seed=3)
+    assert abs(math.degrees(h.crab_rad)) < 0.3

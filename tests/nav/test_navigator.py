@@ -5,6 +5,7 @@ import math
 import pytest
 from navhelpers import FIELD_END, NO_CROP, Bench, Obs
 
+from wheatnav.camera.model import Pose2D
 from wheatnav.interfaces import ActuatorState
 from wheatnav.nav.navigator import TRANSITIONS, Event, NavState
 from wheatnav.sim.vehicle import arc_step
@@ -91,12 +92,13 @@ def test_follow_to_end_of_field_on_the_paper_cue():
     mark_tested(NavState.FOLLOW, Event.END_DETECTED)
     b = Bench().to_follow().drive_to_end()
     assert b.nav.state is NavState.FOLLOW
+    expected = b.nav.expected_run_m()
     b.step(FIELD_END)
     assert b.nav.state is NavState.FOLLOW  # one frame is not enough (confirm_frames = 2)
     assert b.until(NavState.END_OF_FIELD, FIELD_END, max_steps=10)
     ev = b.nav.log.eof_events[-1]
     assert ev["source"] == "vision" and ev["reason"] == "distance_jump"
-    assert ev["travelled_m"] == pytest.approx(b.nav.expected_run_m(), abs=0.15)
+    assert ev["travelled_m"] == pytest.approx(expected, abs=0.15)
 
 
 def test_follow_cue_far_before_the_planned_end_is_rejected():
@@ -191,7 +193,8 @@ def test_turn_right_to_follow_ends_on_the_next_run():
     m = b.nav._turn.manoeuvre
     assert b.until(NavState.FOLLOW, FIELD_END, max_steps=4000)
     assert b.nav.run_index == 1
-    end = b.nav.pose
+    # Where the segments ended on odometry (the pose is then re-anchored on the seen edge).
+    end = Pose2D(*b.nav.log.turns[-1]["odometry_end"])
     # The manoeuvre's planned end, from the turn's start pose.
     c, s = math.cos(start.heading_rad), math.sin(start.heading_rad)
     ex = start.x_m + c * m.end_local.x_m - s * m.end_local.y_m

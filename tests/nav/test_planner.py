@@ -81,3 +81,34 @@ def test_narrow_gap_reports_outside():
 def test_bad_field_raises():
     with pytest.raises(ValueError, match="field"):
         RectSpiralPlanner(0.0, 5.0, 2.0, VP)
+
+
+@pytest.mark.parametrize("target", [(0.0, 0.2, 0.0), (0.0, -0.3, 0.0), (0.1, -0.1, -5.0), (0.0, 0.05, 3.0),
+                                    (0.0, 0.8, 0.0)])
+def test_shift_ends_on_the_target_with_reverse_arcs_and_a_forward_straight(target):
+    p = RectSpiralPlanner(20.0, 12.0, 2.0, VP)
+    goal = Pose2D(target[0], target[1], math.radians(target[2]))
+    m = p.shift(goal)
+    assert m is not None and m.name == "shift"
+    q = _end_pose(m)
+    assert (q.x_m, q.y_m) == pytest.approx((goal.x_m, goal.y_m), abs=0.005)
+    assert math.degrees(q.heading_rad) == pytest.approx(target[2], abs=0.05)
+    # Never an arc into the crop ahead: arcs only in reverse, at full lock; then straight forward.
+    arcs = [sg for sg in m.segments if sg.steer_deg != 0.0]
+    assert all(sg.distance_m < 0 and abs(sg.steer_deg) == VP.max_steer_deg for sg in arcs)
+    assert m.segments[-1].steer_deg == 0.0 and m.segments[-1].distance_m > 0
+    # The S is short: a 20 cm shift backs up about a metre.
+    if target == (0.0, 0.2, 0.0):
+        assert sum(abs(sg.distance_m) for sg in m.segments) == pytest.approx(1.84, abs=0.05)
+
+
+def test_shift_too_far_or_near_the_boundary():
+    p = RectSpiralPlanner(20.0, 12.0, 2.0, VP, clearance_m=0.3)
+    assert p.shift(Pose2D(0.0, 3.0, 0.0)) is None  # beyond two quarter circles at full lock
+    # At the start of run 1 (heading north by the west edge, rear axle in the gap), backing
+    # up 1.2 m for a 30 cm shift leaves field + gap; 5 cm fits.
+    pose = Pose2D(-0.5 - VP.cutter_left_m, 1.1 - 0.15 - VP.cutter_forward_m, math.pi / 2)
+    allowed = p.allowed_in_frame(pose)
+    assert not p.shift(Pose2D(0.0, -0.3, 0.0), allowed).inside
+    assert p.shift(Pose2D(0.0, 0.05, 0.0), allowed).inside
+    assert p.allowed_in_frame(pose, 0.2).area < allowed.area

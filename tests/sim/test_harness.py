@@ -18,6 +18,9 @@ from wheatnav.sim.scenario import load_scenario
 from wheatnav.sim.vehicle import Vehicle, VehicleParams
 from wheatnav.sim.world import World
 
+# The slip measures, off in the packaged profile (docs/navigation.md).
+SLIP_ON = {"edge.crab_gain": 0.05, "turn.shift_iterations": 2, "turn.reanchor": True, "eof.slip_deadband": 0.02,
+           "eof.scale_without_latency": True}
 SMALL = {"field.length_m": 8.0, "field.width_m": 5.0, "field.neighbour_depth_m": 2.0,
          "crop.unripe_patch": False, "weeds.patches": 0}
 
@@ -130,19 +133,49 @@ def _turn_heading_errors_deg(res) -> list[float]:
 
 
 def test_turn_closed_on_vision_edge_survives_10_percent_slip():
-    # 10 % wheel/side slip, seed 3: the open-loop turn (wheel odometry) ends ~6 deg off the
-    # next run; closing it on the new run's edge angle (forward + reverse arc) brings it
-    # within 1.5 deg, and the odometry heading is re-anchored on the edge.
+    # 10 % wheel/side slip, seed 3: the second open-loop turn (wheel odometry) ends ~12 deg
+    # off the next run; closing it on the new run's edge (heading arcs, or the sideways
+    # re-placement, which also turns the vehicle parallel to the edge) brings it within
+    # 1.5 deg, and the odometry heading stays within 2 deg of the truth.
     from wheatnav.nav.config import load_nav_config
 
     scn = load_scenario(None, {**SMALL, "vehicle.slip": 0.1, "seed": 3})
-    closed = simulate(scn, observer="truth", stop_after_runs=1)
-    opened = simulate(scn, observer="truth", stop_after_runs=1,
-                      nav_config=load_nav_config(None, {"turn.align_iterations": 0}))
+    closed = simulate(scn, observer="truth", stop_after_runs=2, nav_config=load_nav_config(None, SLIP_ON))
+    opened = simulate(scn, observer="truth", stop_after_runs=2,
+                      nav_config=load_nav_config(None, {**SLIP_ON, "turn.align_iterations": 0,
+                                                        "turn.shift_iterations": 0}))
     e_closed, e_open = _turn_heading_errors_deg(closed), _turn_heading_errors_deg(opened)
-    assert len(e_closed) == len(e_open) == 1
-    assert abs(e_open[0]) > 4.0
-    assert abs(e_closed[0]) < 1.5
-    assert closed.nav.log.turns[0]["aligns"] >= 1
+    assert len(e_closed) == len(e_open) == 2
+    assert abs(e_open[1]) > 4.0
+    assert abs(e_closed[1]) < 1.5
+    t = closed.nav.log.turns[1]
+    assert t["aligns"] + t["shifts"] >= 1
     assert abs(closed.nav.pose.heading_rad - closed.log["heading"][-1]) < math.radians(2.0)
     assert closed.metrics["boundary_violations"] == 0
+
+
+def _run_start_errors_cm(res, run: int) -> tuple[float, float]:
+    """True bar error at the first frame of ``run`` and its largest value in the first 1.5 m, cm."""
+    tr, tv, te = res.log["trace_run"], res.log["trace_travelled_m"], res.log["trace_err_m"]
+    k = np.nonzero((tr == run) & (tv < 1.5))[0]
+    assert len(k) > 3
+    return float(te[k[0]]) * 100, float(np.max(np.abs(te[k]))) * 100
+
+
+def test_turn_end_is_re_placed_sideways_on_the_new_edge_at_10_percent_slip():
+    # 10 % slip, seed 2: the open-loop turn puts the bar ~15 cm beside the next run's line
+    # (the follower then converges while cutting: a notch). Re-placing the vehicle on the
+    # edge seen at the stop (reverse S + straight) starts the run within 4 cm of its line.
+    from wheatnav.nav.config import load_nav_config
+
+    scn = load_scenario(None, {**SMALL, "vehicle.slip": 0.1, "seed": 2})
+    placed = simulate(scn, observer="truth", stop_after_runs=2, nav_config=load_nav_config(None, SLIP_ON))
+    opened = simulate(scn, observer="truth", stop_after_runs=2,
+                      nav_config=load_nav_config(None, {**SLIP_ON, "turn.shift_iterations": 0}))
+    start_p, worst_p = _run_start_errors_cm(placed, 1)
+    start_o, worst_o = _run_start_errors_cm(opened, 1)
+    assert abs(start_o) > 10.0 and worst_o > 10.0
+    assert abs(start_p) < 4.0 and worst_p < 5.0
+    assert placed.nav.log.turns[0]["shifts"] >= 1
+    assert abs(placed.nav.log.turns[0]["final_bar_error_m"]) < 0.04
+    assert placed.metrics["boundary_violations"] == 0

@@ -52,6 +52,13 @@ class EdgeConfig:
     min_edge_length_m: float = 1.0
     max_initial_offset_m: float = 0.4
     max_initial_angle_deg: float = 10.0
+    crab_gain: float = 0.05
+    crab_band_m: float = 0.1
+    crab_settle_m: float = 1.0
+    crab_max_deg: float = 7.0
+    crab_odometry: bool = True
+    crab_pursuit: bool = True
+    crab_detect_deg: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -75,6 +82,8 @@ class EofConfig:
     fire_offset_m: float = 0.27
     cut_during_overrun: bool = False
     learn_slip: bool = True
+    slip_deadband: float = 0.02
+    scale_without_latency: bool = True
 
 
 @dataclass(frozen=True)
@@ -90,6 +99,12 @@ class TurnConfig:
     align_max_offset_m: float = 0.3
     align_agree_deg: float = 3.0
     align_wait_s: float = 2.0
+    align_agree_m: float = 0.05
+    shift_iterations: int = 2
+    shift_min_m: float = 0.04
+    shift_max_m: float = 1.0
+    shift_clearance_m: float = 0.1
+    reanchor: bool = True
 
 
 @dataclass(frozen=True)

@@ -83,6 +83,16 @@ class EdgeFollower:
         self.overlap_m = overlap_m
         self.camera_forward_m = camera_forward_m
         self.camera_left_m = camera_left_m
+        # Crab angle (side slip): travel direction minus heading, + left, radians. A property
+        # of the vehicle on this ground, learnt while following and kept from run to run.
+        self.crab_rad = 0.0
+        # Whether the crab angle is used (steering, dead reckoning): the navigator switches it
+        # on once slip is detected; a follower on its own uses it always.
+        self.crab_active = True
+        # Whether the odometry poses given to `measure` already include the crab drift (the
+        # navigator's dead reckoning does once slip is detected): then a frame's creep is
+        # what is still missing, else it is the whole crab angle.
+        self.odometry_crab = True
         self.reset()
 
     @property
@@ -103,6 +113,9 @@ class EdgeFollower:
         self.prior_bias_m = 0.0
         self.last_seen_t: float | None = None
         self.rejected = 0
+        self._last_pose: Pose2D | None = None
+        self._crab_pose: Pose2D | None = None
+        self._tracked_m = 0.0  # distance followed on the current line since it was (re)locked
 
     def distrust(self, line: EdgeLine, t_s: float) -> None:
         """Replace the edge by ``line`` (e.g. the planned one) and refuse re-locking for
@@ -112,6 +125,7 @@ class EdgeFollower:
         self.last_seen_t = t_s
         self.distrust_until_t = t_s + self.c.distrust_s
         self.distrusts += 1
+        self._tracked_m = -math.inf  # a planned line teaches nothing about the crab angle
 
     def measure(self, pose: Pose2D, offset_m: float | None, angle_deg: float | None, t_s: float,
                 prior: EdgeLine | None = None, prior_gate_m: float = 0.25) -> bool:
@@ -154,6 +168,7 @@ class EdgeFollower:
                 return False
             self.line = meas
             self.last_seen_t = t_s
+            self._tracked_m = 0.0
             return True
         # Compare in the vehicle frame at the bar, where the error matters.
         y_f, a_f = line_in_vehicle(self.line, pose)
@@ -176,6 +191,7 @@ class EdgeFollower:
                     self._outliers.clear()
                     self.last_seen_t = t_s
                     self.relocks += 1
+                    self._tracked_m = 0.0
                     return True
             return False
         self._outliers.clear()
@@ -183,7 +199,9 @@ class EdgeFollower:
             # The held line is old: start again from this measurement.
             self.line = meas
             self.last_seen_t = t_s
+            self._tracked_m = 0.0
             return True
+        self._learn_crab(pose, yb_m - yb_f)
         # The edge's direction changes slowly and single-frame angles are noisy (a few degrees
         # are many centimetres at the look-ahead): filter the angle much harder than the offset.
         yb = yb_f + self.c.filter_alpha * (yb_m - yb_f)
@@ -195,6 +213,26 @@ class EdgeFollower:
         self.last_seen_t = t_s
         return True
 
+    def _learn_crab(self, pose: Pose2D, innovation_m: float) -> None:
+        """Side slip moves the vehicle sideways where dead reckoning does not see it, so a
+        straight edge held in the odometry frame creeps across it: each fused frame's
+        innovation at the bar per metre driven measures the crab angle still missing. Only
+        positions are used (a bias in the edge angle would bias the crab angle)."""
+        last, self._crab_pose = self._crab_pose, pose
+        if last is None or self.c.crab_gain <= 0.0 or self._tracked_m < self.c.crab_settle_m:
+            return
+        c, s = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
+        ds = c * (pose.x_m - last.x_m) + s * (pose.y_m - last.y_m)
+        if ds < 0.03 or abs(innovation_m) > self.c.crab_band_m:
+            return
+        # A first-order filter (gain alpha) tracking a ramp lags by (1 - alpha)/alpha steps:
+        # the innovation is the creep of one step divided by alpha. Edge further right than
+        # held (innovation < 0) = the vehicle drifts left more than assumed (crab + left).
+        missing = -self.c.filter_alpha * innovation_m / ds
+        blim = math.radians(self.c.crab_max_deg)
+        step = math.atan(missing) if self.odometry_crab else math.atan(missing) - self.crab_rad
+        self.crab_rad = max(-blim, min(blim, self.crab_rad + self.c.crab_gain * step))
+
     def lateral_error_m(self, pose: Pose2D) -> float | None:
         """Estimated edge position at the bar minus its target, + = edge too far left."""
         if self.line is None:
@@ -202,12 +240,30 @@ class EdgeFollower:
         y, a = line_in_vehicle(self.line, pose)
         return y + self.v.cutter_forward_m * math.tan(a) - self.target_offset_m
 
+    def _pursuit(self, line: EdgeLine, pose: Pose2D) -> float:
+        """Pure pursuit (deg) of the rear-axle path parallel to ``line`` that puts the bar's
+        target point on it, taking the crab angle into account: the vehicle travels at
+        ``crab_rad`` to its heading, so it must head that much off the edge, and the bar,
+        ``cutter_forward_m`` ahead, then sits ``cutter_forward_m * tan(crab)`` to the side."""
+        y, a = line_in_vehicle(line, pose)
+        ld = self.c.lookahead_m
+        b = self.crab_rad if self.c.crab_pursuit and self.crab_active else 0.0
+        path = (self.target_offset_m - self.v.cutter_forward_m * math.tan(b)) / max(math.cos(a), 0.3)
+        y_l = y + ld * math.tan(a - b) - path
+        curv = 2.0 * y_l / (ld * ld + y_l * y_l)
+        return math.degrees(math.atan(self.v.wheelbase_m * curv))
+
     def steer(self, pose: Pose2D, dt: float, t_s: float, fallback: EdgeLine | None = None) -> float | None:
         """Steering angle (deg, + left), or None when there is no usable edge.
 
         ``fallback``: an edge line (odometry frame) to follow when vision has none, e.g. the
-        planned one; then the integral term is left alone.
+        planned one; then the integral term and the crab angle are left alone.
         """
+        ds = 0.0
+        if self._last_pose is not None:
+            c, s = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
+            ds = c * (pose.x_m - self._last_pose.x_m) + s * (pose.y_m - self._last_pose.y_m)
+        self._last_pose = pose
         line = self.line
         if line is not None and self.last_seen_t is not None and t_s - self.last_seen_t > self.c.hold_s:
             line = None
@@ -215,17 +271,8 @@ class EdgeFollower:
             # No fresh edge: follow the caller's fallback (the planned edge, dead reckoning).
             if fallback is None:
                 return None
-            y, a = line_in_vehicle(fallback, pose)
-            ld = self.c.lookahead_m
-            y_l = y + ld * math.tan(a) - self.target_offset_m / max(math.cos(a), 0.3)
-            curv = 2.0 * y_l / (ld * ld + y_l * y_l)
-            return math.degrees(math.atan(self.v.wheelbase_m * curv))
-        y, a = line_in_vehicle(line, pose)
-        ld = self.c.lookahead_m
-        # Path for the rear axle: parallel to the edge, target_offset to its right.
-        y_l = y + ld * math.tan(a) - self.target_offset_m / max(math.cos(a), 0.3)
-        curv = 2.0 * y_l / (ld * ld + y_l * y_l)
-        delta = math.degrees(math.atan(self.v.wheelbase_m * curv))
+            return self._pursuit(fallback, pose)
+        delta = self._pursuit(line, pose)
         err = self.lateral_error_m(pose) or 0.0
         # Integrate only near the target: the integral is for steady side slip, not for the
         # transient after a turn (it would wind up and overshoot).
@@ -233,6 +280,8 @@ class EdgeFollower:
             self.integral_deg += self.c.k_i_deg_per_m_s * err * dt
         lim = self.c.i_limit_deg
         self.integral_deg = max(-lim, min(lim, self.integral_deg))
+        if ds > 0.0:
+            self._tracked_m += ds
         return delta + self.integral_deg
 
 

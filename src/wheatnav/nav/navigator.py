@@ -86,6 +86,10 @@ class _TurnExec:
     aligns: int = 0  # vision-closed heading corrections done
     wait_t_s: float | None = None  # segments done at this time: waiting for fresh frames
     angles: list[float] = field(default_factory=list)  # new run's edge angles seen since the stop
+    offsets: list[float] = field(default_factory=list)  # ... and the bar's lateral errors (m, + = edge left)
+    shifts: int = 0  # sideways re-placements done
+    refused: int = 0  # re-placements not driven (footprint would leave field + gap)
+    final: tuple[float, float] | None = None  # last agreeing (edge angle deg, bar error m)
 
 
 @dataclass
@@ -167,6 +171,9 @@ class Navigator:
         self._eof_expected_m = 0.0
         self._lat_diffs: list[float] = []  # |vision edge - map edge| at the bar, this run
         self._lat_stat: list[float] = []  # their median per finished run
+        # Odometry frame -> the frame the cut map was drawn in (rotation rad, translation m):
+        # re-anchoring the pose on a seen edge moves the odometry frame, not the map.
+        self._map_T = (0.0, 0.0, 0.0)
 
     def _expected_front_m(self, lat: float) -> float | None:
         """Camera -> crop front distance inside the field at lateral ``lat``: the crop stands right
@@ -243,6 +250,14 @@ class Navigator:
         a = self.map_agreement()
         return None if a is None else max(0.03, abs(a[0]))
 
+    def slip_detected(self) -> bool:
+        """Whether this ground makes the vehicle slip: a learnt crab angle beyond
+        ``edge.crab_detect_deg`` or an odometry scale beyond ``1 + eof.slip_deadband``. The
+        slip measures (sideways re-placement, re-anchoring, crab feed-forward) act only then:
+        without slip the turns and odometry are good, and the cut map is kept as it is."""
+        return (abs(math.degrees(self.edge.crab_rad)) > self.config.edge.crab_detect_deg
+                or self.odo_scale > 1.0 + self.config.eof.slip_deadband)
+
     def map_trusted(self) -> bool:
         """Whether the map has agreed with vision well enough to gate vision by it."""
         a = self.map_agreement()
@@ -263,24 +278,44 @@ class Navigator:
         if self.cutmap is None:
             return
         v = self.vehicle
-        bar = cutter_segment(v, self.pose).mean(axis=0)
+        bar = cutter_segment(v, self._map_pose()).mean(axis=0)
         if self._map_end_m is None or self._map_end_m - self.travelled_m > 1.0:
             # Frozen in the last metre: there the bar's own cut is under the corridor.
-            d = self.cutmap.end_ahead((float(bar[0]), float(bar[1])), self.run.heading_rad,
+            h = self.run.heading_rad + self._map_T[0]
+            d = self.cutmap.end_ahead((float(bar[0]), float(bar[1])), h,
                                       0.3 * v.cutter_width_m, max_m=self.run.length_m + 6.0)
             if d is None or d < 0.3:
                 # Nothing ahead by the map when the plan has a run: leave it to the plan (and
                 # to vision's "no crop", which finishes the field).
                 self._map_end_m = None
             else:
-                h = self.run.heading_rad
-                ex, ey = bar[0] + d * math.cos(h), bar[1] + d * math.sin(h)
                 x0, y0, x1, y1 = self.cutmap.field
+                ex, ey = bar[0] + d * math.cos(h), bar[1] + d * math.sin(h)
                 # An end on the field boundary is in true metres (the wheels over-read by the
                 # learnt odo_scale); an end on an earlier cut is in odometry metres already.
                 on_border = min(abs(ex - x0), abs(ex - x1), abs(ey - y0), abs(ey - y1)) < 0.06
                 self._map_end_m = self.travelled_m + d * (self.odo_scale if on_border else 1.0)
         self._map_edge = self._map_edge_line()
+
+    def _map_pose(self) -> Pose2D:
+        """The odometry pose in the cut map's frame."""
+        phi, tx, ty = self._map_T
+        p = self.pose
+        c, s = math.cos(phi), math.sin(phi)
+        return Pose2D(c * p.x_m - s * p.y_m + tx, s * p.x_m + c * p.y_m + ty, p.heading_rad + phi)
+
+    def _move_odometry_frame(self, new: Pose2D) -> None:
+        """Re-anchor: the pose becomes ``new`` (same place on the ground); the cut map keeps
+        its frame, so the odometry -> map transform takes the inverse move."""
+        old = self.pose
+        phi, tx, ty = self._map_T
+        phi2 = phi - (new.heading_rad - old.heading_rad)
+        c1, s1 = math.cos(phi), math.sin(phi)
+        c2, s2 = math.cos(phi2), math.sin(phi2)
+        tx2 = tx + (c1 * old.x_m - s1 * old.y_m) - (c2 * new.x_m - s2 * new.y_m)
+        ty2 = ty + (s1 * old.x_m + c1 * old.y_m) - (s2 * new.x_m + c2 * new.y_m)
+        self._map_T = (phi2, tx2, ty2)
+        self.pose = new
 
     def _map_edge_line(self) -> EdgeLine | None:
         """The cut/uncut edge on the bar's left in the cut map (odometry frame), or None."""
@@ -290,7 +325,7 @@ class Navigator:
         t = self.edge.target_offset_m
         fwd = v.cutter_forward_m + np.array([0.2, 0.6, 1.0, 1.4, 1.8])
         lat_from = t + 0.8
-        lats = self.cutmap.edge_lateral(self.pose, fwd, lat_from, t - 0.9)
+        lats = self.cutmap.edge_lateral(self._map_pose(), fwd, lat_from, t - 0.9)
         # An edge at the scan's start means the scan began inside the crop: no answer.
         ok = np.isfinite(lats) & (lats < lat_from - 0.03)
         if ok.sum() < 3 or np.ptp(fwd[ok]) < 0.5:
@@ -366,9 +401,15 @@ class Navigator:
         planned = self.plan_run_m() / self.odo_scale
         if planned < 3.0:
             return
-        ratio = travelled / planned
+        e = self.config.eof
+        # The cue fires with the bar ~fire_offset_m past the end line: not part of the run
+        # (eof.scale_without_latency; without it the scale reads 1.3-2.5 % high with no slip).
+        ratio = (travelled - (e.fire_offset_m if e.scale_without_latency else 0.0)) / planned
         if 0.9 < ratio < 1.2:
-            self._odo_ratios.append(ratio)
+            # Wheel slip only ever makes the wheels over-read: a ratio below 1 is the cue's
+            # noise (or an early cue), and taking it would shrink the next runs' expected ends
+            # until earlier and earlier cues are accepted.
+            self._odo_ratios.append(max(ratio, 1.0) if e.scale_without_latency else ratio)
             self.odo_scale = float(np.median(self._odo_ratios[-5:]))
 
     # ------------------------------------------------------------------ odometry
@@ -386,12 +427,28 @@ class Navigator:
             v = 0.0 if self._last_cmd.stop else self._last_cmd.speed_mps
             d = self._last_cmd.steering_deg
         ds = v * dt
-        self.pose = arc_step(self.pose, ds, math.tan(math.radians(d)) / self.vehicle.wheelbase_m)
+        # Wheel slip: an arc turns by its ground length, shorter than the wheels read by the
+        # learnt odometry scale (a 90 deg turn at 10 % slip read from the wheels would be 9 deg
+        # too much, and the error would add up turn after turn). Distances stay wheel metres
+        # (run lengths and the cut map are kept in them); a scale within the dead band is the
+        # cue's noise, not slip.
+        scale = self.odo_scale if self.odo_scale > 1.0 + self.config.eof.slip_deadband else 1.0
+        curv = math.tan(math.radians(d)) / self.vehicle.wheelbase_m / scale
+        pose = arc_step(self.pose, ds, curv)
+        ground = ds
+        crab = self.edge.crab_rad if self.config.edge.crab_odometry and self.edge.crab_active else 0.0
+        if crab:
+            # Side slip: the vehicle creeps sideways (to the same side forward or back) by the
+            # learnt crab angle, so that the planned edge and the turns stay on the ground.
+            th = 0.5 * (self.pose.heading_rad + pose.heading_rad)
+            lat = math.tan(crab) * abs(ground)
+            pose = Pose2D(pose.x_m - math.sin(th) * lat, pose.y_m + math.cos(th) * lat, pose.heading_rad)
+        self.pose = pose
         self.odo_m += abs(ds) if self.state is NavState.TURN_RIGHT else ds
         if self.cutmap is not None:
             cmd = self._last_cmd
             cutting = cmd.cutter_on and not cmd.stop and ds >= 0.0
-            self.cutmap.sweep(cutter_segment(self.vehicle, self.pose) if cutting else None)
+            self.cutmap.sweep(cutter_segment(self.vehicle, self._map_pose()) if cutting else None)
         self._t = t_s
         self._history.append((t_s, self.pose))
 
@@ -423,6 +480,8 @@ class Navigator:
         gps_xy : (x, y), optional
             GPS position in field metres (None: no fix this tick).
         """
+        self.edge.crab_active = self.slip_detected()
+        self.edge.odometry_crab = self.edge.crab_active and self.config.edge.crab_odometry
         self._integrate(t_s, odometry)
         self._odo_steer = None if odometry is None else odometry.steering_deg
         if self._start_t is None:
@@ -697,10 +756,23 @@ class Navigator:
         self._turn = None
         if self.log.turns:
             self.log.turns[-1]["aligns"] = tx.aligns
-            self.log.turns[-1]["final_edge_angle_deg"] = round(tx.angles[-1], 2) if tx.angles else None
+            self.log.turns[-1]["shifts"] = tx.shifts
+            self.log.turns[-1]["shifts_refused"] = tx.refused
+            self.log.turns[-1]["final_edge_angle_deg"] = round(tx.final[0], 2) if tx.final else None
+            self.log.turns[-1]["final_bar_error_m"] = round(tx.final[1], 3) if tx.final else None
+            self.log.turns[-1]["odometry_end"] = [round(self.pose.x_m, 4), round(self.pose.y_m, 4),
+                                                  round(self.pose.heading_rad, 5)]
         self.run_index += 1
         self._begin_run(t_s)
-        if tx.aligns and tx.angles and self.config.steering.controller == "edge":
+        if (tx.final is not None and self.config.steering.controller == "edge" and self.config.turn.reanchor
+                and self.slip_detected() and not self.map_trusted()):
+            # Slip: move the odometry pose onto the edge seen at the stop (sideways, and the
+            # heading after a heading correction); the cut map keeps its frame (`_map_T`).
+            d = self._reanchor(tx, t_s)
+            if self.log.turns:
+                self.log.turns[-1]["reanchor_m"] = round(d, 3)
+        elif tx.aligns and tx.angles and self.config.steering.controller == "edge":
+            a_last = tx.final[0] if tx.final is not None else tx.angles[-1]
             # The turn was off (slip): re-anchor the odometry heading on the new run's edge, as
             # the fallback edge is only as good as it. The edge's direction is the cut map's
             # (the earlier lap's cut line, in this odometry frame) or else the plan's; the map
@@ -710,9 +782,9 @@ class Navigator:
             m = self._map_edge_line() if self.map_trusted() else None
             h = self.pose.heading_rad
             if m is None:
-                h = self.run.heading_rad - math.radians(tx.angles[-1])
+                h = self.run.heading_rad - math.radians(a_last)
             else:
-                d = line_in_vehicle(m, self.pose)[1] - math.radians(tx.angles[-1])
+                d = line_in_vehicle(m, self.pose)[1] - math.radians(a_last)
                 if abs(math.degrees(d)) >= self.config.turn.align_agree_deg:
                     h = h + d
             self.pose = Pose2D(self.pose.x_m, self.pose.y_m, h)
@@ -722,31 +794,103 @@ class Navigator:
         self.fire(Event.TURN_DONE, t_s)
         return DriveCommand(0.0, 0.0, cutter_on=True)
 
+    def _reanchor(self, tx: _TurnExec, t_s: float) -> float:
+        """Put the odometry pose where the new run's edge (two agreeing frames at the stop)
+        says it is, so that the planned-edge fallback of the run lies on the real edge: the
+        lateral position always, the heading after a heading correction (the edge is parallel
+        to the run; a stationary angle is otherwise not trusted over odometry: near the corner
+        it is off by a few degrees, which over a run is decimetres). Returns the sideways move
+        of the pose, metres (+ left)."""
+        a_deg, err = tx.final
+        pose, d = self._anchored_pose(a_deg, err, bool(tx.aligns), self.run)
+        self._move_odometry_frame(pose)
+        self._history.clear()
+        self._history.append((t_s, self.pose))
+        return d
+
+    def _anchored_pose(self, angle_deg: float, err_m: float, heading: bool, run) -> tuple[Pose2D, float]:
+        """The odometry pose moved sideways (and turned, if ``heading``) so that ``run``'s
+        planned edge lies where the edge is seen (``angle_deg``, bar error ``err_m``); also
+        returns the sideways move, metres (+ left)."""
+        pose = self.pose
+        if heading:
+            pose = Pose2D(pose.x_m, pose.y_m, run.heading_rad - math.radians(angle_deg))
+        if run.side in ("south", "north"):
+            planned = EdgeLine(run.start_xy[0], run.outer_edge, run.heading_rad)
+        else:
+            planned = EdgeLine(run.outer_edge, run.start_xy[1], run.heading_rad)
+        y, rel = line_in_vehicle(planned, pose)
+        yb_planned = y + self.vehicle.cutter_forward_m * math.tan(rel)
+        # Moving the pose left by d moves every line d to the right in the vehicle frame.
+        d = yb_planned - (self.edge.target_offset_m + err_m)
+        c, s_ = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
+        return Pose2D(pose.x_m - s_ * d, pose.y_m + c * d, pose.heading_rad), d
+
+    def _plan_shift(self, angle_deg: float, err_m: float) -> Manoeuvre | None:
+        """The sideways re-placement for an edge seen at ``angle_deg`` with the bar ``err_m``
+        beside its line (+ = edge to the left), or None when none fits inside field + gap.
+
+        Target: parallel to the edge, the bar's target point on it, the bar as far along the
+        edge as now (its distance to the crop front unchanged). The learnt crab angle moves the
+        vehicle sideways on the way (forward and back alike): aim that much short. Where the
+        whole shift does not fit (the first lap's turns end near the boundary), part of it."""
+        xb = self.vehicle.cutter_forward_m
+        tgt = self.edge.target_offset_m
+        r = math.radians(angle_deg)
+        ux, uy = math.cos(r), math.sin(r)
+        # Where the vehicle is, for the boundary check: dead reckoning corrected sideways by the
+        # edge just seen (the edge is where the plan put it, within the previous lap's error).
+        here, _ = self._anchored_pose(angle_deg, err_m, False, self.runs[self.run_index + 1])
+        allowed = self.planner.allowed_in_frame(here, self.config.turn.shift_clearance_m)
+        crab = math.tan(self.edge.crab_rad) if self.config.edge.crab_odometry and self.edge.crab_active else 0.0
+        for frac in (1.0, 0.7, 0.4):
+            e = err_m * frac
+            s0 = -e * uy  # along-edge coordinate of the bar's target point
+            bx, by = xb + s0 * ux, tgt + e + s0 * uy
+            goal = Pose2D(bx - (ux * xb - uy * tgt), by - (uy * xb + ux * tgt), r)
+            m = self.planner.shift(goal, allowed)
+            for _ in range(2):
+                if m is None or not crab:
+                    break
+                drift = crab * sum(abs(sg.distance_m) for sg in m.segments)
+                m = self.planner.shift(Pose2D(goal.x_m, goal.y_m - drift, goal.heading_rad), allowed)
+            if m is not None and m.inside:
+                return m
+        return None
+
     def _align(self, tx: _TurnExec, t_s: float, obs, frame_t_s: float | None) -> bool:
-        """Close the turn on vision: once stopped, read the new run's edge angle on fresh
-        frames; if the heading is off by more than ``align_min_deg``, queue a forward and a
-        reverse arc at full lock (each turns half the error, same sense) and check again.
+        """Close the turn on vision: once stopped, read the new run's edge (angle, and the bar's
+        lateral error) on fresh frames; when two agree, correct what is off and look again:
+
+        * the bar beside its line by ``shift_min_m`` .. ``shift_max_m``: a sideways
+          re-placement (`RectSpiralPlanner.shift`: reverse S + straight, also making the
+          vehicle parallel to the edge), if its footprint stays inside field + gap;
+        * else the heading off by more than ``align_min_deg``: a forward and a reverse arc at
+          full lock (each turns half the error, same sense, little displacement).
+
         Returns True while the turn is not finished."""
         c = self.config.turn
-        if c.align_iterations <= 0 or self.config.steering.controller != "edge":
+        if (c.align_iterations <= 0 and c.shift_iterations <= 0) or self.config.steering.controller != "edge":
             return False
         if tx.wait_t_s is None:
             tx.wait_t_s = t_s
             tx.angles = []
+            tx.offsets = []
         if t_s - tx.wait_t_s > c.align_wait_s:
             return False
         settle = tx.wait_t_s + self.vehicle.delay_s + 0.2
+        xb = self.vehicle.cutter_forward_m
         if obs is not None and (frame_t_s if frame_t_s is not None else t_s) >= settle:
             a = getattr(obs, "edge_angle_deg", None)
             off = getattr(obs, "edge_offset_m", None)
             if (a is not None and off is not None and math.isfinite(a) and math.isfinite(off)
                     and abs(a) <= c.align_max_deg):
                 # The turn put the bar near its target: an edge far from it is something else
-                # (the corner, straw), and its angle would turn the vehicle wrong.
+                # (the corner, straw), and acting on it would move the vehicle wrong.
                 y, rel = line_in_vehicle(edge_to_odom(self.pose, off, a, self.camera.forward_m,
                                                       self.camera.left_m), self.pose)
-                yb = y + self.vehicle.cutter_forward_m * math.tan(rel)
-                ok = abs(yb - self.edge.target_offset_m) <= c.align_max_offset_m
+                err = y + xb * math.tan(rel) - self.edge.target_offset_m
+                ok = abs(err) <= max(c.align_max_offset_m, c.shift_max_m if c.shift_iterations > 0 else 0.0)
                 if ok and self.map_trusted():
                     # The map knows the new run's edge: an angle it does not confirm is a
                     # corner or straw (acting on it would turn the vehicle and odometry wrong).
@@ -755,25 +899,43 @@ class Navigator:
                         ok = abs(float(a) - math.degrees(line_in_vehicle(m, self.pose)[1])) <= c.align_agree_deg
                 if ok:
                     tx.angles.append(float(a))
+                    tx.offsets.append(float(err))
         if len(tx.angles) < 2:
             return True
         a1, a2 = tx.angles[-2], tx.angles[-1]
         if abs(a1 - a2) > c.align_agree_deg:
             return True  # disagreeing frames: keep reading until the wait runs out
-        err = 0.5 * (a1 + a2)
-        if abs(err) < c.align_min_deg or tx.aligns >= c.align_iterations:
-            tx.angles = [err]
-            return False
-        # Forward with the wheel to the side of the error, reverse with the other: both arcs
-        # rotate the vehicle the same way, and the net displacement is small.
-        lock = self.vehicle.max_steer_deg
-        radius = self.vehicle.wheelbase_m / math.tan(math.radians(lock))
-        d = radius * abs(math.radians(err)) / 2.0
-        s = 1.0 if err > 0 else -1.0
-        tx.segs.extend([Segment(s * lock, d, False), Segment(-s * lock, -d, False)])
-        tx.aligns += 1
-        tx.wait_t_s = None
-        return True
+        ang = 0.5 * (a1 + a2)
+        err = 0.5 * (tx.offsets[-2] + tx.offsets[-1])
+        # The offsets must agree too for the sideways move and the re-anchoring (vision's offsets
+        # at a corner scatter more than its angles); the heading correction needs the angles only.
+        offsets_agree = abs(tx.offsets[-2] - tx.offsets[-1]) <= c.align_agree_m
+        if offsets_agree:
+            tx.final = (ang, err)
+        if (offsets_agree and c.shift_min_m <= abs(err) <= c.shift_max_m and tx.shifts < c.shift_iterations
+                and self.slip_detected()):
+            # Target: parallel to the edge, the bar's target point on it, the bar as far along
+            # the edge as now (its distance to the crop front unchanged).
+            m = self._plan_shift(ang, err)
+            if m is not None:
+                tx.segs.extend(m.segments)
+                tx.shifts += 1
+                tx.wait_t_s = None
+                return True
+            tx.refused += 1
+        if (abs(ang) >= c.align_min_deg and tx.aligns < c.align_iterations
+                and abs(err) <= c.align_max_offset_m):
+            # Forward with the wheel to the side of the error, reverse with the other: both arcs
+            # rotate the vehicle the same way, and the net displacement is small.
+            lock = self.vehicle.max_steer_deg
+            radius = self.vehicle.wheelbase_m / math.tan(math.radians(lock))
+            d = radius * abs(math.radians(ang)) / 2.0
+            s = 1.0 if ang > 0 else -1.0
+            tx.segs.extend([Segment(s * lock, d, False), Segment(-s * lock, -d, False)])
+            tx.aligns += 1
+            tx.wait_t_s = None
+            return True
+        return False
 
     @property
     def wants_frames(self) -> bool:

@@ -265,6 +265,78 @@ class RectSpiralPlanner:
         assert best is not None
         return best[1]
 
+    def shift(self, target: Pose2D, allowed_local: Polygon | None = None) -> Manoeuvre | None:
+        """Re-place the vehicle sideways: two reverse arcs at full lock (an S backwards) and a
+        straight forward, ending at the rear-axle pose ``target`` given in the vehicle's frame.
+
+        Used at the end of a turn, when the new run's edge shows the vehicle beside (or at an
+        angle to) its line: the S moves it across and turns it parallel, the straight brings
+        the bar back up to the crop. Only reverse arcs and a forward straight: no arc into the
+        standing crop.
+
+        Parameters
+        ----------
+        target : Pose2D
+            Wanted rear-axle pose in the current vehicle frame (x forward, y left, metres;
+            heading radians, + CCW).
+        allowed_local : Polygon, optional
+            Where the body and bar may go, in the same frame (`allowed_in_frame`); the
+            manoeuvre's ``inside`` and ``outside_area_m2`` are checked against it.
+
+        Returns
+        -------
+        Manoeuvre or None
+            The shortest such manoeuvre, or None when none exists (a shift too large for the
+            arcs, or a target behind the vehicle).
+        """
+        v = self.vehicle
+        steer = v.max_steer_deg
+        k = math.tan(math.radians(steer)) / v.wheelbase_m
+        th = target.heading_rad
+        u = np.array([math.cos(th), math.sin(th)])
+        best: tuple[float, list[Segment]] | None = None
+        for sign in (1.0, -1.0):
+            k1 = sign * k
+            # Heading: -k1*L1 + k1*L2 = th, so L2 = L1 + th/k1; both lengths >= 0.
+            lens = np.linspace(0.0, 0.5 * math.pi / k, 400)
+            l2s = lens + th / k1
+            prev = None
+            for l1, l2 in zip(lens, l2s, strict=True):
+                if l2 < 0:
+                    prev = None
+                    continue
+                p = arc_step(arc_step(Pose2D(0.0, 0.0, 0.0), -l1, k1), -l2, -k1)
+                d = np.array([target.x_m - p.x_m, target.y_m - p.y_m])
+                cross = u[0] * d[1] - u[1] * d[0]
+                if prev is not None and (prev[0] > 0) != (cross > 0):
+                    # Linear interpolation of the root between the two samples.
+                    a0, l1a, l2a = prev
+                    f = a0 / (a0 - cross)
+                    r1 = l1a + f * (l1 - l1a)
+                    r2 = l2a + f * (l2 - l2a)
+                    q = arc_step(arc_step(Pose2D(0.0, 0.0, 0.0), -r1, k1), -r2, -k1)
+                    s3 = float(u @ np.array([target.x_m - q.x_m, target.y_m - q.y_m]))
+                    if s3 > 0.0:
+                        segs = [Segment(sign * steer, -float(r1), False),
+                                Segment(-sign * steer, -float(r2), False), Segment(0.0, s3, False)]
+                        segs = [sg for sg in segs if abs(sg.distance_m) > 1e-3]
+                        length = r1 + r2 + s3
+                        if best is None or length < best[0]:
+                            best = (length, segs)
+                prev = (cross, l1, l2)
+        if best is None:
+            return None
+        segs = best[1]
+        outside = self._outside_area(segs, allowed_local) if allowed_local is not None else 0.0
+        return Manoeuvre(tuple(segs), target, outside < 1e-3, outside, "shift")
+
+    def allowed_in_frame(self, pose: Pose2D, extra_m: float = 0.0) -> Polygon:
+        """Field + gap less ``clearance_m + extra_m`` in the frame of a vehicle at ``pose``
+        (field frame; ``extra_m`` for a pose known less well, e.g. dead reckoning)."""
+        allowed = self.allowed.buffer(-(self.clearance_m + extra_m), join_style="mitre")
+        g = affinity.translate(allowed, -pose.x_m, -pose.y_m)
+        return affinity.rotate(g, -pose.heading_rad, origin=(0, 0), use_radians=True)
+
     def _allowed_local(self, run: Run, end_ahead_m: float, heading_offset_rad: float = 0.0) -> Polygon:
         """Field + gap (less clearance) in the frame of the vehicle at the run's end."""
         v = self.vehicle

@@ -418,6 +418,8 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
     rec: dict[str, list] = {k: [] for k in ("t", "x", "y", "heading", "state", "steer_cmd", "steer",
                                             "speed", "run")}
     lat_rec: dict[str, list] = {"t": [], "err_m": [], "est_m": [], "run": []}
+    # Every FOLLOW frame's true lateral error with the distance into the run (run starts, ends).
+    trace: dict[str, list] = {"t": [], "run": [], "travelled_m": [], "err_m": [], "est_m": []}
     violations = 0
     gps_err: list[float] = []
     fused_err: list[float] = []
@@ -467,9 +469,16 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
                 bar = cutter_segment(vp, vehicle.pose).mean(axis=0)
                 s_bar = bar[0] * math.cos(h) + bar[1] * math.sin(h)
                 far_from_ends = (nav.travelled_m > 1.5 and end is not None and end - s_bar > 1.0)
+                target = vp.cutter_left_m + vp.cutter_width_m / 2 - nav_config.drive.overlap_m
+                if np.isfinite(lats).sum() >= 3:
+                    est = nav.edge.lateral_error_m(nav.pose) if nav_config.steering.controller == "edge" else None
+                    trace["t"].append(t)
+                    trace["run"].append(nav.run_index)
+                    trace["travelled_m"].append(nav.travelled_m)
+                    trace["err_m"].append(float(np.nanmedian(lats)) - target)
+                    trace["est_m"].append(np.nan if est is None else est)
                 if far_from_ends and np.isfinite(lats).sum() >= 3:
                     edge_lat = float(np.nanmedian(lats))
-                    target = vp.cutter_left_m + vp.cutter_width_m / 2 - nav_config.drive.overlap_m
                     lat_rec["t"].append(t)
                     lat_rec["err_m"].append(edge_lat - target)
                     est = nav.edge.lateral_error_m(nav.pose) if nav_config.steering.controller == "edge" else None
@@ -561,6 +570,7 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
     metrics["boundary_violation_events"] = violation_log[:20]
     log = {k: np.asarray(v) for k, v in rec.items()}
     log.update({f"lat_{k}": np.asarray(v) for k, v in lat_rec.items()})
+    log.update({f"trace_{k}": np.asarray(v) for k, v in trace.items()})
     return SimResult(metrics, log, nav, world, initial_standing, field_mask, eof_figures, scn)
 
 
