@@ -185,3 +185,18 @@ def test_evaluate_reads_wheatnav_render_output(tmp_path, capsys):
     assert s["groups"]["overall"]["pipeline"] > 0.8
     assert "set r" in s["groups"] and any(g.startswith("kind ") for g in s["groups"])
     assert s["end_of_field"].get("pipeline", {}).get("n", 0) == len(labelled)
+
+
+def test_corrupt_file_gives_only_one_stderr_line(tmp_path, capfd):
+    """OpenCV's decoder chatter (written straight to fd 2) must not follow the one-line error."""
+    bad = tmp_path / "broken.png"
+    bad.write_bytes(b"\x89PNG\r\n\x1a\nxxxx")
+    vid = tmp_path / "broken.mp4"
+    vid.write_bytes(b"\x00\x00\x00\x18ftypmp42 not a video")
+    rc = main(["segment", str(bad), str(vid), "--json"])
+    out, err = capfd.readouterr()
+    assert rc == 1 and out == ""
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 2, lines
+    assert "broken.png" in lines[0] and "cannot decode" in lines[0]
+    assert "broken.mp4" in lines[1]

@@ -12,7 +12,9 @@ Conversions (so that any common image file gives an 8-bit BGR frame):
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 
@@ -61,6 +63,28 @@ def to_bgr8(image: np.ndarray, name: str = "image") -> np.ndarray:
     raise InputError(f"{name}: unsupported channel count {ch}")
 
 
+@contextmanager
+def quiet_opencv() -> Iterator[None]:
+    """Silence OpenCV's own log lines (decoder warnings) while a user's file is read.
+
+    A corrupt file must give one line naming it (`InputError`), not OpenCV's multi-line
+    decoder chatter on stderr as well (FFmpeg's too: see below). The previous log level is restored on exit.
+    """
+    # FFmpeg logs through its own callback, read once when the first capture opens
+    # (AV_LOG_QUIET = -8); a user's own setting wins.
+    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+    log = getattr(getattr(cv2, "utils", None), "logging", None)
+    if log is None:
+        yield
+        return
+    old = log.getLogLevel()
+    log.setLogLevel(log.LOG_LEVEL_SILENT)
+    try:
+        yield
+    finally:
+        log.setLogLevel(old)
+
+
 def read_image(path: str | Path) -> np.ndarray:
     """Read an image file as 8-bit BGR; `InputError` naming the file when it cannot be used."""
     p = Path(path)
@@ -70,7 +94,8 @@ def read_image(path: str | Path) -> np.ndarray:
         raise InputError(f"{p}: cannot read ({exc.strerror or exc})") from None
     if data.size == 0:
         raise InputError(f"{p}: empty file")
-    img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    with quiet_opencv():
+        img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
     return to_bgr8(img, str(p))
 
 
@@ -103,13 +128,15 @@ def expand_inputs(inputs: list[str]) -> Iterator[tuple[Path, str]]:
 
 def video_frames(path: Path) -> Iterator[np.ndarray]:
     """Frames of a video file as 8-bit BGR; `InputError` when it cannot be opened."""
-    cap = cv2.VideoCapture(str(path))
+    with quiet_opencv():
+        cap = cv2.VideoCapture(str(path))
     try:
         if not cap.isOpened():
             raise InputError(f"{path}: cannot open video")
         n = 0
         while True:
-            ok, frame = cap.read()
+            with quiet_opencv():
+                ok, frame = cap.read()
             if not ok:
                 break
             n += 1
