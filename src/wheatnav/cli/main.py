@@ -50,8 +50,16 @@ def main(argv: list[str] | None = None) -> int:
         # A user's mistake (bad file, bad value, unreachable device) gets one line.
         if os.environ.get("WHEATNAV_DEBUG"):
             raise
-        print(f"wheatnav {args.command}: error: {exc}", file=sys.stderr)
+        print(f"wheatnav {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
+
+
+def _one_line(exc: Exception) -> str:
+    """The error as one line that starts with the input it names."""
+    if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
+        # "[Errno 2] No such file or directory: 'x'" -> "x: No such file or directory"
+        return f"{exc.filename}: {exc.strerror}"
+    return " ".join(str(exc).split())
 
 
 if __name__ == "__main__":

@@ -1,0 +1,21 @@
+"""The CLI's error contract: a user's mistake gives one line naming the input, exit 2."""
+
+from wheatnav.cli.main import main
+
+
+def test_missing_scenario_file_names_the_file(tmp_path, capsys):
+    missing = tmp_path / "nope.toml"
+    rc = main(["simulate", "--scenario", str(missing), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2
+    assert err == [f"wheatnav simulate: error: {missing}: No such file or directory"]
+
+
+def test_bad_scenario_value_is_one_line(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[vehicle]\nslip = 0.5\n')
+    rc = main(["simulate", "--scenario", str(bad), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1
+    assert err[0].startswith("wheatnav simulate: error:") and "slip" in err[0] and "0.5" in err[0]
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
