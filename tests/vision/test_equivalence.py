@@ -183,6 +183,8 @@ _COLOUR_VARIANTS = (
     {"median_px": 3}, {"greener_hue_gap_deg": 0.0}, {"threshold_bands": 3, "greener_bands": 1},
     {"hue_min_deg": 350.0, "hue_max_deg": 50.0}, {"plane_side": "below", "plane_b": 1.2},
     {"greener_propagate": False},
+    {"greener_min_separation": 2.0, "greener_max_mixing": 0.25},
+    {"greener_min_separation": 0.5, "greener_max_mixing": 0.6, "greener_mixing_px": 3},
 )
 
 

@@ -362,3 +362,129 @@ def test_near_band_of_bare_ground_does_not_split_the_ground():
     on, _ = stages.colour_mask(hsv, replace(p, band_drop_max=0.05))
     assert (on[:20, :30] == 255).all() and (on[:20, 30:] == 0).all()
     assert (on[20:] == 0).all()
+
+
+# ----------------------------------------------------------------------------- green plants
+def test_green_plants_are_the_hues_beyond_the_wedge_on_the_kept_shade_side():
+    # wheat 40 deg, yellow-green 70 deg, green 110 deg, a black green 110 deg (below the shade
+    # plane a*S + V >= 0.3), cyan-blue 200 deg; S 0.6, V 0.6
+    px = [_hsv_bgr(40, 0.6, 0.6), _hsv_bgr(70, 0.6, 0.6), _hsv_bgr(110, 0.6, 0.6),
+          _hsv_bgr(110, 0.1, 0.1), _hsv_bgr(200, 0.6, 0.6)]
+    hsv = hsv_of(px)
+    p = ColourParams(blur_px=0, green_max_deg=150.0)
+    assert stages.green_plants(hsv, p).ravel().tolist() == [0, 255, 255, 0, 0]
+    assert stages.green_plants(hsv, replace(p, green_max_deg=90.0)).ravel().tolist() == [0, 255, 0, 0, 0]
+    assert stages.green_plants(hsv, replace(p, green_max_deg=0.0)) is None
+    before = hsv.copy()
+    stages.green_plants(hsv, replace(p, blur_px=3))
+    assert np.array_equal(hsv, before)
+
+
+def test_drop_green_removes_exactly_the_green_pixels():
+    region = np.zeros((6, 8), np.uint8)
+    region[1:5, 1:7] = 255
+    green = np.zeros_like(region)
+    green[2:4, 3] = 255
+    green[0, 0] = 255                      # outside the region: nothing to remove
+    out = stages.drop_green(region, green)
+    assert np.count_nonzero(out) == 24 - 2 and not out[2:4, 3].any()
+    assert stages.drop_green(region, None) is region
+    with pytest.raises(ValueError, match="differ in shape"):
+        stages.drop_green(region, green[:5])
+
+
+def test_the_stand_is_not_closed_across_a_green_plant():
+    # a 2-px green (unripe) plant among the stalks of a stand: the final closing of the stand
+    # region would fill it; the green plant stays out of the mask
+    from vision_scenes import stand_image
+
+    from wheatnav.vision.observe import observe
+    from wheatnav.vision.profile import load_profile
+    cam = CameraModel(width=640, height=480)
+    img, gt = stand_image(cam, [(0.5, 12.0, -6.0, 0.3, 0.95)], seed=3, straw=False, stubble=False)
+    rows = np.flatnonzero(gt[:, 420] > 0)
+    assert rows.size > 100
+    plant = (slice(rows[0] + 20, rows[-1] - 20), slice(420, 424))
+    img[plant] = _hsv_bgr(80, 0.6, 0.55)
+    prof = load_profile(None)
+    on = observe(img, cam, replace(prof, colour=replace(prof.colour, green_max_deg=150.0))).mask
+    off = observe(img, cam, replace(prof, colour=replace(prof.colour, green_max_deg=0.0))).mask
+    assert (off[plant] == 255).mean() > 0.95           # filled by the closing without the test
+    assert (on[plant] == 0).mean() > 0.95
+    # nothing else changes but the plant's blurred fringe (3x3 working pixels = 6 input px)
+    diff_cols = np.flatnonzero((on != off).any(axis=0))
+    assert diff_cols.min() >= 420 - 6 and diff_cols.max() <= 423 + 6
+
+
+# ----------------------------------------------------------------------------- greener split test
+def _split_image(upper_cols):
+    # 16 x 24 mask, all crop-coloured; hue code 26 (36.6 deg) or 30 (42.2 deg) per column
+    hue = np.full((16, 24), 26, np.uint8)
+    hue[:, upper_cols] = 30
+    return hue, np.full((16, 24), 255, np.uint8)
+
+
+def test_greener_split_stats_patch_against_interleaved_population():
+    p = ColourParams(greener_mixing_px=3)
+    bgr = np.zeros((16, 24, 3), np.uint8)
+    bgr[..., 2] = 200
+    # a patch: the right 8 columns, uniformly greener -> separation inf, little mixing
+    hue, mask = _split_image(slice(16, 24))
+    bgr[:, :16, 1] = 120
+    bgr[:, 16:, 1] = 150
+    sep, mix = stages.greener_split_stats(hue, bgr, mask, 0, 16, 26, p)
+    assert sep == math.inf
+    # only the patch's first column sees lower pixels (1 of 3 columns of its 3x3 box)
+    assert mix == pytest.approx((1 / 3) / 8)
+    # the same pixels interleaved column by column: every upper pixel's 3x3 box holds 2
+    # lower columns of 3 (the last column reflects onto a lower one)
+    hue, mask = _split_image(slice(1, 24, 2))
+    sep, mix = stages.greener_split_stats(hue, bgr, mask, 0, 16, 26, p)
+    assert mix == pytest.approx(2 / 3)
+    # chromaticity overlapping within the classes: separation below 2 standard deviations
+    rng = np.random.default_rng(0)
+    bgr2 = bgr.copy()
+    bgr2[..., 1] = rng.integers(120, 160, (16, 24))
+    hue, mask = _split_image(slice(16, 24))
+    sep, _ = stages.greener_split_stats(hue, bgr2, mask, 0, 16, 26, p)
+    assert 0 <= sep < 2
+    # an empty class
+    assert stages.greener_split_stats(hue, bgr, np.zeros_like(mask), 0, 16, 26, p) == (0.0, 0.0)
+
+
+def test_greener_cuts_keep_only_splits_the_check_accepts():
+    # golden and olive halves: split without a check, not with a check that refuses it
+    img = _two_crops((50, 130, 210), (60, 150, 190))
+    hsv = cv2.cvtColor(img, cv2.COLOR_BGR2HSV_FULL)
+    p = ColourParams(adaptive=False, greener_bands=1, greener_min_separation=0.0, greener_max_mixing=1.0)
+    on = np.full(hsv.shape[:2], 255, np.uint8)
+    hue = cv2.extractChannel(hsv, 0)
+    stats = stages.greener_stats(hue, img, on, (0, hsv.shape[0]))
+    assert stages.greener_cuts(stats, p)
+    assert stages.greener_cuts(stats, p, lambda b, cut: False) == {}
+    # the frame's own check: two uniform halves side by side are two populations
+    strict = replace(p, greener_min_separation=2.0, greener_max_mixing=0.25)
+    check = stages.greener_checker(hue, img, on, (0, hsv.shape[0]), strict)
+    assert stages.greener_cuts(stats, strict, check) == stages.greener_cuts(stats, p)
+    assert stages.greener_checker(hue, img, on, (0, hsv.shape[0]), p) is None
+    # the same colours interleaved column by column: one population's lit and shaded faces
+    img2 = img.copy()
+    img2[:, 0::2], img2[:, 1::2] = (50, 130, 210), (60, 150, 190)
+    hsv2 = cv2.cvtColor(img2, cv2.COLOR_BGR2HSV_FULL)
+    hue2 = cv2.extractChannel(hsv2, 0)
+    stats2 = stages.greener_stats(hue2, img2, on, (0, hsv.shape[0]))
+    assert stages.greener_cuts(stats2, p)
+    assert stages.greener_cuts(stats2, strict, stages.greener_checker(hue2, img2, on, (0, hsv.shape[0]), strict)) == {}
+
+
+def test_default_colour_mask_keeps_one_population_interleaved_by_hue():
+    # golden and olive columns alternating (the lit and shaded faces of one stand): the default
+    # split test refuses to drop the upper hues; without it they would go
+    img = _two_crops((50, 130, 210), (50, 130, 210))
+    img[:, 1::2] = (60, 150, 190)
+    hsv = cv2.cvtColor(img, cv2.COLOR_BGR2HSV_FULL)
+    p = ColourParams(adaptive=False, blur_px=0)
+    on, _ = stages.colour_mask(hsv, p, bgr=img)
+    assert (on == 255).all()
+    off, _ = stages.colour_mask(hsv, replace(p, greener_min_separation=0.0, greener_max_mixing=1.0), bgr=img)
+    assert (off[:, 1::2] == 0).all() and (off[:, 0::2] == 255).all()

@@ -159,7 +159,8 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None,
     _kernels.colour_threshold(hsv, hue_lut, plane, scores, band_of_row, ithr,
                               bgr if greener else hsv, gband, out, hue, gstats)
     if greener:
-        out = stages.apply_greener_cuts(hue, out, gedges, stages.greener_cuts(gstats, params), params)
+        check = stages.greener_checker(hue, bgr, out, gedges, params)
+        out = stages.apply_greener_cuts(hue, out, gedges, stages.greener_cuts(gstats, params, check), params)
     if params.median_px >= 3:
         out = cv2.medianBlur(out, int(params.median_px) | 1)
     if debug is not None:

@@ -128,6 +128,8 @@ def _segment(image_bgr, camera, prof, debug, use_lines=True):
         debug("stalks", stalks)
     region = fast.stand_region(colour, stalks, prof.region, scale, debug,
                                  limits if use_lines else None)
+    # the final closing fills gaps between stalks, not green plants (unripe wheat, weeds)
+    region = stages.drop_green(region, stages.green_plants(hsv, prof.colour))
     if debug is not None:
         debug("region", region)
     mask = stages.work_to_input(region, rows, cols)

@@ -79,6 +79,16 @@ class ColourParams:
     greener_propagate : bool
         A band without a split of its own whose hues above a neighbouring band's cut fill at
         least half of it, and are greener than that band's ripe class, drops them too.
+    greener_min_separation, greener_max_mixing, greener_mixing_px : float, float, int
+        A band's own split must also be two populations (`stages.greener_split_stats`):
+        class means of ``g/(r+g)`` at least ``greener_min_separation`` pooled standard
+        deviations apart (0 = off; 2 = two modes), and at most ``greener_max_mixing`` lower-hue
+        share around the upper-hue pixels in a ``greener_mixing_px`` working-pixel square
+        (1 = off): one population cut by hue is neither.
+    green_max_deg : float
+        Green plants (`stages.green_plants`): hues beyond ``hue_max_deg`` up to this (degrees;
+        0 = off) on the shade plane's kept side are never part of the stand (the final
+        closing does not fill them).
     exposure_percentile, exposure_target : float
         Exposure normalisation: V is scaled so that this percentile of V over the frame
         lands on the target, [0, 1] (percentile 0 switches it off), so the thresholds hold
@@ -114,6 +124,10 @@ class ColourParams:
     greener_min_share: float = 0.03
     greener_bands: int = 3
     greener_propagate: bool = True
+    green_max_deg: float = 0.0
+    greener_min_separation: float = 2.0
+    greener_max_mixing: float = 0.25
+    greener_mixing_px: int = 7
     band_drop_max: float = 0.05
 
 
@@ -270,6 +284,10 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
         "greener_min_share": (float, 0.0, 0.5, ""),
         "greener_bands": (int, 1, 8, ""),
         "greener_propagate": (bool, None, None, ""),
+        "greener_min_separation": (float, 0.0, 10.0, ""),
+        "green_max_deg": (float, 0.0, 360.0, "deg"),
+        "greener_max_mixing": (float, 0.0, 1.0, ""),
+        "greener_mixing_px": (int, 1, 31, "px"),
         "band_drop_max": (float, -1.0, 4.0, "score"),
     }),
     "lines": (LineParams, {

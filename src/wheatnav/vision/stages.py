@@ -24,7 +24,7 @@ __all__ = [
     "bgr_to_work", "bgr_to_hsv", "hue_wedge_lut", "hue_wedge_mask", "exposure_scale",
     "shade_plane_mask", "soil_score", "otsu_threshold", "soil_threshold", "colour_mask",
     "vertical_lines", "line_segments", "length_limits_px", "stand_region", "work_to_input",
-    "hue_in_wedge",
+    "hue_in_wedge", "green_plants", "drop_green",
 ]
 
 
@@ -538,7 +538,9 @@ def drop_greener(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, params: Col
     _check_bgr(bgr, "bgr")
     _check_mask(mask, "mask")
     edges = _band_edges(hue.shape[0], int(params.greener_bands))
-    return apply_greener_cuts(hue, mask, edges, greener_cuts(greener_stats(hue, bgr, mask, edges), params), params)
+    stats = greener_stats(hue, bgr, mask, edges)
+    check = greener_checker(hue, bgr, mask, edges, params)
+    return apply_greener_cuts(hue, mask, edges, greener_cuts(stats, params, check), params)
 
 
 def greener_stats(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, edges) -> np.ndarray:
@@ -570,8 +572,84 @@ def _class_chromaticity(n: int, sum_g: int, sum_r: int) -> float:
     return green_chromaticity((0.0, float(sum_g) * scale, float(sum_r) * scale))
 
 
-def greener_cuts(stats: np.ndarray, params: ColourParams) -> dict[int, int]:
+def greener_split_stats(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, r0: int, r1: int, cut: int,
+                        params: ColourParams) -> tuple[float, float]:
+    """Whether a band's hue split (`greener_cuts`) separates two populations or cuts one.
+
+    Two numbers for the split of the mask's pixels of rows ``r0:r1`` at hue code ``cut``:
+
+    - **separation**: the difference of the classes' mean chromaticity ``g/(r+g)`` in units
+      of their pooled within-class standard deviation. A mixture of two equal Gaussians has
+      two modes only when their means lie more than 2 standard deviations apart; one broad
+      population cut by hue (the hue and the chromaticity of a colour rise together, so its
+      upper half is "greener") gives 1-1.5, a second population (unripe wheat beside ripe
+      wheat) more than 2.
+    - **mixing**: the mean share of lower-hue pixels among the mask's pixels in a
+      ``greener_mixing_px`` square around each upper-hue pixel. Unripe wheat and weeds grow in
+      patches and clumps: the greener class of a real second population lies together (~0.1),
+      while one ripe population split by hue (the lit and the shaded faces of the same
+      stalks) interleaves at the scale of the stalks (~0.3-0.5).
+
+    Parameters
+    ----------
+    hue, mask : ndarray, (rows, cols) uint8
+        Full-range hue codes and the crop-coloured mask {0, 255}.
+    bgr : ndarray, (rows, cols, 3) uint8
+        The image of the hues.
+    r0, r1 : int
+        The band's rows.
+    cut : int
+        Hue code of the split: codes from ``hue_min_deg`` up to ``cut`` are the lower class.
+
+    Returns
+    -------
+    (separation, mixing) : (float, float)
+        ``(0.0, 0.0)`` when a class is empty; separation is ``inf`` for two classes of
+        uniform, different chromaticity.
+    """
+    lo = int(round(params.hue_min_deg * 256.0 / 360.0)) % 256
+    on = mask[r0:r1]
+    low = cv2.bitwise_and(on, cv2.LUT(hue[r0:r1], _hue_keep_lut(lo, cut)))
+    up = cv2.bitwise_xor(on, low)
+    n_up, n_low = cv2.countNonZero(up), cv2.countNonZero(low)
+    if not n_up or not n_low:
+        return 0.0, 0.0
+    g = bgr[r0:r1, :, 1].astype(np.float32)
+    chroma = cv2.divide(g, cv2.add(g, bgr[r0:r1, :, 2].astype(np.float32)))
+    m_low, s_low = (float(x[0, 0]) for x in cv2.meanStdDev(chroma, mask=low))
+    m_up, s_up = (float(x[0, 0]) for x in cv2.meanStdDev(chroma, mask=up))
+    sd = math.sqrt((n_low * s_low * s_low + n_up * s_up * s_up) / (n_low + n_up))
+    gap = m_up - m_low
+    sep = gap / sd if sd > 0 else (math.inf if gap > 0 else 0.0)
+    k = max(1, int(params.greener_mixing_px) | 1)
+    # integer box counts of each class (exact in float32), then the lower share at every
+    # upper pixel (its own count is >= 1)
+    cl = cv2.boxFilter(cv2.threshold(low, 0, 1, cv2.THRESH_BINARY)[1], cv2.CV_32F, (k, k), normalize=False)
+    cu = cv2.boxFilter(cv2.threshold(up, 0, 1, cv2.THRESH_BINARY)[1], cv2.CV_32F, (k, k), normalize=False)
+    mixing = float(cv2.mean(cv2.divide(cl, cv2.add(cl, cu)), mask=up)[0])
+    return sep, mixing
+
+
+def greener_checker(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, edges, params: ColourParams):
+    """The ``check`` argument of `greener_cuts` for this frame: ``check(band, cut)`` is True
+    when the split is two populations by `greener_split_stats` (separation at least
+    ``greener_min_separation``, mixing at most ``greener_max_mixing``); None when both tests
+    are off."""
+    if params.greener_min_separation <= 0 and params.greener_max_mixing >= 1:
+        return None
+
+    def check(b, cut):
+        sep, mixing = greener_split_stats(hue, bgr, mask, int(edges[b]), int(edges[b + 1]), cut, params)
+        return sep >= params.greener_min_separation and mixing <= params.greener_max_mixing
+    return check
+
+
+def greener_cuts(stats: np.ndarray, params: ColourParams, check=None) -> dict[int, int]:
     """The decisions of `drop_greener` from its per-band statistics (`greener_stats`).
+
+    ``check``, ``callable(band, cut) -> bool`` (`greener_checker`), must also accept a band's
+    own split (one population cut by hue is not two); None skips it. Only accepted splits
+    are propagated to other bands.
 
     Returns
     -------
@@ -600,7 +678,9 @@ def greener_cuts(stats: np.ndarray, params: ColourParams) -> dict[int, int]:
         if cut is None:
             continue
         g_low, g_high, _ = split(b, cut)
-        if g_high - g_low >= params.greener_chroma_gap:
+        if g_high - g_low < params.greener_chroma_gap:
+            continue
+        if check is None or check(b, cut):
             found[b] = (cut, g_low)
             cuts[b] = cut
     if found and params.greener_propagate:
@@ -631,6 +711,53 @@ def apply_greener_cuts(hue: np.ndarray, mask: np.ndarray, edges, cuts: dict[int,
         r0, r1 = edges[b], edges[b + 1]
         res[r0:r1] = cv2.bitwise_and(mask[r0:r1], cv2.LUT(hue[r0:r1], _hue_keep_lut(lo, cut)))
     return res
+
+
+@lru_cache(maxsize=64)
+def _green_lut(hue_max_deg: float, green_max_deg: float) -> np.ndarray:
+    # 255 for the hue codes beyond the wedge's upper plane up to green_max_deg
+    codes = np.arange(256, dtype=np.float64) * (360.0 / 256.0)
+    width = (green_max_deg - hue_max_deg) % 360.0
+    d = np.mod(codes - hue_max_deg, 360.0)
+    lut = np.where((d > 1e-9) & (d <= width + 1e-9), 255, 0).astype(np.uint8)
+    lut.setflags(write=False)
+    return lut
+
+
+def green_plants(hsv: np.ndarray, params: ColourParams) -> np.ndarray | None:
+    """Green plant pixels: hue beyond the wedge's upper plane (``hue_max_deg``) up to
+    ``green_max_deg``, on the kept side of the shade plane, after the same blur as
+    `colour_mask`; None when ``green_max_deg`` is 0 (off).
+
+    Ripe wheat is never green: unripe wheat and weeds are, and a region of ripe wheat that
+    the final closing of `stand_region` extends over them (a patch's border thinning out
+    among the ripe stalks, a weed at the foot of the stand) is no longer the ripe stand there
+    (`drop_green`).
+
+    Returns
+    -------
+    ndarray, (rows, cols) uint8 {0, 255} or None.
+    """
+    _check_bgr(hsv, "hsv")
+    if params.green_max_deg <= 0:
+        return None
+    if params.blur_px >= 3:
+        k = int(params.blur_px) | 1
+        hsv = cv2.blur(hsv, (k, k))
+    h, s, v = (cv2.extractChannel(hsv, c) for c in range(3))
+    hue = cv2.LUT(h, _green_lut(float(params.hue_max_deg), float(params.green_max_deg)))
+    return cv2.bitwise_and(hue, _plane(s, v, params, exposure_scale(v, params)))
+
+
+def drop_green(region: np.ndarray, green: np.ndarray | None) -> np.ndarray:
+    """``region`` without the `green_plants` pixels (``region`` itself when there are none)."""
+    _check_mask(region, "region")
+    if green is None:
+        return region
+    _check_mask(green, "green")
+    if green.shape != region.shape:
+        raise ValueError(f"green {green.shape} and region {region.shape} differ in shape")
+    return cv2.bitwise_and(region, cv2.bitwise_not(green))
 
 
 @lru_cache(maxsize=16)
