@@ -216,11 +216,12 @@ def region_halves(joined, stalks, small, seeds_small):
 
 
 @njit(cache=True, nogil=True)
-def region_keep(lab, n, area, seeds_small, min_seed_fraction, stalk_seed_fraction, min_area, foot_half,
+def region_keep(lab, n, seeds_small, min_seed_fraction, stalk_seed_fraction, min_area, foot_half,
                 limits, foot_scale, joined, region):
     """The stand-region decision of `stages.stand_region` after the labelling, in one call.
 
-    Regions (labels of the half-resolution ``lab``) with enough stalk coverage are kept, cut
+    Regions (labels of the half-resolution ``lab``, ``n`` of them with the background) with
+    enough stalk coverage are kept, cut
     in every column below the lowest kept stalk (widened by ``foot_half`` columns each side),
     copied back to full resolution (factor 2, nearest), dilated 3x3 and cut by ``joined``
     into ``region`` (uint8 255/0, the size of ``joined``). ``limits`` (rows of ``joined``)
@@ -230,12 +231,14 @@ def region_keep(lab, n, area, seeds_small, min_seed_fraction, stalk_seed_fractio
     (`wheatnav.vision.shadow.weak_region_stalks`).
     """
     h2, w2 = lab.shape
+    # stalk coverage and area (pixel count, OpenCV's CC_STAT_AREA) of every region
     seeds = np.zeros(n, np.int64)
+    area = np.zeros(n, np.int64)
     for i in range(h2):
+        lr, sr = lab[i], seeds_small[i]
         for j in range(w2):
-            s = seeds_small[i, j]
-            if s:
-                seeds[lab[i, j]] += s
+            area[lr[j]] += 1
+            seeds[lr[j]] += sr[j]
     keep = np.zeros(n, np.uint8)
     weak = np.zeros(n, np.uint8)
     any_weak = False
@@ -408,75 +411,89 @@ def _reflect(p, n):
 
 
 @njit(cache=True, nogil=True)
-def textured_gate(stalks, value, k, ratio, out):
-    """`wheatnav.vision.shadow.textured_stalks` of a {0, 255} stalk mask.
+def textured_gate(stalks, hsv, k, ratio, out):
+    """`wheatnav.vision.shadow.textured_stalks` of a {0, 255} stalk mask and the V plane of ``hsv``.
 
     The same integer box sums as the reference's ``cv2.boxFilter`` calls (BORDER_REFLECT):
-    ``col`` the k-row column sums of ``value``, ``step`` their forward column-to-column
+    ``col`` the k-row column sums of the value, ``step`` their forward column-to-column
     differences (the last column repeats its neighbour's), ``num`` the k x k box sums of
-    ``step``, ``den`` of ``value`` (the k-column box sums of ``col``); a stalk pixel is kept
+    ``step``, ``den`` of the value (the k-column box sums of ``col``); a stalk pixel is kept
     where ``num >= float32(den) * ratio`` in float32 (``ratio`` the float32
-    ``min_contrast * k``), exactly the reference's ``cv2.compare``. ``out`` (rows, cols)
-    uint8 receives the kept stalks (255/0). Returns the number of stalk pixels removed.
+    ``min_contrast * k``), exactly the reference's ``cv2.compare``. Every box sum is a running
+    sum (integers: exact in any order). ``out`` (rows, cols) uint8 receives the kept stalks
+    (255/0). Returns the number of stalk pixels removed.
     """
     rows, cols = stalks.shape
     r = k // 2
     w = cols + 2 * r
-    # column sums over k rows (vertical sliding window, reflected rows), stored with r
-    # reflected columns on each side so that the horizontal boxes are plain shifted adds
+    # reflected column of every padded position (r columns each side)
     xi = np.empty(w, np.int64)
     for j in range(w):
         xi[j] = _reflect(j - r, cols)
+    # k-row column sums of the value (vertical running sum, reflected rows)
     acc = np.zeros(cols, np.int32)
     for dy in range(-r, r + 1):
-        src = value[_reflect(dy, rows)]
+        yy = _reflect(dy, rows)
         for x in range(cols):
-            acc[x] += src[x]
-    hs = np.empty((rows, cols), np.int32)
-    hd = np.empty((rows, cols), np.int32)
+            acc[x] += hsv[yy, x, 2]
+    # the box sums of the last k + 1 rows only (ring buffer, row t in slot t % m): the running
+    # vertical sum of row y adds row y + r and drops row y - r - 1 (reflected rows fold into
+    # max(0, y - r - 1) .. min(rows - 1, y + r))
+    m = k + 1
+    hs = np.empty((m, cols), np.int32)
+    hd = np.empty((m, cols), np.int32)
     cpad = np.empty(w, np.int32)
     spad = np.empty(w, np.int32)
-    stp = np.empty(cols, np.int32)
-    for y in range(rows):
-        if y > 0:
-            a, b = value[_reflect(y + r, rows)], value[_reflect(y - r - 1, rows)]
-            for x in range(cols):
-                acc[x] += np.int32(a[x]) - np.int32(b[x])
-        if cols >= 2:
-            for x in range(cols - 1):
-                stp[x] = abs(acc[x + 1] - acc[x])
-            stp[cols - 1] = stp[cols - 2]
-        else:
-            stp[0] = 0
-        cpad[r : r + cols] = acc
-        spad[r : r + cols] = stp
-        for j in range(r):
-            cpad[j] = acc[xi[j]]
-            spad[j] = stp[xi[j]]
-            cpad[r + cols + j] = acc[xi[r + cols + j]]
-            spad[r + cols + j] = stp[xi[r + cols + j]]
-        hsy, hdy = hs[y], hd[y]
-        for x in range(cols):
-            hsy[x] = 0
-            hdy[x] = 0
-        for j in range(2 * r + 1):
-            for x in range(cols):
-                hsy[x] += spad[x + j]
-                hdy[x] += cpad[x + j]
-    # vertical k-box sums of the step boxes (the column sums already span k rows)
-    num = np.zeros(cols, np.int32)
-    for dy in range(-r, r + 1):
-        hy = hs[_reflect(dy, rows)]
-        for x in range(cols):
-            num[x] += hy[x]
+    num = np.empty(cols, np.int32)
     kept = 0
     total = 0
-    for y in range(rows):
-        if y > 0:
-            ha, hb = hs[_reflect(y + r, rows)], hs[_reflect(y - r - 1, rows)]
+    for t in range(rows + r):
+        if t < rows:
+            if t > 0:
+                ya, yb = _reflect(t + r, rows), _reflect(t - r - 1, rows)
+                for x in range(cols):
+                    acc[x] += np.int32(hsv[ya, x, 2]) - np.int32(hsv[yb, x, 2])
+            for x in range(cols - 1):
+                spad[r + x] = abs(acc[x + 1] - acc[x])
+            spad[r + cols - 1] = spad[r + cols - 2] if cols >= 2 else 0
+            for x in range(cols):
+                cpad[r + x] = acc[x]
+            for j in range(r):
+                cpad[j] = cpad[r + xi[j]]
+                spad[j] = spad[r + xi[j]]
+                cpad[r + cols + j] = cpad[r + xi[r + cols + j]]
+                spad[r + cols + j] = spad[r + xi[r + cols + j]]
+            # horizontal k-box sums (running sums along the padded row)
+            hsy, hdy = hs[t % m], hd[t % m]
+            a = np.int32(0)
+            b = np.int32(0)
+            for j in range(k - 1):
+                a += spad[j]
+                b += cpad[j]
+            for x in range(cols):
+                a += spad[x + k - 1]
+                b += cpad[x + k - 1]
+                hsy[x] = a
+                hdy[x] = b
+                a -= spad[x]
+                b -= cpad[x]
+        y = t - r
+        if y < 0:
+            continue
+        # vertical k-box of the step boxes at row y (the column sums already span k rows),
+        # a running sum down the rows
+        if y == 0:
+            for x in range(cols):
+                num[x] = 0
+            for dy in range(-r, r + 1):
+                hy = hs[_reflect(dy, rows) % m]
+                for x in range(cols):
+                    num[x] += hy[x]
+        else:
+            ha, hb = hs[_reflect(y + r, rows) % m], hs[_reflect(y - r - 1, rows) % m]
             for x in range(cols):
                 num[x] += ha[x] - hb[x]
-        sr, orow, den = stalks[y], out[y], hd[y]
+        sr, orow, den = stalks[y], out[y], hd[y % m]
         for x in range(cols):
             on = np.uint8(sr[x] != 0)
             ok = np.uint8(np.float32(num[x]) >= np.float32(den[x]) * ratio)

@@ -210,14 +210,15 @@ def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, s
     small = np.empty((h2, w2), np.uint8)
     seeds_small = np.empty((h2, w2), np.uint8)
     _kernels.region_halves(joined, stalks, small, seeds_small)
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(small, connectivity=8)
+    # the labels only (the areas are counted in region_keep: 3x faster than with the stats)
+    n, lab = cv2.connectedComponents(small, connectivity=8, ltype=cv2.CV_32S)
     kh = max(1, int(round(params.foot_width_px * scale / 2)) | 1)
     if limits_px is not None and params.foot_margin > 0:
         limits, foot_scale = np.ascontiguousarray(limits_px, dtype=np.int64), params.foot_margin / 2.0
     else:
         limits, foot_scale = _NO_LIMITS, 0.0
     region = np.empty_like(joined)
-    _kernels.region_keep(lab, n, np.ascontiguousarray(stats[:, cv2.CC_STAT_AREA]), seeds_small,
+    _kernels.region_keep(lab, n, seeds_small,
                          float(params.min_seed_fraction), float(params.stalk_seed_fraction),
                          params.min_area_fraction * small.size,
                          kh // 2, limits, foot_scale, joined, region)
@@ -243,5 +244,5 @@ def textured_stalks(stalks: np.ndarray, hsv: np.ndarray, min_contrast: float, wi
         raise ValueError(f"stalks {stalks.shape} and value {hsv.shape[:2]} differ in shape")
     k = int(window_px) | 1
     out = np.empty_like(stalks)
-    removed = _kernels.textured_gate(stalks, cv2.extractChannel(hsv, 2), k, np.float32(min_contrast * k), out)
+    removed = _kernels.textured_gate(stalks, hsv, k, np.float32(min_contrast * k), out)
     return out if removed else stalks
