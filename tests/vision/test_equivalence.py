@@ -20,7 +20,7 @@ from wheatnav.vision.profile import load_profile
 
 # name -> (sha256 prefix of all fields, crop_fraction, edge seen, end_of_field)
 PINNED = {
-    "edge": ("c8e6924ee9078f9e", 0.3369, True, False),
+    "edge": ("fba48144c60e05dc", 0.3369, True, False),
     "end": ("b462b071ba6a8726", 0.3407, True, False),
     "greener": ("05830cf9fafa85b0", 0.3363, False, True),
     "noisy720": ("ac7ead9b3afe55fa", 0.3976, True, False),
@@ -322,3 +322,51 @@ def test_fast_stand_region_keeps_the_stalks_of_weak_regions_like_the_reference()
         off = stages.stand_region(colour, stalks, replace(rp, stalk_seed_fraction=1.0), 1.0, None, lim)
         changed += int(np.count_nonzero(ref != off))
     assert changed > 500
+
+
+def test_compiled_edge_fit_equals_the_numpy_reference():
+    # _kernels.edge_fit (observe's path) against the numpy RANSAC of _fit_edge_points on the
+    # same ground points: bit-identical offsets, angles and ends, the same None / corner cases
+    import importlib
+    import math
+    ob = importlib.import_module("wheatnav.vision.observe")
+    cam = CameraModel(width=640, height=480)
+    h, w = 240, 320
+    table = ob._ground_table(cam, h, w)
+    row_c = ob._footprint_centre(h, 480)
+    hz = cam.horizon_row()
+    rng = np.random.default_rng(21)
+    kinds = {"none": 0, "corner": 0, "edge": 0}
+    for trial in range(300):
+        # a noisy left boundary: a line in the image, outliers, rows without crop
+        c0, slope = rng.uniform(-50, 330), rng.uniform(-1.5, 1.5)
+        left = np.round(c0 + slope * (np.arange(h) - h / 2) + rng.normal(0, rng.choice([0.5, 3, 20]), h))
+        left = np.clip(left, -1, w - 1).astype(np.int64)
+        drop = rng.random(h) < rng.uniform(0, 0.9)
+        left[drop] = -1
+        if trial % 7 == 0:
+            left[rng.integers(0, h, 30)] = 0          # crop on the image border
+        got = ob._fit_edge_rows(None, cam, row_c, None, table=table, left=left)
+        r_idx = np.flatnonzero((left > 0) & (row_c > hz + 2))
+        ref = None
+        if r_idx.size >= 8:
+            if r_idx.size > 160:
+                r_idx = r_idx[:: int(math.ceil(r_idx.size / 160))]
+            dx, dy = table[0][r_idx, left[r_idx]], table[1][r_idx, left[r_idx]]
+            ok = np.isfinite(dx) & (dx > 0) & (dx < 30)
+            ref = ob._fit_edge_points(dx[ok], dy[ok], 60.0, 0.04, 8)
+        assert (got is None) == (ref is None), trial
+        if ref is not None:
+            assert tuple(got) == tuple(ref), (trial, got, ref)
+            kinds["corner" if ref[3] else "edge"] += 1
+        else:
+            kinds["none"] += 1
+    assert min(kinds.values()) >= 10, kinds
+
+
+def test_compiled_pairwise_sum_is_numpys():
+    from wheatnav.vision import _kernels
+    rng = np.random.default_rng(22)
+    for n in range(0, 489):
+        a = rng.standard_normal(n + 3) * rng.choice([1e-6, 1.0, 1e6])
+        assert _kernels._pairwise_sum(a, 3, n) == a[3:].sum(), n

@@ -524,3 +524,214 @@ def band_medians(top, bot, c0, c1):
     if n % 2:
         return n, hs[n // 2], bs[n // 2]
     return n, (hs[n // 2 - 1] + hs[n // 2]) / 2.0, (bs[n // 2 - 1] + bs[n // 2]) / 2.0
+
+
+@njit(cache=True, nogil=True)
+def _block_sum(a, lo, n):
+    # numpy's float64 add.reduce of a contiguous run of n <= 128 values: 8-way unrolled
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    while i < n - (n % 8):
+        r0 += a[lo + i]
+        r1 += a[lo + i + 1]
+        r2 += a[lo + i + 2]
+        r3 += a[lo + i + 3]
+        r4 += a[lo + i + 4]
+        r5 += a[lo + i + 5]
+        r6 += a[lo + i + 6]
+        r7 += a[lo + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit(cache=True, nogil=True)
+def _half(n):
+    # numpy's pairwise split: half, rounded down to a multiple of the unroll factor 8
+    n2 = n // 2
+    return n2 - n2 % 8
+
+
+@njit(cache=True, nogil=True)
+def _pairwise_sum1(a, lo, n):
+    if n <= 128:
+        return _block_sum(a, lo, n)
+    n2 = _half(n)
+    return _block_sum(a, lo, n2) + _block_sum(a, lo + n2, n - n2)
+
+
+@njit(cache=True, nogil=True)
+def _pairwise_sum(a, lo, n):
+    """numpy's float64 sum (``add.reduce``) of ``a[lo : lo + n]``, bit for bit: pairwise halves
+    down to 8-way unrolled blocks of <= 128 values, the same additions in the same order;
+    two levels of halves, which numpy's split needs for every n <= 488 (not recursive:
+    numba cannot cache a recursive function)."""
+    if n > 488:
+        raise ValueError("pairwise sum of more than 488 values")
+    if n <= 128:
+        return _block_sum(a, lo, n)
+    n2 = _half(n)
+    return _pairwise_sum1(a, lo, n2) + _pairwise_sum1(a, lo + n2, n - n2)
+
+
+@njit(cache=True, nogil=True)
+def _line_lsq(x, y, n, tmp):
+    # `wheatnav.vision.observe._line_lsq` of x[:n], y[:n] (tmp: scratch of >= n)
+    xm = _pairwise_sum(x, 0, n) / n
+    ym = _pairwise_sum(y, 0, n) / n
+    for q in range(n):
+        d = x[q] - xm
+        tmp[q] = d * d
+    sxx = _pairwise_sum(tmp, 0, n)
+    k = 0.0
+    if sxx > 0:
+        for q in range(n):
+            tmp[q] = (x[q] - xm) * (y[q] - ym)
+        k = _pairwise_sum(tmp, 0, n) / sxx
+    return k, ym - k * xm
+
+
+@njit(cache=True, nogil=True)
+def edge_fit(left, row_ok, tab_x, tab_y, pairs, tan_max, inlier_m, min_points, out):
+    """`wheatnav.vision.observe._fit_edge_rows` on a ground table, in one call: the left
+    feet of the rows, their ground points, the deterministic RANSAC (MSAC) line and its two
+    least-squares refinements, with numpy's arithmetic in numpy's order (bit-identical).
+
+    Parameters
+    ----------
+    left : ndarray, (h,) int64
+        Leftmost pixel of each row of the opened mask, -1 for none.
+    row_ok : ndarray, (h,) bool
+        Rows below the horizon (``row_in > horizon + 2``).
+    tab_x, tab_y : ndarray, (h, w) float64
+        Ground point (forward, left of the camera foot, m) of every pixel (`_ground_table`).
+    pairs : ndarray, (161, 2, 64) int64
+        The hypothesis pairs of every point count (`_hypothesis_pairs`).
+    tan_max : float
+        ``tan(max_angle_deg)``.
+    out : ndarray, (4,) float64
+        Out: offset ``cc``, slope ``kk``, far end, nearest inlier (forward, m).
+
+    Returns
+    -------
+    int
+        1 when a line was fitted (``out`` set), 0 when not.
+    """
+    h = left.size
+    idx = np.empty(h, np.int64)
+    m = 0
+    for r in range(h):
+        if left[r] > 0 and row_ok[r]:
+            idx[m] = r
+            m += 1
+    if m < min_points:
+        return 0
+    step = 1
+    if m > 160:
+        step = (m + 159) // 160
+    dx = np.empty(m, np.float64)
+    dy = np.empty(m, np.float64)
+    n = 0
+    for q in range(0, m, step):
+        r = idx[q]
+        x = tab_x[r, left[r]]
+        if np.isfinite(x) and x > 0 and x < 30:
+            dx[n] = x
+            dy[n] = tab_y[r, left[r]]
+            n += 1
+    if n < min_points:
+        return 0
+    pi, pj = pairs[n, 0], pairs[n, 1]
+    nh = 0
+    hk = np.empty(64, np.float64)
+    hc = np.empty(64, np.float64)
+    for q in range(64):
+        i, j = pi[q], pj[q]
+        ddx = dx[j] - dx[i]
+        if abs(ddx) >= 0.1:
+            k = (dy[j] - dy[i]) / ddx
+            if abs(k) <= tan_max:
+                hk[nh] = k
+                hc[nh] = dy[i] - k * dx[i]
+                nh += 1
+    if nh == 0:
+        return 0
+    thr = np.empty(n, np.float64)
+    for p in range(n):
+        thr[p] = inlier_m + 0.015 * dx[p]
+    cost = np.empty(n, np.float64)
+    best = 0
+    best_cost = np.inf
+    for q in range(nh):
+        k, c0 = hk[q], hc[q]
+        nrm = np.sqrt(1 + k * k)
+        for p in range(n):
+            res = abs(dy[p] - (c0 + k * dx[p])) / nrm
+            e = min(res, thr[p])
+            cost[p] = (e * e) / (thr[p] * thr[p])
+        s = _pairwise_sum(cost, 0, n)
+        if s < best_cost:
+            best_cost = s
+            best = q
+    k, c0 = hk[best], hc[best]
+    nrm = np.sqrt(1 + k * k)
+    sel = np.empty(n, np.bool_)
+    ns = 0
+    for p in range(n):
+        sel[p] = abs(dy[p] - (c0 + k * dx[p])) / nrm < thr[p]
+        ns += sel[p]
+    if ns < min_points:
+        return 0
+    xi = np.empty(n, np.float64)
+    yi = np.empty(n, np.float64)
+    tmp = np.empty(n, np.float64)
+    sel2 = np.empty(n, np.bool_)
+    for _ in range(2):
+        ni = 0
+        for p in range(n):
+            if sel[p]:
+                xi[ni] = dx[p]
+                yi[ni] = dy[p]
+                ni += 1
+        if xi[:ni].max() - xi[:ni].min() < 0.1:
+            return 0
+        kk, cc = _line_lsq(xi, yi, ni, tmp)
+        nrm = np.sqrt(1 + kk * kk)
+        ns2 = 0
+        for p in range(n):
+            sel2[p] = abs(dy[p] - (cc + kk * dx[p])) / nrm < thr[p]
+            ns2 += sel2[p]
+        if ns2 < min_points:
+            break
+        sel[:] = sel2
+    ni = 0
+    for p in range(n):
+        if sel[p]:
+            xi[ni] = dx[p]
+            yi[ni] = dy[p]
+            ni += 1
+    lo, hi = xi[:ni].min(), xi[:ni].max()
+    if hi - lo < 0.1:
+        return 0
+    kk, cc = _line_lsq(xi, yi, ni, tmp)
+    # far end: walk outward from the nearest inlier while the gaps stay small
+    xs = np.sort(xi[:ni])
+    far = xs[ni - 1]
+    for q in range(ni - 1):
+        if xs[q + 1] - xs[q] > 0.25 + 0.1 * xs[q]:
+            far = xs[q]
+            break
+    out[0] = cc
+    out[1] = kk
+    out[2] = far
+    out[3] = lo
+    return 1

@@ -221,11 +221,31 @@ def _ahead_distance(camera: CameraModel, row: float, col: float) -> float | None
 
 def _line_lsq(x, y):
     # least-squares y = k x + c (np.polyfit's overhead is most of the cost at ~100 points)
+    # (the sums are numpy's pairwise ones, not BLAS dot products: `_kernels.edge_fit` repeats
+    # them bit for bit)
     xm, ym = x.mean(), y.mean()
     dx = x - xm
-    sxx = float(np.dot(dx, dx))
-    k = float(np.dot(dx, y - ym)) / sxx if sxx > 0 else 0.0
+    sxx = float(np.sum(dx * dx))
+    k = float(np.sum(dx * (y - ym))) / sxx if sxx > 0 else 0.0
     return k, float(ym - k * xm)
+
+
+@lru_cache(maxsize=1)
+def _all_hypothesis_pairs() -> np.ndarray:
+    # `_hypothesis_pairs` of every point count the edge fit can see (<= 160), one array
+    out = np.zeros((161, 2, 64), np.int64)
+    for n in range(1, 161):
+        out[n] = _hypothesis_pairs(n)
+    out.setflags(write=False)
+    return out
+
+
+@lru_cache(maxsize=32)
+def _rows_below_horizon(camera: CameraModel, row_in: bytes) -> np.ndarray:
+    # rows whose input row lies more than 2 rows below the horizon (the edge fit's rows)
+    ok = np.frombuffer(row_in, np.float64) > camera.horizon_row() + 2
+    ok.setflags(write=False)
+    return ok
 
 
 @lru_cache(maxsize=512)
@@ -349,6 +369,18 @@ def _fit_edge_rows(mask, camera, row_in, col_in, max_angle_deg=60.0, inlier_m=0.
         has = mask[np.arange(mask.shape[0]), left] > 0
     else:
         has = left >= 0
+        if table is not None:
+            # compiled: the same selection, ground points, RANSAC and refinements
+            fit = np.empty(4)
+            if not _kernels.edge_fit(left, _rows_below_horizon(camera, row_in.tobytes()), table[0], table[1],
+                                     _all_hypothesis_pairs(), math.tan(math.radians(max_angle_deg)),
+                                     float(inlier_m), int(min_points), fit):
+                return None
+            cc, kk, far, near = (float(v) for v in fit)
+            ang = math.degrees(math.atan(kk))
+            if (abs(cc) < 0.12 and abs(ang) > 8.0) or abs(ang) > 35.0:
+                return cc, ang, near, True
+            return cc, ang, far, False
     hz = camera.horizon_row()
     r_idx = np.flatnonzero(has & (left > 0) & (row_in > hz + 2))
     if r_idx.size < min_points:
