@@ -370,3 +370,29 @@ def test_compiled_pairwise_sum_is_numpys():
     for n in range(0, 489):
         a = rng.standard_normal(n + 3) * rng.choice([1e-6, 1.0, 1e6])
         assert _kernels._pairwise_sum(a, 3, n) == a[3:].sum(), n
+
+
+def test_nearest_crop_table_equals_the_ray_cast():
+    # the looked-up distance of the nearest crop foot right of ahead equals the ray cast one
+    import importlib
+    ob = importlib.import_module("wheatnav.vision.observe")
+    rng = np.random.default_rng(23)
+    seen = 0
+    for w_in, h_in in ((640, 480), (1280, 720)):
+        cam = CameraModel(width=w_in, height=h_in)
+        h, w = h_in * 320 // w_in, 320
+        ri = stages.source_index(h, h_in)
+        ci = stages.source_index(w, w_in)
+        table = ob._bottom_distance_table(cam, h, h_in)
+        for _ in range(40):
+            bot_w = rng.integers(-1, h, w).astype(np.int16)
+            bot_w[rng.random(w) < rng.uniform(0, 1)] = -1
+            bot = np.where(bot_w >= 0, np.searchsorted(ri, bot_w, "right") - 1, -1)[ci].astype(np.int16)
+            ahead = float(rng.uniform(0, w_in))
+            ref = ob._nearest_crop_right(cam, bot, ahead)
+            got = ob._nearest_crop_right(cam, bot, ahead, bot_w[ci], table)
+            assert (got is None) == (ref is None)
+            if ref is not None:
+                assert got == ref
+                seen += 1
+    assert seen > 40

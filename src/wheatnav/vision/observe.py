@@ -505,7 +505,7 @@ def _measure(mask, region, camera, prof, thr) -> CropObservation:
         else:
             # no edge in view: the stand beside the vehicle has ended when the nearest crop
             # on the right (the crop side) stands beyond the gap
-            near = _nearest_crop_right(camera, bot, ahead)
+            near = _nearest_crop_right(camera, bot, ahead, bot_w[ci], _bottom_distance_table(camera, h, rows))
             end = near is None or near > g.no_edge_end_m
     return CropObservation(
         mask=mask, crop_fraction=float(frac), crop_seen=bool(seen), centroid_x=centroid,
@@ -514,16 +514,38 @@ def _measure(mask, region, camera, prof, thr) -> CropObservation:
         end_of_field=bool(end), soil_threshold=float(thr))
 
 
-def _nearest_crop_right(camera: CameraModel, bottom_rows: np.ndarray, ahead_col: float):
-    """Ground distance (m) of the nearest crop foot right of the straight-ahead column."""
+@lru_cache(maxsize=8)
+def _bottom_distance_table(camera: CameraModel, h: int, rows: int) -> np.ndarray:
+    # ground distance (m) of the last input row copied from each of the h working rows (the
+    # bottom rows an upscaled mask can have), in every input column; NaN above the horizon
+    last = np.searchsorted(stages.source_index(h, rows), np.arange(h), "right") - 1
+    rr, cc = np.meshgrid(last.astype(float), np.arange(camera.width, dtype=float), indexing="ij")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dx, dy = _ground_distance(camera, rr.ravel(), cc.ravel())
+        d = np.hypot(dx, dy).reshape(h, camera.width)
+    d.setflags(write=False)
+    return d
+
+
+def _nearest_crop_right(camera: CameraModel, bottom_rows: np.ndarray, ahead_col: float,
+                        work_rows: np.ndarray | None = None, table: np.ndarray | None = None):
+    """Ground distance (m) of the nearest crop foot right of the straight-ahead column.
+
+    ``work_rows`` (the working row of each column's bottom) and ``table``
+    (`_bottom_distance_table`) look the distances up instead of casting the rays.
+    """
     cols = np.arange(bottom_rows.size)
     sel = (bottom_rows >= 0) & (cols >= ahead_col)
     if not sel.any():
         return None
     step = max(1, int(sel.sum()) // 64)
-    c = cols[sel][::step].astype(float)
-    dx, dy = _ground_distance(camera, bottom_rows[sel][::step].astype(float), c)
-    d = np.hypot(dx, dy)
+    if table is not None:
+        c = cols[sel][::step]
+        d = table[work_rows[c], c]
+    else:
+        c = cols[sel][::step].astype(float)
+        dx, dy = _ground_distance(camera, bottom_rows[sel][::step].astype(float), c)
+        d = np.hypot(dx, dy)
     d = d[np.isfinite(d)]
     return float(d.min()) if d.size else None
 
