@@ -174,6 +174,28 @@ def colour_threshold(hsv, hue_lut, plane_lut, score_luts, band_of_row, threshold
         for i in range(65536):
             cb[i] = plane_lut[i] & (np.uint8(255) * cb[i])
     ng = gstats.shape[0]
+    if ((cols + 3) // 4) * rows <= 32767:
+        # count, G and R summed in one int64 (bits 0-14, 15-37, 38-60): every interleaved
+        # copy sums at most 32767 pixels, so no field overflows into the next
+        packed = np.zeros((4, ng, 256), np.int64)
+        for r in range(rows):
+            cb, src, orow, hrow, px = comb[band_of_row[r]], hsv[r], out[r], hue[r], bgr[r]
+            pk = packed[:, gband_of_row[r]]
+            for x in range(cols):
+                h = src[x, 0]
+                hrow[x] = h
+                o = hue_lut[h] & cb[(np.int64(src[x, 1]) << 8) | np.int64(src[x, 2])]
+                orow[x] = o
+                if o:
+                    pk[x & 3, h] += 1 + (np.int64(px[x, 1]) << 15) + (np.int64(px[x, 2]) << 38)
+        for k in range(4):
+            for g in range(ng):
+                for c in range(256):
+                    v = packed[k, g, c]
+                    gstats[g, 0, c] += v & 0x7FFF
+                    gstats[g, 1, c] += (v >> 15) & 0x7FFFFF
+                    gstats[g, 2, c] += v >> 38
+        return
     # four interleaved copies of the sums (see score_histograms)
     part = np.zeros((4, ng, 3, 256), np.int64)
     for r in range(rows):
@@ -735,3 +757,16 @@ def edge_fit(left, row_ok, tab_x, tab_y, pairs, tan_max, inlier_m, min_points, o
     out[2] = far
     out[3] = lo
     return 1
+
+
+@njit(cache=True, nogil=True)
+def extents_to_input(top_w, bot_w, ci, first_in, last_in, top, bot):
+    """Column extents of the upscaled mask from the working mask's: input column ``c`` copies
+    working column ``ci[c]``; its first crop row is the first input row copied from the
+    working top row (``first_in``), its last the last one copied from the working bottom row
+    (``last_in``); -1 where the column holds no crop. ``top``, ``bot`` (cols,) int16 out."""
+    for c in range(ci.size):
+        j = ci[c]
+        t, b = top_w[j], bot_w[j]
+        top[c] = first_in[t] if t >= 0 else -1
+        bot[c] = last_in[b] if b >= 0 else -1

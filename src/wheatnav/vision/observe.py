@@ -434,6 +434,18 @@ def observation_from_mask(mask: np.ndarray, camera: CameraModel, profile: Profil
 
 
 @lru_cache(maxsize=64)
+def _copied_rows(n_work: int, n_in: int) -> tuple[np.ndarray, np.ndarray]:
+    # first and last input row that `stages.work_to_input` copies from each working row
+    idx = stages.source_index(n_work, n_in)
+    k = np.arange(n_work)
+    first = np.searchsorted(idx, k, "left").astype(np.int16)
+    last = (np.searchsorted(idx, k, "right") - 1).astype(np.int16)
+    first.setflags(write=False)
+    last.setflags(write=False)
+    return first, last
+
+
+@lru_cache(maxsize=64)
 def _footprint_centre(n_work: int, n_in: int) -> np.ndarray:
     # centre (input coordinates) of each working pixel's footprint in the upscaled mask
     idx = stages.source_index(n_work, n_in)
@@ -449,7 +461,6 @@ def _measure(mask, region, camera, prof, thr) -> CropObservation:
     g = prof.geometry
     rows, cols = mask.shape
     h, w = region.shape
-    ri = stages.source_index(h, rows)
     ci = stages.source_index(w, cols)
     row_c, col_c = _footprint_centre(h, rows), _footprint_centre(w, cols)
     # one compiled pass over the working region: column extents, counts and sums, and the
@@ -469,8 +480,9 @@ def _measure(mask, region, camera, prof, thr) -> CropObservation:
     frac = count / float(mask.size)
     seen = count > 0 and frac >= g.min_crop_fraction
     # exact extents of the upscaled mask: first/last input row copied from the work row
-    top = np.where(top_w >= 0, np.searchsorted(ri, top_w, "left"), -1)[ci].astype(np.int16)
-    bot = np.where(bot_w >= 0, np.searchsorted(ri, bot_w, "right") - 1, -1)[ci].astype(np.int16)
+    top, bot = np.empty(cols, np.int16), np.empty(cols, np.int16)
+    first_in, last_in = _copied_rows(h, rows)
+    _kernels.extents_to_input(top_w, bot_w, ci, first_in, last_in, top, bot)
     centroid, steer = None, 0.0
     colsum = col_sum.astype(np.float64)
     tot = colsum.sum()
