@@ -118,19 +118,28 @@ def score_histograms(hsv, hue_lut, plane_lut, score_luts, band_of_row, step, his
     rows, cols = hsv.shape[0], hsv.shape[1]
     nd, nb = hists.shape[0], hists.shape[1]
     # four interleaved copies of each histogram: neighbouring pixels of the same code would
-    # otherwise wait for each other's increment
+    # otherwise wait for each other's increment; copy k takes every 4th sampled column from
+    # the k-th, so that each copy's rows of bins are fixed for a whole run along the row
     part = np.zeros((4, nd, nb, 256), np.int32)
     for r in range(0, rows, step):
         src = hsv[r]
         b = band_of_row[r]
-        k = 0
-        for x in range(0, cols, step):
-            i = (np.int64(src[x, 1]) << 8) | np.int64(src[x, 2])
-            # added without a branch (a candidate is as likely as not)
-            m = np.int32((hue_lut[src[x, 0]] & plane_lut[i]) >> 7)
-            for d in range(nd):
-                part[k, d, b, score_luts[d, i]] += m
-            k = (k + 1) & 3
+        for k in range(4):
+            if nd == 2:
+                p0, p1 = part[k, 0, b], part[k, 1, b]
+                s0, s1 = score_luts[0], score_luts[1]
+                for x in range(k * step, cols, 4 * step):
+                    i = (np.int64(src[x, 1]) << 8) | np.int64(src[x, 2])
+                    # added without a branch (a candidate is as likely as not)
+                    m = np.int32((hue_lut[src[x, 0]] & plane_lut[i]) >> 7)
+                    p0[s0[i]] += m
+                    p1[s1[i]] += m
+            else:
+                for x in range(k * step, cols, 4 * step):
+                    i = (np.int64(src[x, 1]) << 8) | np.int64(src[x, 2])
+                    m = np.int32((hue_lut[src[x, 0]] & plane_lut[i]) >> 7)
+                    for d in range(nd):
+                        part[k, d, b, score_luts[d, i]] += m
     for k in range(4):
         for d in range(nd):
             for b in range(nb):
