@@ -457,6 +457,8 @@ def textured_gate(stalks, hsv, k, ratio, out):
     rows, cols = stalks.shape
     r = k // 2
     w = cols + 2 * r
+    # (every inner loop indexes a view with the bare loop variable: an offset index such as
+    # a[x + j] keeps numba's negative-index wraparound check and LLVM from vectorising)
     # reflected column of every padded position (r columns each side)
     xi = np.empty(w, np.int64)
     for j in range(w):
@@ -464,9 +466,9 @@ def textured_gate(stalks, hsv, k, ratio, out):
     # k-row column sums of the value (vertical running sum, reflected rows)
     acc = np.zeros(cols, np.int32)
     for dy in range(-r, r + 1):
-        yy = _reflect(dy, rows)
+        va = hsv[_reflect(dy, rows), :, 2]
         for x in range(cols):
-            acc[x] += hsv[yy, x, 2]
+            acc[x] += va[x]
     # the box sums of the last k + 1 rows only (ring buffer, row t in slot t % m): the running
     # vertical sum of row y adds row y + r and drops row y - r - 1 (reflected rows fold into
     # max(0, y - r - 1) .. min(rows - 1, y + r))
@@ -476,38 +478,36 @@ def textured_gate(stalks, hsv, k, ratio, out):
     cpad = np.empty(w, np.int32)
     spad = np.empty(w, np.int32)
     num = np.empty(cols, np.int32)
+    cmid, smid = cpad[r : r + cols], spad[r : r + cols]
+    acc1 = acc[1:]
     kept = 0
     total = 0
     for t in range(rows + r):
         if t < rows:
             if t > 0:
-                ya, yb = _reflect(t + r, rows), _reflect(t - r - 1, rows)
+                va, vb = hsv[_reflect(t + r, rows), :, 2], hsv[_reflect(t - r - 1, rows), :, 2]
                 for x in range(cols):
-                    acc[x] += np.int32(hsv[ya, x, 2]) - np.int32(hsv[yb, x, 2])
+                    acc[x] += np.int32(va[x]) - np.int32(vb[x])
             for x in range(cols - 1):
-                spad[r + x] = abs(acc[x + 1] - acc[x])
-            spad[r + cols - 1] = spad[r + cols - 2] if cols >= 2 else 0
+                smid[x] = abs(acc1[x] - acc[x])
+            smid[cols - 1] = smid[cols - 2] if cols >= 2 else 0
             for x in range(cols):
-                cpad[r + x] = acc[x]
+                cmid[x] = acc[x]
             for j in range(r):
                 cpad[j] = cpad[r + xi[j]]
                 spad[j] = spad[r + xi[j]]
                 cpad[r + cols + j] = cpad[r + xi[r + cols + j]]
                 spad[r + cols + j] = spad[r + xi[r + cols + j]]
-            # horizontal k-box sums (running sums along the padded row)
+            # horizontal k-box sums: k shifted views added
             hsy, hdy = hs[t % m], hd[t % m]
-            a = np.int32(0)
-            b = np.int32(0)
-            for j in range(k - 1):
-                a += spad[j]
-                b += cpad[j]
             for x in range(cols):
-                a += spad[x + k - 1]
-                b += cpad[x + k - 1]
-                hsy[x] = a
-                hdy[x] = b
-                a -= spad[x]
-                b -= cpad[x]
+                hsy[x] = spad[x]
+                hdy[x] = cpad[x]
+            for j in range(1, k):
+                sj, cj = spad[j : j + cols], cpad[j : j + cols]
+                for x in range(cols):
+                    hsy[x] += sj[x]
+                    hdy[x] += cj[x]
         y = t - r
         if y < 0:
             continue
