@@ -20,7 +20,7 @@ from wheatnav.vision.profile import load_profile
 
 # name -> (sha256 prefix of all fields, crop_fraction, edge seen, end_of_field)
 PINNED = {
-    "edge": ("fba48144c60e05dc", 0.3369, True, False),
+    "edge": ("c8e6924ee9078f9e", 0.3369, True, False),
     "end": ("b462b071ba6a8726", 0.3407, True, False),
     "greener": ("05830cf9fafa85b0", 0.3363, False, True),
     "noisy720": ("ac7ead9b3afe55fa", 0.3976, True, False),

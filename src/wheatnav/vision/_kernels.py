@@ -267,9 +267,23 @@ def region_keep(lab, n, seeds_small, min_seed_fraction, stalk_seed_fraction, min
     area = np.zeros(n, np.int64)
     for i in range(h2):
         lr, sr = lab[i], seeds_small[i]
+        # summed along runs of one label, added once per run (neighbours mostly share a
+        # label: adding to it pixel by pixel waits on the previous add each time)
+        cur = lr[0]
+        ca = 0
+        cs = 0
         for j in range(w2):
-            area[lr[j]] += 1
-            seeds[lr[j]] += sr[j]
+            lj = lr[j]
+            if lj != cur:
+                area[cur] += ca
+                seeds[cur] += cs
+                cur = lj
+                ca = 0
+                cs = 0
+            ca += 1
+            cs += sr[j]
+        area[cur] += ca
+        seeds[cur] += cs
     keep = np.zeros(n, np.uint8)
     weak = np.zeros(n, np.uint8)
     any_weak = False
@@ -285,8 +299,9 @@ def region_keep(lab, n, seeds_small, min_seed_fraction, stalk_seed_fraction, min
     # the kept regions, and the stalks of the weak ones widened 3x3 (outside ignored)
     full = np.empty((h2, w2), np.uint8)
     for i in range(h2):
+        lr, fr = lab[i], full[i]
         for j in range(w2):
-            full[i, j] = keep[lab[i, j]]
+            fr[j] = keep[lr[j]]
     if any_weak:
         for i in range(h2):
             for j in range(w2):
@@ -301,9 +316,9 @@ def region_keep(lab, n, seeds_small, min_seed_fraction, stalk_seed_fraction, min
     # the lowest kept stalk of every column (after a horizontal dilation by foot_half)
     low_raw = np.full(w2, -1, np.int64)
     for i in range(h2):
+        sr, fr = seeds_small[i], full[i]
         for j in range(w2):
-            if seeds_small[i, j] and full[i, j]:
-                low_raw[j] = i
+            low_raw[j] = i if (sr[j] != 0) & (fr[j] != 0) else low_raw[j]
     low = np.full(w2, -1, np.int64)
     for j in range(w2):
         m = -1
@@ -312,28 +327,35 @@ def region_keep(lab, n, seeds_small, min_seed_fraction, stalk_seed_fraction, min
         if m >= 0 and foot_scale > 0:
             m += np.int64(np.floor(limits[min(max(2 * m, 0), limits.size - 1)] * foot_scale))
         low[j] = m
-    kept = np.zeros((h2, w2), np.uint8)
+    kept = np.empty((h2, w2), np.uint8)
     for i in range(h2):
+        fr, kr = full[i], kept[i]
         for j in range(w2):
-            if i <= low[j]:
-                kept[i, j] = full[i, j]
-    # nearest upscale by 2, 3x3 dilation (outside ignored), cut by joined
+            kr[j] = fr[j] * np.uint8(i <= low[j])
+    # nearest upscale by 2, 3x3 dilation (outside ignored), cut by joined; done on the half-
+    # resolution rows: full-resolution column 2j sees working columns j-1, j, column 2j+1
+    # sees j, j+1 (and the same for rows), so each half row is widened once to full width
     rows, cols = joined.shape
-    up = np.zeros((rows + 2, cols + 2), np.uint8)
+    hor = np.empty((h2, cols), np.uint8)
+    for i in range(h2):
+        kr = kept[i]
+        ev, od = hor[i, 0::2], hor[i, 1::2]
+        ev[0] = kr[0]
+        a, b, e1 = kr[: w2 - 1], kr[1:], ev[1:]
+        for j in range(w2 - 1):
+            e1[j] = a[j] | b[j]
+        for j in range(w2 - 1):
+            od[j] = a[j] | b[j]
+        od[w2 - 1] = kr[w2 - 1]
     for r in range(rows):
-        kr = kept[r >> 1]
-        ur = up[r + 1]
+        i = r >> 1
+        if r & 1:
+            ha, hb = hor[i], hor[min(i + 1, h2 - 1)]
+        else:
+            ha, hb = hor[max(i - 1, 0)], hor[i]
+        jr, out = joined[r], region[r]
         for x in range(cols):
-            ur[x + 1] = kr[x >> 1]
-    hor = np.zeros((rows + 2, cols), np.uint8)
-    for r in range(rows + 2):
-        ur, hr = up[r], hor[r]
-        for x in range(cols):
-            hr[x] = ur[x] | ur[x + 1] | ur[x + 2]
-    for r in range(rows):
-        a, b, c, jr, out = hor[r], hor[r + 1], hor[r + 2], joined[r], region[r]
-        for x in range(cols):
-            out[x] = (a[x] | b[x] | c[x]) & jr[x]
+            out[x] = (ha[x] | hb[x]) & jr[x]
 
 
 @njit(cache=True, nogil=True)
@@ -615,27 +637,11 @@ def _pairwise_sum(a, lo, n):
 
 
 @njit(cache=True, nogil=True)
-def _line_lsq(x, y, n, tmp):
-    # `wheatnav.vision.observe._line_lsq` of x[:n], y[:n] (tmp: scratch of >= n)
-    xm = _pairwise_sum(x, 0, n) / n
-    ym = _pairwise_sum(y, 0, n) / n
-    for q in range(n):
-        d = x[q] - xm
-        tmp[q] = d * d
-    sxx = _pairwise_sum(tmp, 0, n)
-    k = 0.0
-    if sxx > 0:
-        for q in range(n):
-            tmp[q] = (x[q] - xm) * (y[q] - ym)
-        k = _pairwise_sum(tmp, 0, n) / sxx
-    return k, ym - k * xm
-
-
-@njit(cache=True, nogil=True)
-def edge_fit(left, row_ok, tab_x, tab_y, pairs, tan_max, inlier_m, min_points, out):
-    """`wheatnav.vision.observe._fit_edge_rows` on a ground table, in one call: the left
-    feet of the rows, their ground points, the deterministic RANSAC (MSAC) line and its two
-    least-squares refinements, with numpy's arithmetic in numpy's order (bit-identical).
+def edge_ransac(left, row_ok, tab_x, tab_y, pairs, tan_max, inlier_m, min_points, dx, dy, thr, sel):
+    """The first half of `wheatnav.vision.observe._fit_edge_rows` on a ground table: the
+    left feet of the rows, their ground points and the deterministic RANSAC (MSAC) line's
+    inliers, with numpy's arithmetic in numpy's order (bit-identical; the least-squares
+    refinements that follow use BLAS dot products and stay in numpy).
 
     Parameters
     ----------
@@ -649,13 +655,15 @@ def edge_fit(left, row_ok, tab_x, tab_y, pairs, tan_max, inlier_m, min_points, o
         The hypothesis pairs of every point count (`_hypothesis_pairs`).
     tan_max : float
         ``tan(max_angle_deg)``.
-    out : ndarray, (4,) float64
-        Out: offset ``cc``, slope ``kk``, far end, nearest inlier (forward, m).
+    dx, dy, thr : ndarray, (h,) float64
+        Out: the ground points (forward, left, m) and their inlier distances.
+    sel : ndarray, (h,) bool
+        Out: the best hypothesis's inliers.
 
     Returns
     -------
     int
-        1 when a line was fitted (``out`` set), 0 when not.
+        The number of points ``n`` (``dx[:n]`` ...), 0 when there is no line.
     """
     h = left.size
     idx = np.empty(h, np.int64)
@@ -669,8 +677,6 @@ def edge_fit(left, row_ok, tab_x, tab_y, pairs, tan_max, inlier_m, min_points, o
     step = 1
     if m > 160:
         step = (m + 159) // 160
-    dx = np.empty(m, np.float64)
-    dy = np.empty(m, np.float64)
     n = 0
     for q in range(0, m, step):
         r = idx[q]
@@ -696,7 +702,6 @@ def edge_fit(left, row_ok, tab_x, tab_y, pairs, tan_max, inlier_m, min_points, o
                 nh += 1
     if nh == 0:
         return 0
-    thr = np.empty(n, np.float64)
     for p in range(n):
         thr[p] = inlier_m + 0.015 * dx[p]
     cost = np.empty(n, np.float64)
@@ -715,57 +720,56 @@ def edge_fit(left, row_ok, tab_x, tab_y, pairs, tan_max, inlier_m, min_points, o
             best = q
     k, c0 = hk[best], hc[best]
     nrm = np.sqrt(1 + k * k)
-    sel = np.empty(n, np.bool_)
     ns = 0
     for p in range(n):
         sel[p] = abs(dy[p] - (c0 + k * dx[p])) / nrm < thr[p]
         ns += sel[p]
     if ns < min_points:
         return 0
-    xi = np.empty(n, np.float64)
-    yi = np.empty(n, np.float64)
-    tmp = np.empty(n, np.float64)
-    sel2 = np.empty(n, np.bool_)
-    for _ in range(2):
-        ni = 0
-        for p in range(n):
-            if sel[p]:
-                xi[ni] = dx[p]
-                yi[ni] = dy[p]
-                ni += 1
-        if xi[:ni].max() - xi[:ni].min() < 0.1:
-            return 0
-        kk, cc = _line_lsq(xi, yi, ni, tmp)
-        nrm = np.sqrt(1 + kk * kk)
-        ns2 = 0
-        for p in range(n):
-            sel2[p] = abs(dy[p] - (cc + kk * dx[p])) / nrm < thr[p]
-            ns2 += sel2[p]
-        if ns2 < min_points:
-            break
-        sel[:] = sel2
+    return n
+
+
+@njit(cache=True, nogil=True)
+def edge_centred(dx, dy, sel, n, xi, xc, yc, st, want_far):
+    """The selected points of `edge_ransac` as `_line_lsq` prepares them: ``xi`` the selected
+    forward distances, ``xc = xi - mean(xi)``, ``yc = yi - mean(yi)`` (numpy's pairwise
+    means); ``st`` out: mean x, mean y, min x, max x and, with ``want_far``, the far end of
+    the run of inliers nearest the camera (gaps above 0.25 m + 10 %). Returns their count."""
     ni = 0
     for p in range(n):
         if sel[p]:
             xi[ni] = dx[p]
-            yi[ni] = dy[p]
+            yc[ni] = dy[p]
             ni += 1
-    lo, hi = xi[:ni].min(), xi[:ni].max()
-    if hi - lo < 0.1:
-        return 0
-    kk, cc = _line_lsq(xi, yi, ni, tmp)
-    # far end: walk outward from the nearest inlier while the gaps stay small
-    xs = np.sort(xi[:ni])
-    far = xs[ni - 1]
-    for q in range(ni - 1):
-        if xs[q + 1] - xs[q] > 0.25 + 0.1 * xs[q]:
-            far = xs[q]
-            break
-    out[0] = cc
-    out[1] = kk
-    out[2] = far
-    out[3] = lo
-    return 1
+    xm = _pairwise_sum(xi, 0, ni) / ni
+    ym = _pairwise_sum(yc, 0, ni) / ni
+    lo, hi = xi[0], xi[0]
+    for q in range(ni):
+        lo = min(lo, xi[q])
+        hi = max(hi, xi[q])
+        xc[q] = xi[q] - xm
+        yc[q] = yc[q] - ym
+    st[0], st[1], st[2], st[3] = xm, ym, lo, hi
+    if want_far:
+        xs = np.sort(xi[:ni])
+        far = xs[ni - 1]
+        for q in range(ni - 1):
+            if xs[q + 1] - xs[q] > 0.25 + 0.1 * xs[q]:
+                far = xs[q]
+                break
+        st[4] = far
+    return ni
+
+
+@njit(cache=True, nogil=True)
+def edge_reselect(dx, dy, thr, n, kk, cc, nrm, sel):
+    """Inliers of the line ``y = kk x + cc`` (``nrm = sqrt(1 + kk^2)``): ``sel`` out; returns
+    their count."""
+    ns = 0
+    for p in range(n):
+        sel[p] = abs(dy[p] - (cc + kk * dx[p])) / nrm < thr[p]
+        ns += sel[p]
+    return ns
 
 
 @njit(cache=True, nogil=True)

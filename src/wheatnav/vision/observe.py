@@ -221,12 +221,14 @@ def _ahead_distance(camera: CameraModel, row: float, col: float) -> float | None
 
 def _line_lsq(x, y):
     # least-squares y = k x + c (np.polyfit's overhead is most of the cost at ~100 points)
-    # (the sums are numpy's pairwise ones, not BLAS dot products: `_kernels.edge_fit` repeats
-    # them bit for bit)
     xm, ym = x.mean(), y.mean()
-    dx = x - xm
-    sxx = float(np.sum(dx * dx))
-    k = float(np.sum(dx * (y - ym))) / sxx if sxx > 0 else 0.0
+    return _line_lsq_centred(x - xm, y - ym, xm, ym)
+
+
+def _line_lsq_centred(dx, dy, xm, ym):
+    # `_line_lsq` once the points are centred on their means (xm, ym)
+    sxx = float(np.dot(dx, dx))
+    k = float(np.dot(dx, dy)) / sxx if sxx > 0 else 0.0
     return k, float(ym - k * xm)
 
 
@@ -351,6 +353,37 @@ def _ground_table(camera: CameraModel, h: int, w: int) -> tuple[np.ndarray, np.n
     return dx, dy
 
 
+def _fit_edge_table(left, row_ok, table, max_angle_deg, inlier_m, min_points):
+    # `_fit_edge_rows` + `_fit_edge_points` with the ground table: the selection, ground
+    # points and RANSAC compiled (`_kernels.edge_ransac`), the least-squares refinements with
+    # numpy's dot products on the compiled centring (the same numbers, bit for bit)
+    h = left.size
+    dx, dy, thr = np.empty(h), np.empty(h), np.empty(h)
+    sel, sel2 = np.empty(h, np.bool_), np.empty(h, np.bool_)
+    n = _kernels.edge_ransac(left, row_ok, table[0], table[1], _all_hypothesis_pairs(),
+                             math.tan(math.radians(max_angle_deg)), float(inlier_m), int(min_points),
+                             dx, dy, thr, sel)
+    if n == 0:
+        return None
+    xi, xc, yc, st = np.empty(n), np.empty(n), np.empty(n), np.empty(5)
+    for _ in range(2):
+        ni = _kernels.edge_centred(dx, dy, sel, n, xi, xc, yc, st, False)
+        if st[3] - st[2] < 0.1:
+            return None
+        kk, cc = _line_lsq_centred(xc[:ni], yc[:ni], st[0], st[1])
+        if _kernels.edge_reselect(dx, dy, thr, n, kk, cc, math.sqrt(1 + kk * kk), sel2) < min_points:
+            break
+        sel, sel2 = sel2, sel
+    ni = _kernels.edge_centred(dx, dy, sel, n, xi, xc, yc, st, True)
+    if st[3] - st[2] < 0.1:
+        return None
+    kk, cc = _line_lsq_centred(xc[:ni], yc[:ni], st[0], st[1])
+    ang = math.degrees(math.atan(kk))
+    if (abs(cc) < 0.12 and abs(ang) > 8.0) or abs(ang) > 35.0:
+        return cc, ang, float(st[2]), True
+    return cc, ang, float(st[4]), False
+
+
 def _edge_open_px(cols: int) -> int:
     # width of the horizontal opening before the left feet (odd, >= 3)
     return max(3, int(round(cols / 64)) | 1)
@@ -370,17 +403,8 @@ def _fit_edge_rows(mask, camera, row_in, col_in, max_angle_deg=60.0, inlier_m=0.
     else:
         has = left >= 0
         if table is not None:
-            # compiled: the same selection, ground points, RANSAC and refinements
-            fit = np.empty(4)
-            if not _kernels.edge_fit(left, _rows_below_horizon(camera, row_in.tobytes()), table[0], table[1],
-                                     _all_hypothesis_pairs(), math.tan(math.radians(max_angle_deg)),
-                                     float(inlier_m), int(min_points), fit):
-                return None
-            cc, kk, far, near = (float(v) for v in fit)
-            ang = math.degrees(math.atan(kk))
-            if (abs(cc) < 0.12 and abs(ang) > 8.0) or abs(ang) > 35.0:
-                return cc, ang, near, True
-            return cc, ang, far, False
+            return _fit_edge_table(left, _rows_below_horizon(camera, row_in.tobytes()), table,
+                                   max_angle_deg, inlier_m, min_points)
     hz = camera.horizon_row()
     r_idx = np.flatnonzero(has & (left > 0) & (row_in > hz + 2))
     if r_idx.size < min_points:
