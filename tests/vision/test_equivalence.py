@@ -179,7 +179,7 @@ def _colour_frames():
 
 
 _COLOUR_VARIANTS = (
-    {}, {"second_direction": False}, {"adaptive": False}, {"blur_px": 0}, {"band_drop_max": -1.0},
+    {}, {"second_direction": False}, {"adaptive": False}, {"blur_px": 0}, {"blur_px": 5}, {"band_drop_max": -1.0},
     {"median_px": 3}, {"greener_hue_gap_deg": 0.0}, {"threshold_bands": 3, "greener_bands": 1},
     {"hue_min_deg": 350.0, "hue_max_deg": 50.0}, {"plane_side": "below", "plane_b": 1.2},
     {"greener_propagate": False},
@@ -396,3 +396,4 @@ def test_nearest_crop_table_equals_the_ray_cast():
                 assert got == ref
                 seen += 1
     assert seen > 40
+

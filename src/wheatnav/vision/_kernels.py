@@ -464,7 +464,7 @@ def _reflect(p, n):
 
 
 @njit(cache=True, nogil=True)
-def textured_gate(stalks, hsv, k, ratio, out):
+def textured_gate(stalks, hsv, k, ratio, out, hs, hd):
     """`wheatnav.vision.shadow.textured_stalks` of a {0, 255} stalk mask and the V plane of ``hsv``.
 
     The same integer box sums as the reference's ``cv2.boxFilter`` calls (BORDER_REFLECT):
@@ -472,33 +472,39 @@ def textured_gate(stalks, hsv, k, ratio, out):
     differences (the last column repeats its neighbour's), ``num`` the k x k box sums of
     ``step``, ``den`` of the value (the k-column box sums of ``col``); a stalk pixel is kept
     where ``num >= float32(den) * ratio`` in float32 (``ratio`` the float32
-    ``min_contrast * k``), exactly the reference's ``cv2.compare``. Every box sum is a running
-    sum (integers: exact in any order). ``out`` (rows, cols) uint8 receives the kept stalks
-    (255/0). Returns the number of stalk pixels removed.
+    ``min_contrast * k``), exactly the reference's ``cv2.compare``. The box sums are exact
+    integers in any order. ``out`` (rows, cols) uint8 receives the kept stalks (255/0).
+    ``hs``, ``hd`` (k + 1, cols): scratch rows of the horizontal box sums, int16 when
+    ``255 k^2 <= 32767`` (k <= 11: twice the vector width), else int32; k <= 127 (the column
+    sums are int16). Returns the number of stalk pixels removed.
     """
     rows, cols = stalks.shape
     r = k // 2
     w = cols + 2 * r
     # (every inner loop indexes a view with the bare loop variable: an offset index such as
     # a[x + j] keeps numba's negative-index wraparound check and LLVM from vectorising)
+    # the V plane, contiguous
+    val = np.empty((rows, cols), np.uint8)
+    for y in range(rows):
+        vy, sy = val[y], hsv[y]
+        for x in range(cols):
+            vy[x] = sy[x, 2]
     # reflected column of every padded position (r columns each side)
     xi = np.empty(w, np.int64)
     for j in range(w):
         xi[j] = _reflect(j - r, cols)
-    # k-row column sums of the value (vertical running sum, reflected rows)
-    acc = np.zeros(cols, np.int32)
+    # k-row column sums of the value (vertical running sum, reflected rows), <= 255 k
+    acc = np.zeros(cols, np.int16)
     for dy in range(-r, r + 1):
-        va = hsv[_reflect(dy, rows), :, 2]
+        va = val[_reflect(dy, rows)]
         for x in range(cols):
             acc[x] += va[x]
     # the box sums of the last k + 1 rows only (ring buffer, row t in slot t % m): the running
     # vertical sum of row y adds row y + r and drops row y - r - 1 (reflected rows fold into
     # max(0, y - r - 1) .. min(rows - 1, y + r))
     m = k + 1
-    hs = np.empty((m, cols), np.int32)
-    hd = np.empty((m, cols), np.int32)
-    cpad = np.empty(w, np.int32)
-    spad = np.empty(w, np.int32)
+    cpad = np.empty(w, np.int16)
+    spad = np.empty(w, np.int16)
     num = np.empty(cols, np.int32)
     cmid, smid = cpad[r : r + cols], spad[r : r + cols]
     acc1 = acc[1:]
@@ -507,9 +513,9 @@ def textured_gate(stalks, hsv, k, ratio, out):
     for t in range(rows + r):
         if t < rows:
             if t > 0:
-                va, vb = hsv[_reflect(t + r, rows), :, 2], hsv[_reflect(t - r - 1, rows), :, 2]
+                va, vb = val[_reflect(t + r, rows)], val[_reflect(t - r - 1, rows)]
                 for x in range(cols):
-                    acc[x] += np.int32(va[x]) - np.int32(vb[x])
+                    acc[x] += np.int16(va[x]) - np.int16(vb[x])
             for x in range(cols - 1):
                 smid[x] = abs(acc1[x] - acc[x])
             smid[cols - 1] = smid[cols - 2] if cols >= 2 else 0
@@ -545,7 +551,7 @@ def textured_gate(stalks, hsv, k, ratio, out):
         else:
             ha, hb = hs[_reflect(y + r, rows) % m], hs[_reflect(y - r - 1, rows) % m]
             for x in range(cols):
-                num[x] += ha[x] - hb[x]
+                num[x] += np.int32(ha[x]) - np.int32(hb[x])
         sr, orow, den = stalks[y], out[y], hd[y % m]
         for x in range(cols):
             on = np.uint8(sr[x] != 0)

@@ -14,7 +14,7 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
-from wheatnav.vision import _kernels, stages
+from wheatnav.vision import _kernels, shadow, stages
 from wheatnav.vision.profile import ColourParams, RegionParams
 
 
@@ -243,6 +243,12 @@ def textured_stalks(stalks: np.ndarray, hsv: np.ndarray, min_contrast: float, wi
     if hsv.shape[:2] != stalks.shape:
         raise ValueError(f"stalks {stalks.shape} and value {hsv.shape[:2]} differ in shape")
     k = int(window_px) | 1
+    if k > 127:
+        # the kernel's column sums are int16
+        return shadow.textured_stalks(stalks, cv2.extractChannel(hsv, 2), min_contrast, window_px)
     out = np.empty_like(stalks)
-    removed = _kernels.textured_gate(stalks, hsv, k, np.float32(min_contrast * k), out)
+    # the horizontal box sums (<= 255 k^2) in int16 where they fit
+    sums_t = np.int16 if 255 * k * k <= 32767 else np.int32
+    hs, hd = np.empty((k + 1, stalks.shape[1]), sums_t), np.empty((k + 1, stalks.shape[1]), sums_t)
+    removed = _kernels.textured_gate(stalks, hsv, k, np.float32(min_contrast * k), out, hs, hd)
     return out if removed else stalks
