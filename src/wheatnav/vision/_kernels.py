@@ -379,21 +379,30 @@ def mask_scan(mask, open_half, top, bot, count, colsum, left):
     t = np.full(cols, -1, np.int32)
     bt = np.full(cols, -1, np.int32)
     n = np.zeros(cols, np.int32)
-    sm = np.zeros(cols, np.int64)
+    # (int32 sums: 255 * rows fits; the bitwise & below, not "and": no branch per pixel)
+    sm = np.zeros(cols, np.int32)
     h = open_half
+    nw = cols // 8
     for r in range(rows):
         mr = mask[r]
         for x in range(cols):
-            on = np.int32(mr[x] != 0)
-            n[x] += on
-            sm[x] += mr[x]
-            bt[x] = r if on else bt[x]
-            t[x] = r if (on and t[x] < 0) else t[x]
+            v = mr[x]
+            n[x] += np.int32(v != 0)
+            sm[x] += v
+            bt[x] = r if v != 0 else bt[x]
+            t[x] = r if (v != 0) & (t[x] < 0) else t[x]
         # opening: the leftmost eroded pixel q (its window, clipped to the image, all set),
         # moved left by the half width (the dilation reaches that far, not beyond the image)
         left[r] = -1
         run = 0
-        for x in range(cols):
+        # leading empty pixels skipped 8 at a time (no run starts there)
+        x0 = 0
+        if nw:
+            words = mr[: nw * 8].view(np.uint64)
+            while x0 < nw and words[x0] == 0:
+                x0 += 1
+            x0 *= 8
+        for x in range(x0, cols):
             run = run + 1 if mr[x] != 0 else 0
             if x >= h and run >= min(x + 1, 2 * h + 1):
                 left[r] = max(0, x - 2 * h)
