@@ -397,3 +397,11 @@ def test_nearest_crop_table_equals_the_ray_cast():
                 seen += 1
     assert seen > 40
 
+
+
+def test_short_mean_is_numpys():
+    rng = np.random.default_rng(25)
+    for n in range(1, 12):
+        for _ in range(200):
+            v = (rng.standard_normal(n) * rng.choice([1e-3, 1.0, 1e3])).tolist()
+            assert fast._mean(v) == float(np.mean(v)), v

@@ -134,7 +134,8 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None,
                                   2 if rows * cols > 8192 else 1, hists)
         stack = hists[adaptive].reshape(-1, 256).astype(np.float64)
         codes, seps = stages.otsu_thresholds(stack)
-        totals = stack.sum(axis=1)
+        # Python numbers: the same float64 arithmetic below, without numpy scalar overhead
+        codes, seps, totals = codes.tolist(), seps.tolist(), stack.sum(axis=1).tolist()
     ts0 = []
     i = 0
     for j, d in enumerate(dirs):
@@ -142,7 +143,7 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None,
         ts = []
         for b in range(nb):
             if adaptive[j]:
-                t = stages._threshold_from_otsu(totals[i], int(codes[i]), seps[i], d)
+                t = stages._threshold_from_otsu(totals[i], codes[i], seps[i], d)
                 i += 1
             else:
                 t = float(d.soil_threshold)
@@ -169,7 +170,18 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None,
         s_, v_ = cv2.extractChannel(hsv, 1), cv2.extractChannel(hsv, 2)
         debug("colour_candidates", cv2.bitwise_and(wedge, stages._plane(s_, v_, params, 1.0)))
         debug("colour_mask", out)
-    return out, float(np.mean(ts0))
+    return out, _mean(ts0)
+
+
+def _mean(values) -> float:
+    # float(np.mean(values)) of a short list: numpy sums fewer than 8 values one after the
+    # other from 0.0 (pairwise beyond), then divides by the count
+    if len(values) >= 8:
+        return float(np.mean(values))
+    s = 0.0
+    for v in values:
+        s += v
+    return s / len(values)
 
 
 @lru_cache(maxsize=256)

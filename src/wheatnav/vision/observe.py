@@ -513,7 +513,7 @@ def _measure(mask, region, camera, prof, thr) -> CropObservation:
     if count > 0 and tot > 0:
         cx = float(np.dot(colsum, col_c) / tot)
         half = (cols - 1) / 2.0
-        centroid = float(np.clip((cx - half) / half, -1.0, 1.0))
+        centroid = min(1.0, max(-1.0, (cx - half) / half))
         if seen:
             steer = centroid
     ahead = _ahead_column(camera)
