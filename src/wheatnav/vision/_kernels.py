@@ -173,6 +173,13 @@ def colour_threshold(hsv, hue_lut, plane_lut, score_luts, band_of_row, threshold
     comb = np.empty((nb, 65536), np.uint8)
     for b in range(nb):
         cb = comb[b]
+        if nd == 2:
+            # both directions in one pass (the thresholds as bytes: a code > 255 keeps nothing)
+            l0, l1 = score_luts[0], score_luts[1]
+            t0, t1 = thresholds[0, b], thresholds[1, b]
+            for i in range(65536):
+                cb[i] = plane_lut[i] & np.uint8(-np.int8((np.int64(l0[i]) > t0) | (np.int64(l1[i]) > t1)))
+            continue
         for i in range(65536):
             cb[i] = 0
         for d in range(nd):
