@@ -236,7 +236,8 @@ _REGION_VARIANTS = ({}, {"foot_margin": 0.5}, {"denoise_px": 3.0, "foot_width_px
                     {"min_seed_fraction": 0.7, "stalk_seed_fraction": 0.02},     # many weak regions
                     {"stalk_seed_fraction": 1.0},
                     {"join_width_px": 0.0, "join_height_px": 0.0, "close_width_px": 0.0,
-                     "close_height_px": 0.0, "min_area_fraction": 0.0, "min_seed_fraction": 0.3})
+                     "close_height_px": 0.0, "min_area_fraction": 0.0, "min_seed_fraction": 0.3},
+                    {"min_stalk_density": 0.3}, {"min_stalk_density": 0.1, "density_window": 0.2})
 
 
 @pytest.mark.parametrize("variant", _REGION_VARIANTS, ids=lambda v: ",".join(v) or "default")

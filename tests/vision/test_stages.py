@@ -488,3 +488,27 @@ def test_default_colour_mask_keeps_one_population_interleaved_by_hue():
     assert (on == 255).all()
     off, _ = stages.colour_mask(hsv, replace(p, greener_min_separation=0.0, greener_max_mixing=1.0), bgr=img)
     assert (off[:, 1::2] == 0).all() and (off[:, 0::2] == 255).all()
+
+
+# ----------------------------------------------------------------------------- stalk density
+def test_sparse_stalks_cut_drops_ground_far_from_stalks_and_keeps_thin_remnants():
+    # a 40 x 100 region: a stand with a stalk in every 4th column (0, 4, .., 28), a stalk-free
+    # shadow joined to it on the right, a thin remnant of two stalk columns (80, 81); a 21-px
+    # square (0.21 x 100) must hold >= 20 % stalk pixels (88.2 of 441, i.e. >= 5 stalk columns
+    # of 21 rows), the stalks themselves (+1 px) always stay
+    region = np.full((40, 100), 255, np.uint8)
+    stalks = np.zeros_like(region)
+    stalks[:, 0:30:4] = 255
+    stalks[:, 80:82] = 255
+    p = RegionParams(min_stalk_density=0.2, density_window=0.21)
+    out = stages.sparse_stalks_cut(region, stalks, p)
+    # inside the stand the gaps between stalks stay (column 14: stalks 4..24 in its box, 6 columns)
+    assert out[:, :26].all()
+    # column 26 sees stalks 16, 20, 24, 28 only (4 columns) and is 2 px from a stalk: dropped
+    assert not out[:, 26].any() and out[:, 27:30].all()
+    assert not out[:, 30:79].any()                        # the shadow
+    assert out[:, 79:83].all() and not out[:, 83:].any()  # the remnant's stalks, widened by 1 px
+    assert stages.sparse_stalks_cut(region, stalks, RegionParams(min_stalk_density=0.0)) is region
+    before = region.copy()
+    stages.sparse_stalks_cut(region, stalks, p)
+    assert np.array_equal(region, before)

@@ -239,7 +239,7 @@ def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, s
     kc = _kernel_px(params.close_width_px, params.close_height_px, scale)
     if kc is not None:
         region = cv2.morphologyEx(region, cv2.MORPH_CLOSE, kc, borderType=cv2.BORDER_REPLICATE)
-    return region
+    return stages.sparse_stalks_cut(region, stalks, params)
 
 
 def textured_stalks(stalks: np.ndarray, hsv: np.ndarray, min_contrast: float, window_px: int) -> np.ndarray:

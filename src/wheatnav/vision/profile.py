@@ -202,6 +202,10 @@ class RegionParams:
         Final closing of the stand across the gaps between stalks, pixels of the input image.
     min_area_fraction : float
         Regions smaller than this fraction of the image are dropped.
+    min_stalk_density, density_window : float, float
+        The stand is kept only where at least ``min_stalk_density`` of a square of side
+        ``density_window`` times the image width around a pixel are stalk pixels
+        (`stages.sparse_stalks_cut`; 0 = off).
     """
 
     work_width_px: int = 320
@@ -215,6 +219,8 @@ class RegionParams:
     close_width_px: float = 9.0
     close_height_px: float = 9.0
     min_area_fraction: float = 0.002
+    min_stalk_density: float = 0.0
+    density_window: float = 0.094
 
 
 @dataclass(frozen=True)
@@ -314,6 +320,8 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
         "close_width_px": (float, 0.0, 200.0, "px"),
         "close_height_px": (float, 0.0, 200.0, "px"),
         "min_area_fraction": (float, 0.0, 0.5, ""),
+        "min_stalk_density": (float, 0.0, 1.0, ""),
+        "density_window": (float, 0.0, 1.0, ""),
     }),
     "geometry": (GeometryParams, {
         "min_crop_fraction": (float, 0.0, 1.0, ""),

@@ -1050,4 +1050,47 @@ def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, s
     kc = kernel(params.close_width_px, params.close_height_px)
     if kc is not None:
         region = cv2.morphologyEx(region, cv2.MORPH_CLOSE, kc, borderType=cv2.BORDER_REPLICATE)
-    return region
+    return sparse_stalks_cut(region, stalks, params)
+
+
+def sparse_stalks_cut(region: np.ndarray, stalks: np.ndarray, params: RegionParams) -> np.ndarray:
+    """``region`` where at least ``min_stalk_density`` of a square around each pixel, of side
+    ``density_window`` times the image width, are stalk pixels; ``region`` itself when
+    ``min_stalk_density`` is 0 (off).
+
+    A stand is stalks throughout (its regions hold 66-90 % stalk pixels on the evaluation
+    set): its gaps and canopy lie among stalks. `stand_region` keeps a region as a whole when
+    a quarter of it are stalks, so ground that the closing joined to a stand (a cast shadow or
+    lit soil at its foot, bare soil in front of an unripe patch) is carried in by the stand's
+    stalks; away from the stand that ground holds few stalks of its own (weed tufts, the
+    shadow's rim). The window is a share of the image (the stalks' spacing in pixels grows
+    with the resolution), not pixels.
+
+    Parameters
+    ----------
+    region, stalks : ndarray, (rows, cols) uint8 {0, 255}
+
+    Returns
+    -------
+    ndarray, (rows, cols) uint8 {0, 255}
+    """
+    _check_mask(region, "region")
+    _check_mask(stalks, "stalks")
+    if params.min_stalk_density <= 0:
+        return region
+    k = max(1, int(round(params.density_window * region.shape[1])) | 1)
+    st = cv2.threshold(stalks, 0, 1, cv2.THRESH_BINARY)[1]
+    # integer box counts (exact in float32), compared with the share times the box's area
+    n = cv2.boxFilter(st, cv2.CV_32F, (k, k), normalize=False, borderType=cv2.BORDER_REPLICATE)
+    dense = cv2.compare(n, float(params.min_stalk_density) * k * k, cv2.CMP_GE)
+    # the stalks themselves (widened by a pixel) always stay: a thin remnant of crop fills
+    # little of the box, but it is stalks
+    cv2.bitwise_or(dense, cv2.dilate(stalks, _rect3()), dst=dense)
+    return cv2.bitwise_and(region, dense)
+
+
+@lru_cache(maxsize=1)
+def _rect3() -> np.ndarray:
+    k = cv2.getStructuringElement(cv2.MORPH_RECT, (3, 3))
+    k.setflags(write=False)
+    return k
