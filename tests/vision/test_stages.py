@@ -366,14 +366,20 @@ def test_near_band_of_bare_ground_does_not_split_the_ground():
 
 # ----------------------------------------------------------------------------- green plants
 def test_green_plants_are_the_hues_beyond_the_wedge_on_the_kept_shade_side():
-    # wheat 40 deg, yellow-green 70 deg, green 110 deg, a black green 110 deg (below the shade
-    # plane a*S + V >= 0.3), cyan-blue 200 deg; S 0.6, V 0.6
+    # 5x5 patches: wheat 40 deg, yellow-green 70 deg, green 110 deg, a black green 110 deg
+    # (below the shade plane a*S + V >= 0.3), cyan-blue 200 deg (S 0.6, V 0.6); and a single
+    # green pixel in the wheat patch (noise, not a plant: the 3x3 opening removes it)
     px = [_hsv_bgr(40, 0.6, 0.6), _hsv_bgr(70, 0.6, 0.6), _hsv_bgr(110, 0.6, 0.6),
           _hsv_bgr(110, 0.1, 0.1), _hsv_bgr(200, 0.6, 0.6)]
-    hsv = hsv_of(px)
+    img = np.zeros((5, 25, 3), np.uint8)
+    for i, c in enumerate(px):
+        img[:, 5 * i : 5 * i + 5] = c
+    img[2, 2] = px[2]
+    hsv = cv2.cvtColor(img, cv2.COLOR_BGR2HSV_FULL)
     p = ColourParams(blur_px=0, green_max_deg=150.0)
-    assert stages.green_plants(hsv, p).ravel().tolist() == [0, 255, 255, 0, 0]
-    assert stages.green_plants(hsv, replace(p, green_max_deg=90.0)).ravel().tolist() == [0, 255, 0, 0, 0]
+    per_patch = lambda m: [int(np.count_nonzero(m[:, 5 * i : 5 * i + 5])) for i in range(5)]  # noqa: E731
+    assert per_patch(stages.green_plants(hsv, p)) == [0, 25, 25, 0, 0]
+    assert per_patch(stages.green_plants(hsv, replace(p, green_max_deg=90.0))) == [0, 25, 0, 0, 0]
     assert stages.green_plants(hsv, replace(p, green_max_deg=0.0)) is None
     before = hsv.copy()
     stages.green_plants(hsv, replace(p, blur_px=3))
@@ -394,8 +400,8 @@ def test_drop_green_removes_exactly_the_green_pixels():
 
 
 def test_the_stand_is_not_closed_across_a_green_plant():
-    # a 2-px green (unripe) plant among the stalks of a stand: the final closing of the stand
-    # region would fill it; the green plant stays out of the mask
+    # a 4-px (2 working px) green (unripe) plant among the stalks of a stand: the final
+    # closing of the stand region would fill it; the green plant stays out of the mask
     from vision_scenes import stand_image
 
     from wheatnav.vision.observe import observe

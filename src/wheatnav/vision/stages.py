@@ -746,7 +746,10 @@ def green_plants(hsv: np.ndarray, params: ColourParams) -> np.ndarray | None:
         hsv = cv2.blur(hsv, (k, k))
     h, s, v = (cv2.extractChannel(hsv, c) for c in range(3))
     hue = cv2.LUT(h, _green_lut(float(params.hue_max_deg), float(params.green_max_deg)))
-    return cv2.bitwise_and(hue, _plane(s, v, params, exposure_scale(v, params)))
+    green = cv2.bitwise_and(hue, _plane(s, v, params, exposure_scale(v, params)))
+    # a plant is an area, not a pixel: sensor noise scatters single pixels of a stand past the
+    # wedge's upper plane (an opening with a 3x3 square keeps areas of 3x3 pixels and more)
+    return cv2.morphologyEx(green, cv2.MORPH_OPEN, _rect3())
 
 
 def drop_green(region: np.ndarray, green: np.ndarray | None) -> np.ndarray:
