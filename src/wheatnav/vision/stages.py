@@ -607,27 +607,57 @@ def greener_split_stats(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, r0: 
         ``(0.0, 0.0)`` when a class is empty; separation is ``inf`` for two classes of
         uniform, different chromaticity.
     """
+    classes = _split_classes(hue, mask, r0, r1, cut, params)
+    if classes is None:
+        return 0.0, 0.0
+    return _split_separation(bgr, r0, r1, *classes), _split_mixing(*classes[:2], params)
+
+
+def _split_classes(hue, mask, r0, r1, cut, params):
+    # the lower and upper hue classes of the band's mask and their sizes; None if one is empty
     lo = int(round(params.hue_min_deg * 256.0 / 360.0)) % 256
     on = mask[r0:r1]
     low = cv2.bitwise_and(on, cv2.LUT(hue[r0:r1], _hue_keep_lut(lo, cut)))
     up = cv2.bitwise_xor(on, low)
-    n_up, n_low = cv2.countNonZero(up), cv2.countNonZero(low)
-    if not n_up or not n_low:
-        return 0.0, 0.0
-    g = bgr[r0:r1, :, 1].astype(np.float32)
-    chroma = cv2.divide(g, cv2.add(g, bgr[r0:r1, :, 2].astype(np.float32)))
-    m_low, s_low = (float(x[0, 0]) for x in cv2.meanStdDev(chroma, mask=low))
-    m_up, s_up = (float(x[0, 0]) for x in cv2.meanStdDev(chroma, mask=up))
-    sd = math.sqrt((n_low * s_low * s_low + n_up * s_up * s_up) / (n_low + n_up))
+    n_low, n_up = cv2.countNonZero(low), cv2.countNonZero(up)
+    return None if not n_up or not n_low else (low, up, n_low, n_up)
+
+
+@lru_cache(maxsize=1)
+def _chroma_lut() -> np.ndarray:
+    # g / (r + g) of every (G, R) byte pair, index G * 256 + R; 0.5 for black (as
+    # `green_chromaticity`)
+    g = np.repeat(np.arange(256, dtype=np.float64), 256)
+    r = np.tile(np.arange(256, dtype=np.float64), 256)
+    tot = g + r
+    lut = np.divide(g, tot, out=np.full(tot.shape, 0.5), where=tot > 0)
+    lut.setflags(write=False)
+    return lut
+
+
+def _split_separation(bgr, r0, r1, low, up, n_low, n_up):
+    # chromaticity of the classes' pixels through a (G, R) table, their means and pooled SD
+    key = (bgr[r0:r1, :, 1].astype(np.intp) << 8) | bgr[r0:r1, :, 2]
+    lut = _chroma_lut()
+    c_low = lut[key[low > 0]]
+    c_up = lut[key[up > 0]]
+    m_low, m_up = float(c_low.mean()), float(c_up.mean())
+    var = (float(np.square(c_low - m_low).sum()) + float(np.square(c_up - m_up).sum())) / (n_low + n_up)
     gap = m_up - m_low
-    sep = gap / sd if sd > 0 else (math.inf if gap > 0 else 0.0)
+    sd = math.sqrt(var)
+    # uniform classes (sd only rounding, < 1e-9 of the [0, 1] range): infinitely apart
+    return gap / sd if sd > 1e-9 else (math.inf if gap > 0 else 0.0)
+
+
+def _split_mixing(low, up, params):
     k = max(1, int(params.greener_mixing_px) | 1)
-    # integer box counts of each class (exact in float32), then the lower share at every
-    # upper pixel (its own count is >= 1)
-    cl = cv2.boxFilter(cv2.threshold(low, 0, 1, cv2.THRESH_BINARY)[1], cv2.CV_32F, (k, k), normalize=False)
-    cu = cv2.boxFilter(cv2.threshold(up, 0, 1, cv2.THRESH_BINARY)[1], cv2.CV_32F, (k, k), normalize=False)
-    mixing = float(cv2.mean(cv2.divide(cl, cv2.add(cl, cu)), mask=up)[0])
-    return sep, mixing
+    # integer box counts of each class (exact), then the lower share at every upper pixel
+    # (its own count is >= 1)
+    cl = cv2.boxFilter(cv2.threshold(low, 0, 1, cv2.THRESH_BINARY)[1], cv2.CV_16U, (k, k), normalize=False)
+    cu = cv2.boxFilter(cv2.threshold(up, 0, 1, cv2.THRESH_BINARY)[1], cv2.CV_16U, (k, k), normalize=False)
+    sel = up > 0
+    nl = cl[sel].astype(np.float64)
+    return float((nl / (nl + cu[sel])).mean())
 
 
 def greener_checker(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, edges, params: ColourParams):
@@ -639,8 +669,13 @@ def greener_checker(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, edges, p
         return None
 
     def check(b, cut):
-        sep, mixing = greener_split_stats(hue, bgr, mask, int(edges[b]), int(edges[b + 1]), cut, params)
-        return sep >= params.greener_min_separation and mixing <= params.greener_max_mixing
+        # `greener_split_stats`, the mixing only when the separation passes (it costs more)
+        classes = _split_classes(hue, mask, int(edges[b]), int(edges[b + 1]), cut, params)
+        if classes is None:
+            return 0.0 >= params.greener_min_separation and 0.0 <= params.greener_max_mixing
+        if _split_separation(bgr, int(edges[b]), int(edges[b + 1]), *classes) < params.greener_min_separation:
+            return False
+        return _split_mixing(*classes[:2], params) <= params.greener_max_mixing
     return check
 
 
