@@ -126,6 +126,20 @@ class MapConfig:
 
 
 @dataclass(frozen=True)
+class LocaliseConfig:
+    """Keeping the odometry frame on the field with what vision sees (see nav_default.toml)."""
+
+    enabled: bool = False
+    lateral_gain: float = 0.2
+    heading_gain: float = 0.05
+    settle_m: float = 1.0
+    max_offset_m: float = 0.5
+    max_angle_deg: float = 6.0
+    along_gain: float = 0.7
+    along_max_m: float = 1.0
+
+
+@dataclass(frozen=True)
 class SafetyConfig:
     no_crop_timeout_s: float = 6.0
     done_no_crop_s: float = 2.0
@@ -138,7 +152,8 @@ class SafetyConfig:
 
 _SECTIONS = {
     "drive": DriveConfig, "steering": SteeringConfig, "edge": EdgeConfig,
-    "centroid": CentroidConfig, "eof": EofConfig, "turn": TurnConfig, "map": MapConfig, "safety": SafetyConfig,
+    "centroid": CentroidConfig, "eof": EofConfig, "turn": TurnConfig, "map": MapConfig,
+    "localise": LocaliseConfig, "safety": SafetyConfig,
 }
 CONTROLLERS = ("edge", "centroid")
 
@@ -154,6 +169,7 @@ class NavConfig:
     eof: EofConfig = EofConfig()
     turn: TurnConfig = TurnConfig()
     map: MapConfig = MapConfig()
+    localise: LocaliseConfig = LocaliseConfig()
     safety: SafetyConfig = SafetyConfig()
 
     def __post_init__(self) -> None:

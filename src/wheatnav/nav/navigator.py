@@ -174,6 +174,8 @@ class Navigator:
         # Odometry frame -> the frame the cut map was drawn in (rotation rad, translation m):
         # re-anchoring the pose on a seen edge moves the odometry frame, not the map.
         self._map_T = (0.0, 0.0, 0.0)
+        self._loc_lat: list[float] = []  # sideways corrections of the frame (edge - plan at the bar, m)
+        self._loc_along: list[float] = []  # along-track ones at cue-ended runs (m, + = odometry short)
 
     def _expected_front_m(self, lat: float) -> float | None:
         """Camera -> crop front distance inside the field at lateral ``lat``: the crop stands right
@@ -316,6 +318,77 @@ class Navigator:
         ty2 = ty + (s1 * old.x_m + c1 * old.y_m) - (s2 * new.x_m + c2 * new.y_m)
         self._map_T = (phi2, tx2, ty2)
         self.pose = new
+
+    # ------------------------------------------------------------------ localisation
+    def _move_frame(self, dphi: float, centre: tuple[float, float], shift: tuple[float, float]) -> None:
+        """Correct the odometry frame: rotate everything held in it by ``dphi`` (rad) about
+        ``centre`` then translate by ``shift`` (metres) -- the pose, its history, the edge
+        follower's lines -- so that steering on the held edge is unchanged. The cut map moves
+        with the frame (it is drawn from the corrected pose from now on)."""
+        c, sn = math.cos(dphi), math.sin(dphi)
+        cx, cy = centre
+
+        def pt(x: float, y: float) -> tuple[float, float]:
+            dx, dy = x - cx, y - cy
+            return cx + c * dx - sn * dy + shift[0], cy + sn * dx + c * dy + shift[1]
+
+        def pose(p: Pose2D | None) -> Pose2D | None:
+            return None if p is None else Pose2D(*pt(p.x_m, p.y_m), p.heading_rad + dphi)
+
+        def line(ln: EdgeLine | None) -> EdgeLine | None:
+            return None if ln is None else EdgeLine(*pt(ln.x_m, ln.y_m), ln.angle_rad + dphi)
+
+        self.pose = pose(self.pose)
+        self._history = deque(((t, pose(p)) for t, p in self._history), maxlen=self._history.maxlen)
+        e = self.edge
+        e.line = line(e.line)
+        e._outliers = [line(ln) for ln in e._outliers]
+        e._last_pose = pose(e._last_pose)
+        e._crab_pose = pose(e._crab_pose)
+        self._map_edge = line(self._map_edge)
+
+    def _localise_lateral(self) -> None:
+        """The tracked vision edge is the run's planned edge: move the frame sideways (and turn
+        it, slowly) by a share of their difference at the bar. Side slip moves the vehicle
+        where the wheels do not see it; without this the planned-edge fallback, the turns and
+        the cut map drift off the ground by up to the crab angle times the distance."""
+        lc = self.config.localise
+        e = self.edge
+        if not lc.enabled or e.line is None or e._tracked_m < lc.settle_m:
+            return
+        xb = self.vehicle.cutter_forward_m
+        planned = self.planned_edge()
+        (ym, am), (yp, ap) = (line_in_vehicle(ln, self.pose) for ln in (e.line, planned))
+        d = (ym + xb * math.tan(am)) - (yp + xb * math.tan(ap))
+        da = (e.line.angle_rad - planned.angle_rad + math.pi) % (2 * math.pi) - math.pi
+        if abs(d) > lc.max_offset_m or abs(math.degrees(da)) > lc.max_angle_deg:
+            return
+        h = self.run.heading_rad
+        k = lc.lateral_gain * d
+        bar = cutter_segment(self.vehicle, self.pose).mean(axis=0)
+        self._move_frame(-lc.heading_gain * da, (float(bar[0]), float(bar[1])),
+                         (k * math.sin(h), -k * math.cos(h)))
+        self._loc_lat.append(d)
+
+    def _localise_along(self) -> None:
+        """A run ended by the cue: the bar is ``fire_offset_m`` past the planned end line (the
+        field's border, or the strip a lap earlier): move the frame along the run by a share of
+        the difference (wheel slip makes the wheels over-read)."""
+        lc = self.config.localise
+        if not lc.enabled or self.config.steering.controller != "edge":
+            return
+        h = self.run.heading_rad
+        ux, uy = math.cos(h), math.sin(h)
+        bar = cutter_segment(self.vehicle, self.pose).mean(axis=0)
+        ex, ey = self.run.end_xy
+        d = (bar[0] - ex) * ux + (bar[1] - ey) * uy - self.config.eof.fire_offset_m
+        if abs(d) > lc.along_max_m:
+            return
+        k = lc.along_gain * d
+        self._move_frame(0.0, (0.0, 0.0), (-k * ux, -k * uy))
+        if self.cutmap is not None:
+            self.cutmap.sweep(None)  # the next sweep starts afresh (no quad across the move)
+        self._loc_along.append(d)
 
     def _map_edge_line(self) -> EdgeLine | None:
         """The cut/uncut edge on the bar's left in the cut map (odometry frame), or None."""
@@ -573,6 +646,8 @@ class Navigator:
                 used = self.edge.measure(pose, getattr(obs, "edge_offset_m", None),
                                          getattr(obs, "edge_angle_deg", None), t_s,
                                          prior=prior, prior_gate_m=self.config.map.edge_gate_m)
+                if used and t_s >= self.edge.distrust_until_t:
+                    self._localise_lateral()
                 if used and self._map_edge is not None and self.edge.line is not None:
                     xb = self.vehicle.cutter_forward_m
                     (y1, a1), (y2, a2) = (line_in_vehicle(ln, self.pose) for ln in (self.edge.line, self._map_edge))
@@ -645,6 +720,8 @@ class Navigator:
         map_end = self._map_end_m
         if source == "vision" and map_end is not None:
             self._map_resid.append(travelled - self.config.eof.fire_offset_m - map_end)
+        if source == "vision":
+            self._localise_along()
         self.log.eof_events.append({"t_s": round(t_s, 3), "run": self.run_index, "lap": self.run.lap,
                                     "travelled_m": round(travelled, 3),
                                     "expected_m": round(self.expected_run_m(), 3),
