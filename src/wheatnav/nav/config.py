@@ -137,6 +137,9 @@ class LocaliseConfig:
     max_angle_deg: float = 6.0
     along_gain: float = 0.7
     along_max_m: float = 1.0
+    along_deadband_m: float = 0.25
+    plan_gate_m: float = 0.6
+    end_margin_m: float = 1.5
 
 
 @dataclass(frozen=True)

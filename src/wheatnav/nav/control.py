@@ -127,12 +127,36 @@ class EdgeFollower:
         self.distrusts += 1
         self._tracked_m = -math.inf  # a planned line teaches nothing about the crab angle
 
+    def _near(self, line: EdgeLine, pose: Pose2D, plan: EdgeLine | None, gate_m: float) -> bool:
+        """Whether ``line`` lies within ``gate_m`` of ``plan`` at the bar (True without a plan)."""
+        if plan is None:
+            return True
+        xb = self.v.cutter_forward_m
+        (y1, a1), (y2, a2) = (line_in_vehicle(ln, pose) for ln in (line, plan))
+        return abs(y1 + xb * math.tan(a1) - y2 - xb * math.tan(a2)) <= gate_m
+
+    def _persistent(self, pose: Pose2D) -> bool:
+        """Whether the last ``2 * relock_frames`` rejected lines agree within ``relock_spread_m``:
+        an edge seen steadily that far from the plan is the plan's error (the frame is off after a
+        turn under slip), not straw or a far field's edge (those jump about)."""
+        n = 2 * self.c.relock_frames
+        if len(self._outliers) < n:
+            return False
+        lat = [line_in_vehicle(m, pose)[0] for m in self._outliers[-n:]]
+        return max(lat) - min(lat) < self.c.relock_spread_m
+
     def measure(self, pose: Pose2D, offset_m: float | None, angle_deg: float | None, t_s: float,
-                prior: EdgeLine | None = None, prior_gate_m: float = 0.25) -> bool:
+                prior: EdgeLine | None = None, prior_gate_m: float = 0.25,
+                plan: EdgeLine | None = None, plan_gate_m: float = 0.6) -> bool:
         """Fuse one vision measurement taken at odometry ``pose``; returns whether it was used.
 
         ``prior``: where the edge should be (e.g. the navigator's cut map, odometry frame); a
         measurement farther than ``prior_gate_m`` from it at the bar is rejected outright.
+        ``plan``: where the run's edge is planned (odometry frame, kept on the field by the
+        navigator): a new line -- a re-lock, a late first lock, a restart after the edge was
+        lost -- must lie within ``plan_gate_m`` of it (the gap's far crop, a neighbouring
+        field or an earlier lap's line are metres off); the fused updates of a held line are
+        not gated by it.
         """
         if offset_m is None or angle_deg is None or not math.isfinite(offset_m):
             return False
@@ -162,10 +186,17 @@ class EdgeFollower:
             if self.first_t is None:
                 self.first_t = t_s
             patient = t_s - self.first_t > self.c.hold_s
-            if ((abs(yb - self.target_offset_m) > self.c.max_initial_offset_m and not patient)
-                    or abs(math.degrees(a_m)) > self.c.max_initial_angle_deg):
+            near_target = abs(yb - self.target_offset_m) <= self.c.max_initial_offset_m
+            if abs(math.degrees(a_m)) > self.c.max_initial_angle_deg:
                 self.rejected += 1
                 return False
+            if not near_target and not (patient and self._near(meas, pose, plan, plan_gate_m)):
+                self._outliers.append(meas)
+                if not (patient and self._persistent(pose)):
+                    self.rejected += 1
+                    return False
+                self.relocks += 1
+            self._outliers.clear()
             self.line = meas
             self.last_seen_t = t_s
             self._tracked_m = 0.0
@@ -186,7 +217,8 @@ class EdgeFollower:
             self._outliers.append(meas)
             if len(self._outliers) >= self.c.relock_frames and t_s >= self.distrust_until_t:
                 lat = [line_in_vehicle(m, pose)[0] for m in self._outliers[-self.c.relock_frames:]]
-                if max(lat) - min(lat) < self.c.relock_spread_m:
+                if max(lat) - min(lat) < self.c.relock_spread_m and (
+                        self._near(meas, pose, plan, plan_gate_m) or self._persistent(pose)):
                     self.line = self._outliers[-1]
                     self._outliers.clear()
                     self.last_seen_t = t_s
@@ -195,6 +227,9 @@ class EdgeFollower:
                     return True
             return False
         self._outliers.clear()
+        if stale and not self._near(meas, pose, plan, plan_gate_m):
+            self.rejected += 1
+            return False
         if stale:
             # The held line is old: start again from this measurement.
             self.line = meas

@@ -296,7 +296,9 @@ class Navigator:
                 # An end on the field boundary is in true metres (the wheels over-read by the
                 # learnt odo_scale); an end on an earlier cut is in odometry metres already.
                 on_border = min(abs(ex - x0), abs(ex - x1), abs(ey - y0), abs(ey - y1)) < 0.06
-                self._map_end_m = self.travelled_m + d * (self.odo_scale if on_border else 1.0)
+                # (With localisation the map is in ground metres throughout.)
+                ground = on_border or self.config.localise.enabled
+                self._map_end_m = self.travelled_m + d * (self.odo_scale if ground else 1.0)
         self._map_edge = self._map_edge_line()
 
     def _map_pose(self) -> Pose2D:
@@ -356,6 +358,8 @@ class Navigator:
         e = self.edge
         if not lc.enabled or e.line is None or e._tracked_m < lc.settle_m:
             return
+        if self.travelled_m > self.expected_run_m() - lc.end_margin_m:
+            return  # near the end the edge bends into the corner or ends: not the run's line
         xb = self.vehicle.cutter_forward_m
         planned = self.planned_edge()
         (ym, am), (yp, ap) = (line_in_vehicle(ln, self.pose) for ln in (e.line, planned))
@@ -384,7 +388,9 @@ class Navigator:
         d = (bar[0] - ex) * ux + (bar[1] - ey) * uy - self.config.eof.fire_offset_m
         if abs(d) > lc.along_max_m:
             return
-        k = lc.along_gain * d
+        # The cue's own scatter (+-0.3 m) is not odometry's error: only the part beyond it moves
+        # the frame (without slip the odometry is the better of the two).
+        k = lc.along_gain * math.copysign(max(0.0, abs(d) - lc.along_deadband_m), d)
         self._move_frame(0.0, (0.0, 0.0), (-k * ux, -k * uy))
         if self.cutmap is not None:
             self.cutmap.sweep(None)  # the next sweep starts afresh (no quad across the move)
@@ -505,10 +511,16 @@ class Navigator:
         # too much, and the error would add up turn after turn). Distances stay wheel metres
         # (run lengths and the cut map are kept in them); a scale within the dead band is the
         # cue's noise, not slip.
-        scale = self.odo_scale if self.odo_scale > 1.0 + self.config.eof.slip_deadband else 1.0
-        curv = math.tan(math.radians(d)) / self.vehicle.wheelbase_m / scale
-        pose = arc_step(self.pose, ds, curv)
-        ground = ds
+        if self.config.localise.enabled:
+            # The pose is kept in ground metres (the frame lives on the field): the wheels
+            # over-read by the learnt scale, straight or on an arc alike.
+            ground = ds / max(self.odo_scale, 1e-6)
+            curv = math.tan(math.radians(d)) / self.vehicle.wheelbase_m
+        else:
+            scale = self.odo_scale if self.odo_scale > 1.0 + self.config.eof.slip_deadband else 1.0
+            curv = math.tan(math.radians(d)) / self.vehicle.wheelbase_m / scale
+            ground = ds
+        pose = arc_step(self.pose, ground, curv)
         crab = self.edge.crab_rad if self.config.edge.crab_odometry and self.edge.crab_active else 0.0
         if crab:
             # Side slip: the vehicle creeps sideways (to the same side forward or back) by the
@@ -645,7 +657,9 @@ class Navigator:
                 prior = self._map_edge if self.map_trusted() else None
                 used = self.edge.measure(pose, getattr(obs, "edge_offset_m", None),
                                          getattr(obs, "edge_angle_deg", None), t_s,
-                                         prior=prior, prior_gate_m=self.config.map.edge_gate_m)
+                                         prior=prior, prior_gate_m=self.config.map.edge_gate_m,
+                                         plan=self.planned_edge() if self.config.localise.enabled else None,
+                                         plan_gate_m=self.config.localise.plan_gate_m)
                 if used and t_s >= self.edge.distrust_until_t:
                     self._localise_lateral()
                 if used and self._map_edge is not None and self.edge.line is not None:

@@ -1,0 +1,164 @@
+"""Navigator localisation: the odometry frame kept on the field by what vision sees ([localise])."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from navhelpers import FIELD_END, Bench
+
+from wheatnav.camera.model import Pose2D
+from wheatnav.interfaces import Odometry
+from wheatnav.nav.control import EdgeFollower, EdgeLine, line_in_vehicle
+from wheatnav.nav.navigator import NavState
+from wheatnav.sim.vehicle import VehicleParams, cutter_segment
+
+
+def _bar_offset(nav, line):
+    """Lateral position of ``line`` at the bar in the vehicle frame, metres."""
+    y, a = line_in_vehicle(line, nav.pose)
+    return y + nav.vehicle.cutter_forward_m * math.tan(a)
+
+
+def _seed_line(nav, offset_m: float, angle_deg: float = 0.0) -> EdgeLine:
+    """Put a tracked edge line ``offset_m`` left of the planned edge (at the bar), turned by
+    ``angle_deg``, as if vision had followed it for 2 m."""
+    p = nav.planned_edge()
+    h = nav.run.heading_rad
+    bar = cutter_segment(nav.vehicle, nav.pose).mean(axis=0)
+    # the planned edge's point abreast of the bar, moved left by the offset
+    t = (bar[0] - p.x_m) * math.cos(h) + (bar[1] - p.y_m) * math.sin(h)
+    x0, y0 = p.x_m + t * math.cos(h), p.y_m + t * math.sin(h)
+    line = EdgeLine(x0 - offset_m * math.sin(h), y0 + offset_m * math.cos(h), h + math.radians(angle_deg))
+    nav.edge.line = line
+    nav.edge._tracked_m = 2.0
+    return line
+
+
+def test_tracked_edge_moves_the_frame_onto_the_planned_edge_and_steering_is_unchanged():
+    b = Bench(12.0, 8.0).to_follow()
+    nav = b.nav
+    for _ in range(40):
+        b.step()  # 2 s in: the run's middle
+    _seed_line(nav, 0.30, angle_deg=3.0)
+    rel_before = line_in_vehicle(nav.edge.line, nav.pose)
+    n0 = len(nav._loc_lat)
+    gap0 = _bar_offset(nav, nav.edge.line) - _bar_offset(nav, nav.planned_edge())
+    assert gap0 == pytest.approx(0.30, abs=0.01)
+    for _ in range(30):
+        nav._localise_lateral()
+    gap = _bar_offset(nav, nav.edge.line) - _bar_offset(nav, nav.planned_edge())
+    # 30 fused frames at 20 %: 0.8^30 of the offset is left
+    assert abs(gap) < 0.01
+    # the held edge moved with the frame: relative to the vehicle it is where it was
+    rel_after = line_in_vehicle(nav.edge.line, nav.pose)
+    assert rel_after[0] == pytest.approx(rel_before[0], abs=1e-9)
+    assert rel_after[1] == pytest.approx(rel_before[1], abs=1e-9)
+    # and its direction came towards the run's (5 % a frame: 3 deg * 0.95^30 = 0.64 deg)
+    da = math.degrees(nav.edge.line.angle_rad - nav.planned_edge().angle_rad)
+    assert 0.4 < da < 0.9
+    assert len(nav._loc_lat) == n0 + 30
+
+
+def test_edge_far_from_the_plan_or_near_the_run_end_does_not_move_the_frame():
+    b = Bench(12.0, 8.0).to_follow()
+    nav = b.nav
+    for _ in range(40):
+        b.step()
+    _seed_line(nav, 0.8)  # beyond max_offset_m: another line (straw, a far field), not the run's edge
+    p0, n0 = nav.pose, len(nav._loc_lat)
+    nav._localise_lateral()
+    assert nav.pose == p0 and len(nav._loc_lat) == n0
+    # near the expected end the edge bends into the corner: no correction either
+    b.drive_to_end(extra_m=-1.0)
+    _seed_line(nav, 0.2)
+    p1 = nav.pose
+    nav._localise_lateral()
+    assert nav.pose == p1
+
+
+def test_localisation_off_leaves_dead_reckoning_alone():
+    b = Bench(12.0, 8.0, **{"localise.enabled": False}).to_follow()
+    for _ in range(40):
+        b.step()
+    _seed_line(b.nav, 0.3)
+    p0 = b.nav.pose
+    b.nav._localise_lateral()
+    assert b.nav.pose == p0
+
+
+def test_cue_ended_run_moves_the_frame_along_by_the_part_beyond_the_cue_scatter():
+    # The wheels read 0.8 m less than the ground covered (a cue 0.8 m "late" by odometry is the
+    # same as odometry 0.8 m short): the frame moves along by along_gain * (0.8 - deadband).
+    b = Bench(12.0, 8.0).to_follow()
+    nav = b.nav
+    b.drive_to_end(extra_m=nav.config.eof.fire_offset_m - 0.8)
+    h = nav.run.heading_rad
+    before = nav.pose.x_m * math.cos(h) + nav.pose.y_m * math.sin(h)
+    tr0 = nav.travelled_m
+    assert b.until(NavState.END_OF_FIELD, FIELD_END, max_steps=40)
+    after = nav.pose.x_m * math.cos(h) + nav.pose.y_m * math.sin(h)
+    lc = nav.config.localise
+    d = nav._loc_along[-1]
+    # the bar is short of where the cue says it is (less the cue's 3 confirm frames' travel)
+    assert d == pytest.approx(-0.8 + 3 * 0.05 * nav.config.drive.speed_mps, abs=0.05)
+    assert nav.odo_scale == pytest.approx(1.0)
+    moved = after - before - (nav.travelled_m - tr0)  # less what was driven meanwhile
+    assert moved == pytest.approx(-lc.along_gain * (d + lc.along_deadband_m), abs=1e-6)
+    assert moved > 0.25
+    # a cue within the cue's own scatter moves nothing
+    c = Bench(12.0, 8.0).to_follow()
+    c.drive_to_end(extra_m=c.nav.config.eof.fire_offset_m)
+    assert c.until(NavState.END_OF_FIELD, FIELD_END, max_steps=40)
+    assert abs(c.nav._loc_along[-1]) < c.nav.config.localise.along_deadband_m
+
+
+def test_pose_is_dead_reckoned_in_ground_metres_by_the_learnt_scale():
+    b = Bench(12.0, 8.0).to_follow()
+    nav = b.nav
+    nav.odo_scale = 1.05
+    p0 = nav.pose
+    t = nav._t
+    nav.step(t + 1.0, None, None, Odometry(t + 1.0, 0.6, 0.0))
+    moved = math.hypot(nav.pose.x_m - p0.x_m, nav.pose.y_m - p0.y_m)
+    assert moved == pytest.approx(0.6 / 1.05, abs=1e-3)
+    off = Bench(12.0, 8.0, **{"localise.enabled": False}).to_follow()
+    off.nav.odo_scale = 1.05
+    q0 = off.nav.pose
+    off.nav.step(off.nav._t + 1.0, None, None, Odometry(off.nav._t + 1.0, 0.6, 0.0))
+    assert math.hypot(off.nav.pose.x_m - q0.x_m, off.nav.pose.y_m - q0.y_m) == pytest.approx(0.6, abs=1e-3)
+
+
+def _follower():
+    from wheatnav.nav.config import load_nav_config
+
+    cfg = load_nav_config()
+    return EdgeFollower(VehicleParams(), cfg.edge, cfg.drive.overlap_m, 0.5)
+
+
+def test_relock_far_from_the_plan_needs_a_persistent_line():
+    f = _follower()
+    pose = Pose2D(0.0, 0.0, 0.0)
+    plan = EdgeLine(0.0, f.target_offset_m, 0.0)
+    # locked on the planned edge (vision offset is from the camera foot, 0.5 m ahead)
+    assert f.measure(pose, f.target_offset_m, 0.0, 0.0, plan=plan)
+    # a line 1.5 m left that jumps about (straw, a far field's edge): never re-locked
+    for i in range(20):
+        f.measure(pose, f.target_offset_m + 1.5 + (0.3 if i % 2 else 0.0), 0.0, 0.1 * (i + 1), plan=plan)
+    assert line_in_vehicle(f.line, pose)[0] == pytest.approx(f.target_offset_m, abs=0.01)
+    # without the plan the same jumping line is re-locked on 5 agreeing frames in a row? no:
+    # they do not agree either; a steady line 1.5 m off, seen on 10 frames, is re-locked (the
+    # plan was off), but not on 5 (a plain re-lock must lie near the plan)
+    g = _follower()
+    assert g.measure(pose, g.target_offset_m, 0.0, 0.0, plan=plan)
+    for i in range(9):
+        g.measure(pose, g.target_offset_m + 1.5, 0.0, 0.1 * (i + 1), plan=plan)
+    assert line_in_vehicle(g.line, pose)[0] == pytest.approx(g.target_offset_m, abs=0.01)
+    g.measure(pose, g.target_offset_m + 1.5, 0.0, 1.0, plan=plan)
+    assert line_in_vehicle(g.line, pose)[0] == pytest.approx(g.target_offset_m + 1.5, abs=0.01)
+    # a line 0.4 m off (within plan_gate_m) re-locks on relock_frames as before
+    h = _follower()
+    assert h.measure(pose, h.target_offset_m, 0.0, 0.0, plan=plan)
+    for i in range(5):
+        h.measure(pose, h.target_offset_m + 0.4, 0.0, 0.1 * (i + 1), plan=plan)
+    assert line_in_vehicle(h.line, pose)[0] == pytest.approx(h.target_offset_m + 0.4, abs=0.01)
