@@ -179,3 +179,34 @@ def test_turn_end_is_re_placed_sideways_on_the_new_edge_at_10_percent_slip():
     assert placed.nav.log.turns[0]["shifts"] >= 1
     assert abs(placed.nav.log.turns[0]["final_bar_error_m"]) < 0.04
     assert placed.metrics["boundary_violations"] == 0
+
+
+def test_localisation_keeps_dead_reckoning_on_the_field_under_10_percent_slip():
+    # 10 % wheel and side slip, the whole small field: dead reckoning alone (localise off) is
+    # 0.8-1.5 m off the truth at the end of every turn; kept on the field by the tracked edge
+    # (sideways, in direction) and the cue-ended runs (along), 0.16-0.73 m (median ~0.3: what
+    # is left is mostly the open-loop turn's own slip), and the harvest is better for it.
+    from wheatnav.nav.config import load_nav_config
+
+    scn = load_scenario(None, {**SMALL, "vehicle.slip": 0.1, "seed": 1})
+
+    def pose_errors_m(res) -> list[float]:
+        """Distance between the navigator's pose at the end of each turn (logged) and the
+        vehicle's true pose at that step (stopped there), metres."""
+        errs = []
+        for tr in res.nav.log.turns:
+            k = np.nonzero(res.log["run"] == tr["run"] + 1)[0]
+            if k.size:
+                x, y, _ = tr["odometry_end"]
+                errs.append(math.hypot(x - res.log["x"][k[0]], y - res.log["y"][k[0]]))
+        return errs
+
+    on = simulate(scn, observer="truth", nav_config=load_nav_config(None))
+    off = simulate(scn, observer="truth", nav_config=load_nav_config(None, {"localise.enabled": False}))
+    assert len(on.nav.log.turns) >= 6 and len(off.nav.log.turns) >= 6
+    e_on, e_off = float(np.median(pose_errors_m(on))), float(np.median(pose_errors_m(off)))
+    assert e_on < 0.4
+    assert e_off > 2.5 * e_on
+    assert on.metrics["harvested_fraction"] > 0.97
+    assert on.metrics["harvested_fraction"] >= off.metrics["harvested_fraction"]
+    assert on.metrics["boundary_violations"] == 0
