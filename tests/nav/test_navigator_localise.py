@@ -47,17 +47,25 @@ def test_tracked_edge_moves_the_frame_onto_the_planned_edge_and_steering_is_unch
     assert gap0 == pytest.approx(0.30, abs=0.01)
     for _ in range(30):
         nav._localise_lateral()
+    assert len(nav._loc_lat) == n0 + 30
     gap = _bar_offset(nav, nav.edge.line) - _bar_offset(nav, nav.planned_edge())
-    # 30 fused frames at 20 %: 0.8^30 of the offset is left
-    assert abs(gap) < 0.01
+    # 30 fused frames at 20 % of the part beyond the 2 cm dead band: 0.28 * 0.8^30 of it is left
+    lc = nav.config.localise
+    assert gap == pytest.approx(lc.lateral_deadband_m, abs=0.003)
     # the held edge moved with the frame: relative to the vehicle it is where it was
     rel_after = line_in_vehicle(nav.edge.line, nav.pose)
     assert rel_after[0] == pytest.approx(rel_before[0], abs=1e-9)
     assert rel_after[1] == pytest.approx(rel_before[1], abs=1e-9)
-    # and its direction came towards the run's (5 % a frame: 3 deg * 0.95^30 = 0.64 deg)
+    # and its direction came towards the run's (5 % a frame of the part beyond 1 deg:
+    # 1 + 2 * 0.95^30 = 1.43 deg)
     da = math.degrees(nav.edge.line.angle_rad - nav.planned_edge().angle_rad)
-    assert 0.4 < da < 0.9
-    assert len(nav._loc_lat) == n0 + 30
+    assert da == pytest.approx(1.0 + 2.0 * 0.95 ** 30, abs=0.1)
+    # within the dead bands (vision's noise) nothing moves
+    p0 = nav.pose
+    _seed_line(nav, 0.015, angle_deg=0.5)
+    nav._localise_lateral()
+    assert nav.pose.x_m == pytest.approx(p0.x_m, abs=1e-9) and nav.pose.y_m == pytest.approx(p0.y_m, abs=1e-9)
+    assert nav.pose.heading_rad == pytest.approx(p0.heading_rad, abs=1e-12)
 
 
 def test_edge_far_from_the_plan_or_near_the_run_end_does_not_move_the_frame():
@@ -121,7 +129,12 @@ def test_pose_is_dead_reckoned_in_ground_metres_by_the_learnt_scale():
     t = nav._t
     nav.step(t + 1.0, None, None, Odometry(t + 1.0, 0.6, 0.0))
     moved = math.hypot(nav.pose.x_m - p0.x_m, nav.pose.y_m - p0.y_m)
-    assert moved == pytest.approx(0.6 / 1.05, abs=1e-3)
+    # less the scale's dead band (the cue's confirm frames read ~0.5 % high without slip)
+    assert moved == pytest.approx(0.6 / (1.05 - nav.config.localise.scale_deadband), abs=1e-3)
+    nav.odo_scale = 1.007  # no slip: the pose is not shrunk
+    p1, t1 = nav.pose, nav._t
+    nav.step(t1 + 1.0, None, None, Odometry(t1 + 1.0, 0.6, 0.0))
+    assert math.hypot(nav.pose.x_m - p1.x_m, nav.pose.y_m - p1.y_m) == pytest.approx(0.6, abs=1e-3)
     off = Bench(12.0, 8.0, **{"localise.enabled": False}).to_follow()
     off.nav.odo_scale = 1.05
     q0 = off.nav.pose

@@ -349,6 +349,12 @@ class Navigator:
         e._crab_pose = pose(e._crab_pose)
         self._map_edge = line(self._map_edge)
 
+    def _ground_scale(self) -> float:
+        """Wheel metres per ground metre for the pose: the learnt odometry scale less
+        ``localise.scale_deadband`` (without slip the cue's confirm frames make it read ~0.5 %
+        high, and a pose shrunk by that would be 10 cm short after a 20 m run)."""
+        return 1.0 + max(0.0, self.odo_scale - 1.0 - self.config.localise.scale_deadband)
+
     def _localise_lateral(self) -> None:
         """The tracked vision edge is the run's planned edge: move the frame sideways (and turn
         it, slowly) by a share of their difference at the bar. Side slip moves the vehicle
@@ -368,10 +374,12 @@ class Navigator:
         if abs(d) > lc.max_offset_m or abs(math.degrees(da)) > lc.max_angle_deg:
             return
         h = self.run.heading_rad
-        k = lc.lateral_gain * d
+        # Only what vision's own noise does not explain moves the frame (without slip the
+        # corrections would be noise, and the cut map would be drawn in a jittering frame).
+        k = lc.lateral_gain * math.copysign(max(0.0, abs(d) - lc.lateral_deadband_m), d)
+        dh = lc.heading_gain * math.copysign(max(0.0, abs(da) - math.radians(lc.heading_deadband_deg)), da)
         bar = cutter_segment(self.vehicle, self.pose).mean(axis=0)
-        self._move_frame(-lc.heading_gain * da, (float(bar[0]), float(bar[1])),
-                         (k * math.sin(h), -k * math.cos(h)))
+        self._move_frame(-dh, (float(bar[0]), float(bar[1])), (k * math.sin(h), -k * math.cos(h)))
         self._loc_lat.append(d)
 
     def _localise_along(self) -> None:
@@ -514,7 +522,7 @@ class Navigator:
         if self.config.localise.enabled:
             # The pose is kept in ground metres (the frame lives on the field): the wheels
             # over-read by the learnt scale, straight or on an arc alike.
-            ground = ds / max(self.odo_scale, 1e-6)
+            ground = ds / self._ground_scale()
             curv = math.tan(math.radians(d)) / self.vehicle.wheelbase_m
         else:
             scale = self.odo_scale if self.odo_scale > 1.0 + self.config.eof.slip_deadband else 1.0
