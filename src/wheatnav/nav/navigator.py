@@ -5,10 +5,12 @@ the table is ignored. The same navigator drives the simulator and the real robot
 only vision observations (duck-typed `wheatnav.vision.CropObservation`), the actuator's
 state and odometry (`wheatnav.interfaces`) and, optionally, a GPS position in field metres.
 
-Localisation is deliberately modest: odometry dead reckoning in the field frame from the
-planned start pose. Lateral control comes from vision (the cut/uncut edge); the field end
-comes from vision (the paper's cue), gated by the planned run length; GPS, ~5 m on a phone,
-only serves the geofence.
+Localisation is modest: odometry dead reckoning in the field frame from the planned start
+pose (in ground metres by the learnt wheel-slip scale), kept on the field by what vision sees
+(`[localise]`: the tracked edge is the run's planned edge, sideways and in direction; a
+cue-ended run's bar is just past the planned end line). Lateral control comes from vision
+(the cut/uncut edge); the field end comes from vision (the paper's cue), gated by the planned
+run length; GPS, ~5 m on a phone, only serves the geofence.
 """
 
 from __future__ import annotations
