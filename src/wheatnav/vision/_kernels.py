@@ -805,3 +805,27 @@ def extents_to_input(top_w, bot_w, ci, first_in, last_in, top, bot):
         t, b = top_w[j], bot_w[j]
         top[c] = first_in[t] if t >= 0 else -1
         bot[c] = last_in[b] if b >= 0 else -1
+
+
+@njit(cache=True, nogil=True)
+def measure_scan(region, open_half, ci, first_in, last_in, c0, c1, top_w, bot_w, left, colsum, top, bot, out):
+    """The per-frame scans of `wheatnav.vision.observe._measure` in one call: `mask_scan` of
+    the working ``region`` (extents ``top_w``/``bot_w``, the column sums as float64 into
+    ``colsum``, the left feet ``left``), `extents_to_input` (``top``/``bot`` of the upscaled
+    mask) and `band_medians` of the input columns ``c0 .. c1 - 1``. ``out`` (2,) int64
+    receives the region's pixel count and the sum of its column sums (exact integers).
+    Returns `band_medians`'s ``(n, median height, median bottom)``."""
+    w = region.shape[1]
+    col_n = np.empty(w, np.int64)
+    col_s = np.empty(w, np.int64)
+    mask_scan(region, open_half, top_w, bot_w, col_n, col_s, left)
+    n = 0
+    s = 0
+    for x in range(w):
+        n += col_n[x]
+        s += col_s[x]
+        colsum[x] = np.float64(col_s[x])
+    out[0] = n
+    out[1] = s
+    extents_to_input(top_w, bot_w, ci, first_in, last_in, top, bot)
+    return band_medians(top, bot, c0, c1)

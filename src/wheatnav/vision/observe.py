@@ -479,57 +479,62 @@ def _footprint_centre(n_work: int, n_in: int) -> np.ndarray:
     return out
 
 
+@lru_cache(maxsize=32)
+def _measure_plan(camera: CameraModel, h: int, w: int, rows: int, cols: int, g):
+    # everything `_measure` needs that depends only on the camera, the sizes and the geometry
+    # parameters: copy maps, footprint centres, the straight-ahead band, the ground table
+    ci = stages.source_index(w, cols)
+    row_c, col_c = _footprint_centre(h, rows), _footprint_centre(w, cols)
+    first_in, last_in = _copied_rows(h, rows)
+    ahead = _ahead_column(camera)
+    bw = max(1, int(round(g.centre_band_fraction * cols / 2)))
+    c0, c1 = max(0, int(round(ahead)) - bw), min(cols, int(round(ahead)) + bw + 1)
+    row_ok = _rows_below_horizon(camera, row_c.tobytes())
+    return ci, row_c, col_c, first_in, last_in, ahead, c0, c1, row_ok, _ground_table(camera, h, w)
+
+
 def _measure(mask, region, camera, prof, thr) -> CropObservation:
     """Measure on the working-resolution ``region``; ``mask`` must be its nearest-neighbour
     upscale (`stages.work_to_input`), or ``region`` itself."""
     g = prof.geometry
     rows, cols = mask.shape
     h, w = region.shape
-    ci = stages.source_index(w, cols)
-    row_c, col_c = _footprint_centre(h, rows), _footprint_centre(w, cols)
-    # one compiled pass over the working region: column extents, counts and sums, and the
-    # left feet of the edge fit (the same numbers as column_extents, countNonZero, reduce)
-    top_w, bot_w = np.empty(w, np.int16), np.empty(w, np.int16)
-    col_n, col_sum, left = np.empty(w, np.int64), np.empty(w, np.int64), np.empty(h, np.int64)
-    _kernels.mask_scan(region, _edge_open_px(w) // 2, top_w, bot_w, col_n, col_sum, left)
+    ci, row_c, col_c, first_in, last_in, ahead, c0, c1, row_ok, table = _measure_plan(camera, h, w, rows, cols, g)
+    # one compiled call over the working region: column extents, counts and sums, the left
+    # feet of the edge fit (the same numbers as column_extents, countNonZero, reduce), the
+    # extents of the upscaled mask and the medians of the straight-ahead columns
+    top_w, bot_w, left = np.empty(w, np.int16), np.empty(w, np.int16), np.empty(h, np.int64)
+    colsum, top, bot, sums = np.empty(w), np.empty(cols, np.int16), np.empty(cols, np.int16), np.empty(2, np.int64)
+    # (a user's mask may be a strided view: the kernel reads rows as 8-byte words)
+    n_have, med_h, med_b = _kernels.measure_scan(np.ascontiguousarray(region), _edge_open_px(w) // 2, ci, first_in, last_in, c0, c1,
+                                                 top_w, bot_w, left, colsum, top, bot, sums)
+    n_region, tot = int(sums[0]), float(sums[1])
     f = cols // w
     if f in (2, 4) and (rows, cols) == (h * f, w * f):
         # an exact 2x / 4x nearest upscale copies every working pixel f*f times
         # (see stages.work_to_input): count on the 4x / 16x smaller image
-        count = int(col_n.sum()) * f * f
+        count = n_region * f * f
     elif region is mask:
-        count = int(col_n.sum())
+        count = n_region
     else:
         count = cv2.countNonZero(mask)
     frac = count / float(mask.size)
     seen = count > 0 and frac >= g.min_crop_fraction
-    # exact extents of the upscaled mask: first/last input row copied from the work row
-    top, bot = np.empty(cols, np.int16), np.empty(cols, np.int16)
-    first_in, last_in = _copied_rows(h, rows)
-    _kernels.extents_to_input(top_w, bot_w, ci, first_in, last_in, top, bot)
     centroid, steer = None, 0.0
-    colsum = col_sum.astype(np.float64)
-    tot = colsum.sum()
     if count > 0 and tot > 0:
         cx = float(np.dot(colsum, col_c) / tot)
         half = (cols - 1) / 2.0
         centroid = min(1.0, max(-1.0, (cx - half) / half))
         if seen:
             steer = centroid
-    ahead = _ahead_column(camera)
-    bw = max(1, int(round(g.centre_band_fraction * cols / 2)))
-    c0, c1 = max(0, int(round(ahead)) - bw), min(cols, int(round(ahead)) + bw + 1)
     app_h = dist = None
-    if seen:
+    if seen and n_have:
         # medians of the straight-ahead columns' crop height and foot row (np.median's values)
-        n_have, med_h, med_b = _kernels.band_medians(top, bot, c0, c1)
-        if n_have:
-            app_h = float(med_h)
-            r_near = float(med_b)
-            dist = _ahead_distance(camera, r_near, ahead)
+        app_h = float(med_h)
+        dist = _ahead_distance(camera, float(med_b), ahead)
     eoff = eang = efar = None
     if seen:
-        edge = _fit_edge_rows(region, camera, row_c, col_c, table=_ground_table(camera, h, w), left=left)
+        edge = _fit_edge_table(left, row_ok, table, 60.0, 0.04, 8)
         if edge is not None:
             eoff, eang, efar, corner = edge
             if corner:
