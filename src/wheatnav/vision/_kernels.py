@@ -343,17 +343,21 @@ def region_keep(lab, n, seeds_small, min_seed_fraction, stalk_seed_fraction, min
     # resolution rows: full-resolution column 2j sees working columns j-1, j, column 2j+1
     # sees j, j+1 (and the same for rows), so each half row is widened once to full width
     rows, cols = joined.shape
+    # (columns 2j + 1 and 2j + 2 both see j, j + 1: the pairs' OR written twice, as bytes
+    # of a uint16 times 0x0101, instead of two strided loops)
     hor = np.empty((h2, cols), np.uint8)
+    pair = np.empty(max(w2 - 1, 1), np.uint16)
+    pair8 = pair.view(np.uint8)
     for i in range(h2):
-        kr = kept[i]
-        ev, od = hor[i, 0::2], hor[i, 1::2]
-        ev[0] = kr[0]
-        a, b, e1 = kr[: w2 - 1], kr[1:], ev[1:]
+        kr, hr = kept[i], hor[i]
+        hr[0] = kr[0]
+        hr[cols - 1] = kr[w2 - 1]
+        a, b = kr[: w2 - 1], kr[1:]
         for j in range(w2 - 1):
-            e1[j] = a[j] | b[j]
-        for j in range(w2 - 1):
-            od[j] = a[j] | b[j]
-        od[w2 - 1] = kr[w2 - 1]
+            pair[j] = np.uint16(a[j] | b[j]) * np.uint16(0x0101)
+        mid = hr[1 : cols - 1]
+        for x in range(cols - 2):
+            mid[x] = pair8[x]
     for r in range(rows):
         i = r >> 1
         if r & 1:
