@@ -49,52 +49,74 @@ def line_openings(mpad, pad_r, pad_c, band_r0, band_r1, band_c, band_k, kern_s, 
         mr, nr, cr = mpad[r], run[r + 1], run[r]
         for x in range(W):
             cr[x] = (min(nr[x], np.uint8(254)) + np.uint8(1)) * np.uint8(mr[x] != 0)
+    # The erosion and dilation of a segment run over all rows of a band as one flat loop over
+    # padded rows (a constant offset between source and destination; the pad columns take
+    # garbage that is overwritten or ignored): a loop per row and segment spends as much
+    # on its setup as on its 320 pixels.
+    rf = run.ravel()
     for b in range(band_r0.size):
         r0, r1, c = band_r0[b], band_r1[b], band_c[b]
         if r1 <= r0:
             continue
-        out[r0:r1, :] = 0
         e0 = max(0, r0 - c)
         e1 = min(rows, r1 + c)
-        ebuf = np.empty((e1 - e0, W), np.uint8)
+        ne = e1 - e0
+        ebuf = np.empty((ne, W), np.uint8)
+        ef = ebuf.ravel()
         nu = r1 - r0 + 2 * c          # dilation rows r0 - c .. r1 - 1 + c
-        ubuf = np.empty((nu, W), np.uint8)
+        # one spare row each side, so that every segment's flat source offset is in range
+        ubuf = np.empty((nu + 2, W), np.uint8)
+        uf = ubuf.ravel()
+        nb = r1 - r0
+        obuf = np.zeros((nb, W), np.uint8)
+        of = obuf.ravel()
         for k in range(band_k[b], band_k[b + 1]):
             s0, s1 = kern_s[k], kern_s[k + 1]
             # erosion on image rows e0 .. e1 - 1 (the source replicated through the padding)
-            for y in range(e1 - e0):
+            if s1 == s0:
+                for i in range(ne * W):
+                    ef[i] = 1
+            for j in range(s0, s1):
+                dx, lo, hi = segs[j, 0], segs[j, 1], segs[j, 2]
+                need = np.uint8(hi - lo + 1)
+                off = (e0 + lo + pad_r) * W + dx
+                src = rf[off : off + ne * W]
+                if j == s0:
+                    for i in range(ne * W):
+                        ef[i] = np.uint8(src[i] >= need)
+                else:
+                    for i in range(ne * W):
+                        ef[i] &= np.uint8(src[i] >= need)
+            # the eroded image's border replicated (as OpenCV's dilation reads it)
+            for y in range(ne):
                 er = ebuf[y]
-                er[:] = 1
-                for j in range(s0, s1):
-                    dx, lo, hi = segs[j, 0], segs[j, 1], segs[j, 2]
-                    need = np.uint8(hi - lo + 1)
-                    rr = run[e0 + y + lo + pad_r, pad_c + dx : pad_c + dx + cols]
-                    ec = er[pad_c : pad_c + cols]
-                    for x in range(cols):
-                        ec[x] &= np.uint8(rr[x] >= need)
                 v0, v1 = er[pad_c], er[pad_c + cols - 1]
-                er[:pad_c] = v0
-                er[pad_c + cols :] = v1
+                for q in range(pad_c):
+                    er[q] = v0
+                    er[pad_c + cols + q] = v1
             # rows since the last eroded pixel at or above (rows beyond the image replicated)
             for y in range(nu):
                 er = ebuf[min(max(r0 - c + y, 0), rows - 1) - e0]
-                ur = ubuf[y]
+                ur = ubuf[y + 1]
                 if y == 0:
                     for x in range(W):
                         ur[x] = np.uint8(255) - np.uint8(255) * er[x]
                 else:
-                    pr = ubuf[y - 1]
+                    pr = ubuf[y]
                     for x in range(W):
                         ur[x] = (min(pr[x], np.uint8(254)) + np.uint8(1)) * (np.uint8(1) - er[x])
             # dilation: some segment of the kernel placed on the pixel meets an eroded pixel
             for j in range(s0, s1):
                 dx, lo, hi = segs[j, 0], segs[j, 1], segs[j, 2]
                 span = np.uint8(hi - lo)
-                for r in range(r0, r1):
-                    ur = ubuf[r - r0 + c + hi, pad_c + dx : pad_c + dx + cols]
-                    orow = out[r]
-                    for x in range(cols):
-                        orow[x] |= np.uint8(255) * np.uint8(ur[x] <= span)
+                off = (c + hi + 1) * W + dx
+                src = uf[off : off + nb * W]
+                for i in range(nb * W):
+                    of[i] |= np.uint8(255) * np.uint8(src[i] <= span)
+        for r in range(r0, r1):
+            orow, ob = out[r], obuf[r - r0, pad_c : pad_c + cols]
+            for x in range(cols):
+                orow[x] = ob[x]
 
 
 @njit(cache=True, nogil=True)
