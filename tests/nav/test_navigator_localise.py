@@ -175,3 +175,28 @@ def test_relock_far_from_the_plan_needs_a_persistent_line():
     for i in range(5):
         h.measure(pose, h.target_offset_m + 0.4, 0.0, 0.1 * (i + 1), plan=plan)
     assert line_in_vehicle(h.line, pose)[0] == pytest.approx(h.target_offset_m + 0.4, abs=0.01)
+
+
+def test_vision_edge_outside_the_field_is_ignored():
+    # First run: west along the south border (y = 0), the edge on the bar's left is the border.
+    # A vision edge 2 m further left lies in the gap (the neighbouring field's clean line):
+    # ignored, so it is never re-locked on and followed out of the field; 0.3 m outside (the
+    # frame's own error) is still judged by the follower.
+    b = Bench(12.0, 8.0).to_follow()
+    nav = b.nav
+    on_target = nav.edge.target_offset_m - nav.camera.left_m
+    assert nav._edge_in_field(nav.pose, on_target, 0.0)
+    assert nav._edge_in_field(nav.pose, on_target + 0.3, 0.0)
+    assert not nav._edge_in_field(nav.pose, on_target + 2.0, 0.0)
+    assert nav._edge_in_field(nav.pose, None, None)  # nothing to judge
+    off = Bench(12.0, 8.0, **{"localise.enabled": False}).to_follow()
+    assert off.nav._edge_in_field(off.nav.pose, on_target + 2.0, 0.0)
+    # in the loop: 10 steady frames of the gap's edge are not re-locked on (they would be, as a
+    # persistent line, without the field check)
+    for _ in range(30):
+        b.step()
+    y0 = _bar_offset(nav, nav.edge.line)
+    from navhelpers import Obs
+    for _ in range(20):
+        b.step(Obs(edge_offset_m=on_target + 2.0))
+    assert abs(_bar_offset(nav, nav.edge.line) - y0) < 0.1

@@ -139,6 +139,7 @@ class LocaliseConfig:
     along_max_m: float = 1.0
     along_deadband_m: float = 0.25
     plan_gate_m: float = 0.6
+    field_margin_m: float = 1.0
     lateral_deadband_m: float = 0.02
     heading_deadband_deg: float = 1.0
     scale_deadband: float = 0.01

@@ -357,6 +357,25 @@ class Navigator:
         high, and a pose shrunk by that would be 10 cm short after a 20 m run)."""
         return 1.0 + max(0.0, self.odo_scale - 1.0 - self.config.localise.scale_deadband)
 
+    def _edge_in_field(self, pose: Pose2D, offset_m, angle_deg) -> bool:
+        """Whether a vision edge abreast of the bar lies inside the field (grown by
+        ``localise.field_margin_m``, the frame's own error): with the frame kept on the field,
+        an edge beyond that is the gap's or the neighbouring field's, whose clean straight line
+        would otherwise be re-locked on and followed out of the field. True when it cannot be
+        judged (no edge, localisation off)."""
+        lc = self.config.localise
+        if (not lc.enabled or offset_m is None or angle_deg is None or not math.isfinite(offset_m)
+                or not math.isfinite(angle_deg) or abs(angle_deg) > 80.0):
+            return True
+        y, a = line_in_vehicle(edge_to_odom(pose, offset_m, angle_deg, self.camera.forward_m,
+                                            self.camera.left_m), pose)
+        xb = self.vehicle.cutter_forward_m
+        lat = y + xb * math.tan(a)
+        c, sn = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
+        px, py = pose.x_m + c * xb - sn * lat, pose.y_m + sn * xb + c * lat
+        m = lc.field_margin_m
+        return -m <= px <= self.planner.length_m + m and -m <= py <= self.planner.width_m + m
+
     def _localise_lateral(self) -> None:
         """The tracked vision edge is the run's planned edge: move the frame sideways (and turn
         it, slowly) by a share of their difference at the bar. Side slip moves the vehicle
@@ -665,8 +684,10 @@ class Navigator:
             if obs is not None and measure:
                 pose = self.pose_at(frame_t_s if frame_t_s is not None else t_s)
                 prior = self._map_edge if self.map_trusted() else None
-                used = self.edge.measure(pose, getattr(obs, "edge_offset_m", None),
-                                         getattr(obs, "edge_angle_deg", None), t_s,
+                off, ang = getattr(obs, "edge_offset_m", None), getattr(obs, "edge_angle_deg", None)
+                if not self._edge_in_field(pose, off, ang):
+                    off = ang = None  # the neighbouring field's edge or the gap's, not this crop's
+                used = self.edge.measure(pose, off, ang, t_s,
                                          prior=prior, prior_gate_m=self.config.map.edge_gate_m,
                                          plan=self.planned_edge() if self.config.localise.enabled else None,
                                          plan_gate_m=self.config.localise.plan_gate_m)
