@@ -59,6 +59,7 @@ class EdgeConfig:
     crab_odometry: bool = True
     crab_pursuit: bool = True
     crab_detect_deg: float = 1.0
+    crop_height_m: float = 0.7
 
 
 @dataclass(frozen=True)
@@ -197,6 +198,8 @@ class NavConfig:
             raise NavConfigError("eof.confirm_frames must be >= 1 and eof.baseline_frames >= 2")
         if self.edge.lookahead_m <= 0.1:
             raise NavConfigError(f"edge.lookahead_m = {self.edge.lookahead_m!r}: must be > 0.1 m")
+        if not (0.0 <= self.edge.crop_height_m <= 3.0):
+            raise NavConfigError(f"edge.crop_height_m = {self.edge.crop_height_m!r}: must be in [0, 3] m")
 
     def with_values(self, values: dict[str, Any]) -> NavConfig:
         """A copy with dotted keys replaced, e.g. ``{"drive.speed_mps": 0.5}``."""

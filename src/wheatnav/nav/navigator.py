@@ -143,6 +143,8 @@ class Navigator:
         # Second opinion: vision's own straight-ahead cue (crop_distance_m, camera's centre line).
         self.eof_ahead = EndOfFieldDetector(config.eof, self._expected_front_m(camera.left_m))
         self.centroid = CentroidController(config.centroid)
+        h = min(config.edge.crop_height_m, 0.9 * camera.height_m)
+        self._top_view_factor = camera.height_m / (camera.height_m - h) if h > 0 else 1.0
         self.stop_reason = ""
         self._t: float | None = None
         self._history: deque[tuple[float, Pose2D]] = deque(maxlen=200)
@@ -674,6 +676,24 @@ class Navigator:
         self._update_map()
 
     # ------------------------------------------------------------------ FOLLOW
+    def edge_measurement(self, obs) -> tuple[float | None, float | None]:
+        """Vision's edge as (offset at the camera's foot point, m, + left; angle, deg, + CCW).
+
+        Vision takes every crop pixel for a ground point. That holds for the foot of the
+        stand's side face, which the camera sees while the edge line passes right of its foot
+        point. When the line passes left of it (the camera looks down on the stand: on target
+        the edge runs right under the camera, so after any small error or heading change),
+        the boundary seen is the top of the crop, projected ``H / (H - h)`` times as far out
+        (camera height H, crop height h; the line's direction is kept). So a positive offset
+        is divided by that factor for ``edge.crop_height_m``, the lowest crop expected (a
+        taller crop is then still over-read, by less).
+        """
+        off = getattr(obs, "edge_offset_m", None)
+        ang = getattr(obs, "edge_angle_deg", None)
+        if off is None or ang is None or off <= 0.0 or self._top_view_factor <= 1.0:
+            return off, ang
+        return off / self._top_view_factor, ang
+
     def _steering(self, t_s: float, obs, frame_t_s: float | None, measure: bool = True) -> float:
         dt = 0.0 if self._history is None or len(self._history) < 2 else (
             self._history[-1][0] - self._history[-2][0])
@@ -684,7 +704,7 @@ class Navigator:
             if obs is not None and measure:
                 pose = self.pose_at(frame_t_s if frame_t_s is not None else t_s)
                 prior = self._map_edge if self.map_trusted() else None
-                off, ang = getattr(obs, "edge_offset_m", None), getattr(obs, "edge_angle_deg", None)
+                off, ang = self.edge_measurement(obs)
                 if not self._edge_in_field(pose, off, ang):
                     off = ang = None  # the neighbouring field's edge or the gap's, not this crop's
                 used = self.edge.measure(pose, off, ang, t_s,
@@ -1003,8 +1023,7 @@ class Navigator:
         settle = tx.wait_t_s + self.vehicle.delay_s + 0.2
         xb = self.vehicle.cutter_forward_m
         if obs is not None and (frame_t_s if frame_t_s is not None else t_s) >= settle:
-            a = getattr(obs, "edge_angle_deg", None)
-            off = getattr(obs, "edge_offset_m", None)
+            off, a = self.edge_measurement(obs)
             if (a is not None and off is not None and math.isfinite(a) and math.isfinite(off)
                     and abs(a) <= c.align_max_deg):
                 # The turn put the bar near its target: an edge far from it is something else

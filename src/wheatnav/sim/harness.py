@@ -365,6 +365,10 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
         ctrl = _section_get(navsec, "controller", None)
         if ctrl:
             nav_config = nav_config.with_values({"steering.controller": ctrl})
+    if observer == "truth":
+        # The truth observer reports the stand's foot line, never the crop's top as a camera
+        # looking down on the stand does: nothing for the navigator to undo.
+        nav_config = nav_config.with_values({"edge.crop_height_m": 0.0})
     fps = float(fps or _section_get(navsec, "fps", 6.0))
     control_hz = float(_section_get(navsec, "control_hz", 20.0))
     max_sim_s = float(max_sim_s or _section_get(navsec, "max_sim_s", 3600.0))
