@@ -60,6 +60,7 @@ class EdgeConfig:
     crab_pursuit: bool = True
     crab_detect_deg: float = 1.0
     crop_height_m: float = 0.7
+    top_view_band_m: float = 0.15
 
 
 @dataclass(frozen=True)
@@ -200,6 +201,8 @@ class NavConfig:
             raise NavConfigError(f"edge.lookahead_m = {self.edge.lookahead_m!r}: must be > 0.1 m")
         if not (0.0 <= self.edge.crop_height_m <= 3.0):
             raise NavConfigError(f"edge.crop_height_m = {self.edge.crop_height_m!r}: must be in [0, 3] m")
+        if self.edge.top_view_band_m < 0.0:
+            raise NavConfigError(f"edge.top_view_band_m = {self.edge.top_view_band_m!r}: must be >= 0 m")
 
     def with_values(self, values: dict[str, Any]) -> NavConfig:
         """A copy with dotted keys replaced, e.g. ``{"drive.speed_mps": 0.5}``."""

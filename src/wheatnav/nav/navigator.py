@@ -685,14 +685,20 @@ class Navigator:
         the edge runs right under the camera, so after any small error or heading change),
         the boundary seen is the top of the crop, projected ``H / (H - h)`` times as far out
         (camera height H, crop height h; the line's direction is kept). So a positive offset
-        is divided by that factor for ``edge.crop_height_m``, the lowest crop expected (a
-        taller crop is then still over-read, by less).
+        is divided by that factor for ``edge.crop_height_m`` (0.7 m: 2.0 at 1.4 m, which is
+        what the whole boundary's fit over-reads for 0.85-1 m wheat: its near rows show the
+        stand's front corner at the bar, which dilutes the far rows' 2.6-3.5 x). Only up to
+        ``edge.top_view_band_m`` of raw offset, where the crop edge near its target is: beyond
+        it the offset keeps its slope, so that a straw line or the gap's weeds lying on the
+        ground a decimetre or more to the left stay where the map's gate finds them.
         """
         off = getattr(obs, "edge_offset_m", None)
         ang = getattr(obs, "edge_angle_deg", None)
-        if off is None or ang is None or off <= 0.0 or self._top_view_factor <= 1.0:
+        k = self._top_view_factor
+        if off is None or ang is None or off <= 0.0 or k <= 1.0:
             return off, ang
-        return off / self._top_view_factor, ang
+        band = self.config.edge.top_view_band_m
+        return (off / k if off <= band else off - band * (1.0 - 1.0 / k)), ang
 
     def _steering(self, t_s: float, obs, frame_t_s: float | None, measure: bool = True) -> float:
         dt = 0.0 if self._history is None or len(self._history) < 2 else (
