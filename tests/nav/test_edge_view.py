@@ -51,19 +51,20 @@ def _at_bar(off_m: float, ang_deg: float) -> float:
 
 
 @pytest.mark.parametrize("crop_h", [0.7, 0.85, 1.0])
-@pytest.mark.parametrize("edge_y", [0.03, 0.06])
+@pytest.mark.parametrize("edge_y", [0.02, 0.04])
 def test_edge_left_of_the_camera_is_the_crops_top_and_is_undone(edge_y, crop_h):
     # The camera looks down on the stand: its top, projected H / (H - h) = 2-3.5 x as far out
     # in the far rows (the near rows show the stand's front corner at the bar): vision's line
     # over-reads the edge by 1.5-2.4 x. The navigator's correction (factor 2.0 for the
-    # default crop_height_m = 0.7) leaves at most half that error, and 15 mm.
+    # default crop_height_m = 0.7) leaves at most half that error, and 10 mm.
     nav = _nav()
     obs = observation_from_mask(_block_mask(edge_y, crop_h), CAM)
     raw = _at_bar(obs.edge_offset_m, obs.edge_angle_deg)
     assert raw - edge_y >= 0.5 * edge_y
+    assert obs.edge_offset_m <= nav.config.edge.top_view_band_m  # (beyond it, tapered off)
     off, ang = nav.edge_measurement(obs)
     fixed = _at_bar(off, ang)
-    assert abs(fixed - edge_y) <= min(0.5 * (raw - edge_y), 0.015)
+    assert abs(fixed - edge_y) <= min(0.5 * (raw - edge_y), 0.01)
 
 
 @pytest.mark.parametrize("crop_h", [0.7, 1.0])
@@ -83,8 +84,9 @@ def test_no_correction_without_a_crop_height():
 
 
 def test_only_offsets_near_the_camera_foot_are_taken_for_the_crops_top():
-    # A straw line or the gap's weeds lie on the ground: far left of the camera's foot the
-    # offset keeps its slope (the map's gate must still see them far off), continuously.
+    # A straw heap, a straw line or the gap's weeds lie on the ground: far left of the
+    # camera's foot the raw offset is kept (the follower's outlier gate and the map's gate must
+    # still see them far off); in between the correction tapers off, continuously.
     nav = _nav()
     k, band = nav._top_view_factor, nav.config.edge.top_view_band_m
     assert k == pytest.approx(2.0)
@@ -95,5 +97,7 @@ def test_only_offsets_near_the_camera_foot_are_taken_for_the_crops_top():
 
     assert corrected(band) == pytest.approx(band / k)
     assert corrected(band + 1e-6) == pytest.approx(band / k, abs=1e-5)
-    assert corrected(0.5) == pytest.approx(0.5 - band * (1 - 1 / k))
+    assert corrected(2 * band - 1e-6) == pytest.approx(2 * band, abs=1e-5)
+    assert corrected(1.5 * band) == pytest.approx(0.5 * (band / k + 2 * band))
+    assert corrected(0.33) == 0.33  # the straw heap beside the edge in seed 3
     assert corrected(-0.5) == -0.5

@@ -60,7 +60,7 @@ class EdgeConfig:
     crab_pursuit: bool = True
     crab_detect_deg: float = 1.0
     crop_height_m: float = 0.7
-    top_view_band_m: float = 0.15
+    top_view_band_m: float = 0.1
 
 
 @dataclass(frozen=True)

@@ -688,9 +688,11 @@ class Navigator:
         is divided by that factor for ``edge.crop_height_m`` (0.7 m: 2.0 at 1.4 m, which is
         what the whole boundary's fit over-reads for 0.85-1 m wheat: its near rows show the
         stand's front corner at the bar, which dilutes the far rows' 2.6-3.5 x). Only up to
-        ``edge.top_view_band_m`` of raw offset, where the crop edge near its target is: beyond
-        it the offset keeps its slope, so that a straw line or the gap's weeds lying on the
-        ground a decimetre or more to the left stay where the map's gate finds them.
+        ``edge.top_view_band_m`` of raw offset, where the crop edge near its target is, and
+        tapered back to the raw offset at twice that: a straw heap, a straw line or the gap's
+        weeds lying on the ground a decimetre or more to the left stay where the follower's
+        outlier gate and the map's gate find them (halved, a heap beside the edge was fused
+        and followed: seed 3).
         """
         off = getattr(obs, "edge_offset_m", None)
         ang = getattr(obs, "edge_angle_deg", None)
@@ -698,7 +700,11 @@ class Navigator:
         if off is None or ang is None or off <= 0.0 or k <= 1.0:
             return off, ang
         band = self.config.edge.top_view_band_m
-        return (off / k if off <= band else off - band * (1.0 - 1.0 / k)), ang
+        if off <= band:
+            return off / k, ang
+        # tapered back to the raw offset at twice the band: a jump to something on the ground
+        # far left (a straw heap beside the edge) meets the follower's outlier gate as before
+        return (off if off >= 2.0 * band else band / k + (off - band) * (2.0 - 1.0 / k)), ang
 
     def _steering(self, t_s: float, obs, frame_t_s: float | None, measure: bool = True) -> float:
         dt = 0.0 if self._history is None or len(self._history) < 2 else (
