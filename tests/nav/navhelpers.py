@@ -46,14 +46,15 @@ class Bench:
         self.frame = 0
         self.gps = None  # GPS position sent on every step (field metres) or None
 
-    def step(self, obs=Obs(), actuator=ActuatorState.READY, gps_xy=None, frames_every=1):
+    def step(self, obs=Obs(), actuator=ActuatorState.READY, gps_xy=None, frames_every=1, digest=None):
         odo = None
         if self.cmd is not None:
             odo = Odometry(self.t, 0.0 if self.cmd.stop else self.cmd.speed_mps, self.cmd.steering_deg)
         send = obs if self.frame % frames_every == 0 else None
         self.frame += 1
         gps_xy = gps_xy if gps_xy is not None else self.gps
-        self.cmd = self.nav.step(self.t, send, self.t if send is not None else None, odo, actuator, gps_xy)
+        self.cmd = self.nav.step(self.t, send, self.t if send is not None else None, odo, actuator, gps_xy,
+                                 frame_digest=digest if send is not None else None)
         self.t += 0.05
         return self.cmd
 

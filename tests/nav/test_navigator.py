@@ -36,6 +36,7 @@ FAULT_INPUTS = {
     Event.GEOFENCE: dict(gps_xy=(100.0, 100.0)),
     Event.STOP_REQUEST: None,
     Event.NO_GPS: "no_gps",
+    Event.CAMERA_FAULT: "camera_stall",  # no frame at all; the frozen camera: tests/nav/test_camera_health.py
 }
 
 
@@ -44,6 +45,18 @@ def _apply_fault(b: Bench, event: Event, obs=ON_TARGET):
     if event is Event.STOP_REQUEST:
         b.nav.request_stop(b.t)
         return b.step(obs)
+    if spec == "camera_stall":
+        # Stale only while frames are wanted (a turn's open-loop segments need none).
+        before = b.nav.state
+        # At the start: still waiting for the motor controller (no frame makes it go).
+        act = ActuatorState.NOT_CONNECTED if before is NavState.START else ActuatorState.READY
+        for _ in range(2000):
+            cmd = b.step(None, actuator=act)
+            if b.nav.state is NavState.STOPPED:
+                break
+        last = b.nav.log.transitions[-1]
+        assert (last["from"], last["event"], last["camera"]) == (before.value, "camera_fault", "stale")
+        return cmd
     if spec == "no_gps":
         b.gps = None
         for _ in range(int(b.cfg.safety.gps_timeout_s / 0.05) + 5):
@@ -64,6 +77,9 @@ def _bench_for(event):
         b = Bench(**{"safety.require_gps": True})
         b.gps = (3.0, 1.0)  # a fix inside the field until the fault is applied
         return b
+    if event is Event.CAMERA_FAULT:
+        # A short timeout: END_OF_FIELD lasts under a second here.
+        return Bench(**{"safety.camera_timeout_s": 0.25})
     return Bench()
 
 

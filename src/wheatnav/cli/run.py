@@ -9,6 +9,11 @@ phone's ``http://.../video``), frames go through `wheatnav.vision.observe`, the 
 metres with the field's lower-left corner ``--origin`` (field x axis east, y north). Camera
 intrinsics/mount and the platform come from a scenario file's [camera] and [vehicle] sections
 (``--scenario``, default: the packaged defaults). Ctrl-C stops the motors.
+
+The camera is read in a background thread (a stalled USB or phone camera blocks
+``VideoCapture.read`` for seconds); each frame's content digest (`wheatnav.camera.digest`) goes
+to the navigator, which stops on no new frame for ``safety.camera_timeout_s`` or on
+``safety.frozen_frames`` identical frames (docs/navigation.md, "Faults").
 """
 
 from __future__ import annotations
@@ -60,6 +65,48 @@ class _GpsThread(threading.Thread):
         return None if v is None else (v[1], v[2])
 
 
+class _CameraThread(threading.Thread):
+    """Reads an OpenCV capture in the background; keeps the newest frame with its capture
+    time (``time.monotonic()``) and content digest. A failed read is no frame (the navigator
+    judges staleness by time); ``failed_reads`` counts them."""
+
+    def __init__(self, cap) -> None:
+        super().__init__(daemon=True)
+        self.cap = cap
+        self._lock = threading.Lock()
+        self._latest = None
+        self._quit = threading.Event()
+        self.failed_reads = 0
+        self.frames = 0
+
+    def run(self) -> None:
+        from wheatnav.camera.digest import frame_digest
+
+        while not self._quit.is_set():
+            ok, image = self.cap.read()
+            t = time.monotonic()
+            if not ok or image is None or image.ndim < 2 or image.size == 0:
+                self.failed_reads += 1
+                time.sleep(0.02)  # a closed stream fails at once: do not spin
+                continue
+            item = (t, image, frame_digest(image))
+            with self._lock:
+                self._latest = item
+                self.frames += 1
+
+    def take(self):
+        """The newest frame once, as (t_monotonic_s, image, digest), or None when none is new."""
+        with self._lock:
+            v, self._latest = self._latest, None
+        return v
+
+    def stop(self, timeout_s: float = 1.0) -> bool:
+        """Ask the thread to end; returns whether it did (a read may block longer)."""
+        self._quit.set()
+        self.join(timeout_s)
+        return not self.is_alive()
+
+
 def cmd_run(args) -> int:
     import cv2
 
@@ -98,15 +145,15 @@ def cmd_run(args) -> int:
     planner = RectSpiralPlanner(L, W, args.gap, vp, cfg.drive.overlap_m, cfg.turn.margin_m, cfg.turn.clearance_m)
     camera = None
     nav = None
+    reader = _CameraThread(cap)
+    reader.start()
     t0 = time.monotonic()
     period = 1.0 / args.fps
     try:
         while True:
             t = time.monotonic() - t0
-            ok, frame = cap.read()
-            if not ok:
-                print("wheatnav run: camera gave no frame", file=sys.stderr)
-                frame = None
+            got = reader.take()
+            frame, frame_t, digest = (None, None, None) if got is None else (got[1], got[0] - t0, got[2])
             if frame is not None and (camera is None or (camera.width, camera.height) != frame.shape[1::-1]):
                 camera = scn.camera_model().scaled(frame.shape[1], frame.shape[0])
                 if nav is None:
@@ -117,8 +164,8 @@ def cmd_run(args) -> int:
                     raise OSError(f"camera {args.camera!r}: no frame in 10 s")
                 continue
             obs = observe(frame, camera, profile) if frame is not None else None
-            cmd = nav.step(t, obs, t if obs is not None else None, actuator.odometry(), actuator.state(),
-                           gps.take() if gps is not None else None)
+            cmd = nav.step(t, obs, frame_t if obs is not None else None, actuator.odometry(), actuator.state(),
+                           gps.take() if gps is not None else None, frame_digest=digest)
             actuator.send(cmd)
             if nav.state in (NavState.DONE, NavState.STOPPED):
                 break
@@ -132,7 +179,8 @@ def cmd_run(args) -> int:
         print("wheatnav run: stopped by the operator", file=sys.stderr)
     finally:
         actuator.close()
-        cap.release()
+        if reader.stop():
+            cap.release()  # (not under a read still blocked in the thread)
     if nav is not None and args.log:
         import json
 
@@ -140,6 +188,8 @@ def cmd_run(args) -> int:
 
         log = {"transitions": nav.log.transitions, "end_of_field": nav.log.eof_events, "turns": nav.log.turns}
         write_text_atomic(Path(args.log), json.dumps(log, indent=1, default=str) + "\n")
+    if reader.failed_reads:
+        print(f"wheatnav run: {reader.failed_reads} failed camera reads", file=sys.stderr)
     state = nav.state.value if nav is not None else "no frames"
     print(f"wheatnav run: {state}" + (f" ({nav.stop_reason})" if nav is not None and nav.stop_reason else ""))
     return 0 if nav is not None and nav.state is NavState.DONE else 1

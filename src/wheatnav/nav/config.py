@@ -157,6 +157,9 @@ class SafetyConfig:
     geofence_fixes: int = 3
     require_gps: bool = False
     gps_timeout_s: float = 10.0
+    link_lost_s: float = 1.0
+    camera_timeout_s: float = 1.0
+    frozen_frames: int = 6
 
 
 _SECTIONS = {
@@ -197,6 +200,12 @@ class NavConfig:
                 raise NavConfigError(f"{sec}.{name} = {v!r}: must be in (0, 1]")
         if self.eof.confirm_frames < 1 or self.eof.baseline_frames < 2:
             raise NavConfigError("eof.confirm_frames must be >= 1 and eof.baseline_frames >= 2")
+        sf = self.safety
+        if sf.frozen_frames == 1 or sf.frozen_frames < 0:
+            raise NavConfigError(f"safety.frozen_frames = {sf.frozen_frames!r}: must be 0 (off) or >= 2 frames")
+        for name in ("camera_timeout_s", "link_lost_s"):
+            if getattr(sf, name) < 0:
+                raise NavConfigError(f"safety.{name} = {getattr(sf, name)!r}: must be >= 0 s")
         if self.edge.lookahead_m <= 0.1:
             raise NavConfigError(f"edge.lookahead_m = {self.edge.lookahead_m!r}: must be > 0.1 m")
         if not (0.0 <= self.edge.crop_height_m <= 3.0):

@@ -60,9 +60,10 @@ class Event(enum.Enum):
     GEOFENCE = "geofence"
     NO_GPS = "no_gps"
     STOP_REQUEST = "stop_request"
+    CAMERA_FAULT = "camera_fault"  # no new frame for camera_timeout_s, or a frozen (repeated) frame
 
 
-_FAULTS = (Event.ACTUATOR_FAULT, Event.GEOFENCE, Event.NO_GPS, Event.STOP_REQUEST)
+_FAULTS = (Event.ACTUATOR_FAULT, Event.GEOFENCE, Event.NO_GPS, Event.STOP_REQUEST, Event.CAMERA_FAULT)
 S, E = NavState, Event
 TRANSITIONS: dict[tuple[NavState, Event], NavState] = {
     (S.START, E.READY): S.FOLLOW,
@@ -153,6 +154,13 @@ class Navigator:
         self._not_ready_since: float | None = None
         self._last_gps_t: float | None = None
         self._start_t: float | None = None
+        # Camera health: last frame time, since when frames are wanted, the last frame's digest and
+        # how many frames in a row carried it.
+        self._last_frame_t: float | None = None
+        self._frames_wanted_since: float | None = None
+        self._digest: int | None = None
+        self._same_frames = 0
+        self._left_start = False
         self._eof_odo_m = 0.0
         self._turn: _TurnExec | None = None
         self._last_cmd = DriveCommand(0.0, 0.0, cutter_on=False)
@@ -580,7 +588,7 @@ class Navigator:
     # ------------------------------------------------------------------ main step
     def step(self, t_s: float, obs: Any = None, frame_t_s: float | None = None,
              odometry: Odometry | None = None, actuator: ActuatorState = ActuatorState.READY,
-             gps_xy: tuple[float, float] | None = None) -> DriveCommand:
+             gps_xy: tuple[float, float] | None = None, frame_digest: int | None = None) -> DriveCommand:
         """Advance the navigator to time ``t_s`` and return the command to send.
 
         Parameters
@@ -595,6 +603,10 @@ class Navigator:
         actuator : ActuatorState
         gps_xy : (x, y), optional
             GPS position in field metres (None: no fix this tick).
+        frame_digest : int, optional
+            Content digest of the frame behind ``obs`` (`wheatnav.camera.digest.frame_digest`,
+            computed by the frame source): ``safety.frozen_frames`` equal digests in a row are a
+            frozen camera. None: unknown (the frozen check is off for this frame).
         """
         self.edge.crab_active = self.slip_detected()
         self.edge.odometry_crab = self.edge.crab_active and self.config.edge.crab_odometry
@@ -606,7 +618,9 @@ class Navigator:
             self._last_gps_t = t_s
         if obs is not None and getattr(obs, "crop_seen", False):
             self._last_crop_t = t_s
+        self._note_frame(t_s, obs, frame_digest)
         self._check_faults(t_s, actuator, gps_xy)
+        self._check_camera(t_s)
         st = self.state
         if st is NavState.START:
             cmd = self._start(t_s, obs, actuator)
@@ -624,6 +638,37 @@ class Navigator:
         self.steer_deg = cmd.steering_deg
         return cmd
 
+    def _note_frame(self, t_s: float, obs, digest: int | None) -> None:
+        """Camera health bookkeeping (integers only: the digest is computed by the frame source)."""
+        if obs is not None:
+            self._last_frame_t = t_s
+            self._same_frames = self._same_frames + 1 if digest is not None and digest == self._digest else 1
+            self._digest = digest
+        # A turn's open-loop segments need no frames (the simulator renders none then): the
+        # stale clock starts when frames are wanted again.
+        if not self.wants_frames:
+            self._frames_wanted_since = None
+        elif self._frames_wanted_since is None:
+            self._frames_wanted_since = t_s
+
+    def _check_camera(self, t_s: float) -> None:
+        """CAMERA_FAULT when no frame arrived for ``camera_timeout_s`` while frames are wanted
+        (stalled camera: driving on dead reckoning with the cutter on), or when the last
+        ``frozen_frames`` frames carried one digest (a hung camera re-delivering one frame:
+        real sensor noise makes consecutive frames differ in some sampled pixel)."""
+        sc = self.config.safety
+        if self.state in (NavState.DONE, NavState.STOPPED):
+            return
+        if sc.camera_timeout_s > 0 and self._frames_wanted_since is not None:
+            since = self._frames_wanted_since
+            if self._last_frame_t is not None:
+                since = max(since, self._last_frame_t)
+            if t_s - since >= sc.camera_timeout_s:
+                self.fire(Event.CAMERA_FAULT, t_s, camera="stale", no_frame_s=round(t_s - since, 3))
+                return
+        if sc.frozen_frames > 0 and self._digest is not None and self._same_frames >= sc.frozen_frames:
+            self.fire(Event.CAMERA_FAULT, t_s, camera="frozen", same_frames=self._same_frames)
+
     def _check_faults(self, t_s: float, actuator: ActuatorState, gps_xy) -> None:
         sc = self.config.safety
         if self.state in (NavState.DONE, NavState.STOPPED):
@@ -631,12 +676,18 @@ class Navigator:
         if actuator in (ActuatorState.ESTOP, ActuatorState.FAULT):
             self.fire(Event.ACTUATOR_FAULT, t_s, actuator=actuator.value)
             return
+        if self.state is not NavState.START:
+            self._left_start = True
         if actuator is ActuatorState.READY:
             self._not_ready_since = None
         else:
             if self._not_ready_since is None:
                 self._not_ready_since = t_s
-            if t_s - self._not_ready_since >= sc.connect_timeout_s:
+            # Waiting for the controller at the start may take a while; a link lost while
+            # driving is stopped sooner (the firmware's own watchdog has stopped the motors).
+            limit = (sc.link_lost_s if self._left_start and actuator is ActuatorState.NOT_CONNECTED
+                     else sc.connect_timeout_s)
+            if t_s - self._not_ready_since >= limit:
                 self.fire(Event.ACTUATOR_FAULT, t_s, actuator=actuator.value)
                 return
         if gps_xy is not None:

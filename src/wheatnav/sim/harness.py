@@ -23,8 +23,9 @@ import numpy as np
 from shapely import prepared
 from shapely.geometry import MultiPoint, Point, Polygon
 
+from wheatnav.camera.digest import frame_digest
 from wheatnav.camera.model import CameraModel, Pose2D
-from wheatnav.interfaces import ActuatorState, DriveCommand, Frame, Odometry
+from wheatnav.interfaces import STOP, ActuatorState, DriveCommand, Frame, Odometry
 from wheatnav.nav.config import NavConfig, load_nav_config
 from wheatnav.nav.cutmap import corridor_end
 from wheatnav.nav.navigator import Navigator, NavState
@@ -80,6 +81,15 @@ class SimVehicleActuator:
         self._state = ActuatorState.READY if connected else ActuatorState.NOT_CONNECTED
         self.area_cut_m2 = 0.0
         self.area_recut_m2 = 0.0
+        self._watchdog_at: float | None = None
+
+    def lose_link(self, watchdog_s: float) -> None:
+        """Injected fault: the link to the motor controller is gone from now on (state
+        NOT_CONNECTED, commands and odometry lost); the firmware's command watchdog stops the
+        motors and the cutter ``watchdog_s`` after the last command it received."""
+        self.connected = False
+        self._state = ActuatorState.NOT_CONNECTED
+        self._watchdog_at = self.vehicle.state.t_s + watchdog_s
 
     def send(self, command: DriveCommand) -> None:
         if not self.connected:
@@ -103,6 +113,9 @@ class SimVehicleActuator:
 
     def step(self, dt: float) -> None:
         """Advance the vehicle by ``dt`` seconds and harvest what the bar swept."""
+        if self._watchdog_at is not None and self.vehicle.state.t_s + 1e-9 >= self._watchdog_at:
+            self.vehicle.command(DriveCommand(0.0, 0.0, cutter_on=False, stop=True))
+            self._watchdog_at = None
         before = self.vehicle.pose
         cutting = self.vehicle.cutter_on
         self.vehicle.step(dt)
@@ -127,17 +140,28 @@ class SimCamera:
     vehicle : Vehicle
     camera : CameraModel
     clock : callable returning the simulation time, seconds
+    stall_at_s, frozen_at_s : float or None
+        Injected faults: from this time on no frame (`read` returns None), or the last frame
+        re-delivered bit-identical with a fresh time stamp.
     """
 
-    def __init__(self, renderer, vehicle: Vehicle, camera: CameraModel, clock: Callable[[], float]) -> None:
+    def __init__(self, renderer, vehicle: Vehicle, camera: CameraModel, clock: Callable[[], float],
+                 stall_at_s: float | None = None, frozen_at_s: float | None = None) -> None:
         self.renderer = renderer
         self.vehicle = vehicle
         self.camera = camera
         self.clock = clock
         self.frame_index = 0
         self.last_result = None
+        self.stall_at_s = stall_at_s
+        self.frozen_at_s = frozen_at_s
 
     def read(self) -> Frame | None:
+        t = self.clock()
+        if self.stall_at_s is not None and t + 1e-9 >= self.stall_at_s:
+            return None
+        if self.frozen_at_s is not None and t + 1e-9 >= self.frozen_at_s and self.last_result is not None:
+            return Frame(self.last_result.image, t)
         res = self.renderer.render(self.vehicle.pose, self.camera, speed_mps=self.vehicle.state.speed_mps,
                                    frame_index=self.frame_index)
         self.frame_index += 1
@@ -395,6 +419,20 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
                  seed=int(scn.seed)) if gps_on else None
     fusion = PositionFilter(FusionParams(wheelbase_m=vp.wheelbase_m)) if gps_on else None
 
+    fsec = getattr(scn, "faults", None)
+
+    def fault_time(name: str) -> float | None:
+        v = float(_section_get(fsec, name, -1.0))
+        return v if v >= 0 else None
+
+    stall_at, frozen_at, lost_at = (fault_time(k) for k in ("camera_stall_at_s", "camera_frozen_at_s",
+                                                              "actuator_lost_at_s"))
+    watchdog_s = float(_section_get(fsec, "watchdog_s", 0.25))
+    injected = {k: v for k, v in (("camera_stall", stall_at), ("camera_frozen", frozen_at),
+                                  ("actuator_lost", lost_at)) if v is not None}
+    fault_at = min(injected.values()) if injected else None
+    ftrack = {"dist_m": 0.0, "last_active_t": None, "cutter_s": 0.0}
+
     renderer = None
     vision_observe = None
     if observer == "vision":
@@ -404,7 +442,8 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
         renderer = Renderer(world, scn)
         profile = profile if profile is not None else load_profile(None)
         vision_observe = observe
-        cam_src = SimCamera(renderer, vehicle, camera, clock=lambda: vehicle.state.t_s)
+        cam_src = SimCamera(renderer, vehicle, camera, clock=lambda: vehicle.state.t_s,
+                            stall_at_s=stall_at, frozen_at_s=frozen_at)
     elif observer == "truth":
         truth_obs = GroundTruthObserver(world, camera, seed=int(scn.seed),
                                         ahead_lateral_m=vp.cutter_left_m - camera.left_m)
@@ -438,6 +477,7 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
     eof_seen = 0
     false_eof = 0
     frames = 0
+    last_digest = None
     total_expected = sum(r.length_m for r in planner.runs())
     cur_run = -1
     while t < max_sim_s:
@@ -447,22 +487,33 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
             run_truth_end[cur_run] = _run_end_truth(raster, nav.run, vehicle.pose, vp)
         obs = None
         frame_t = None
+        digest = None
         if (st in (NavState.START, NavState.FOLLOW, NavState.END_OF_FIELD) or nav.wants_frames) \
                 and t + 1e-9 >= next_frame_t:
             next_frame_t = t + frame_period
             frames += 1
             if observer == "vision":
                 frame = cam_src.read()
-                last_image = frame.image
-                obs = vision_observe(frame.image, camera, profile)
-                frame_t = frame.t_s
-                if debug_dir and st is not NavState.START and (
-                        os.environ.get("WHEATNAV_DEBUG_ALL") or nav.travelled_m > nav.expected_run_m() - 1.5):
-                    _dump_frame(debug_dir, nav, frame.image, obs, t)
+                if frame is not None:
+                    last_image = frame.image
+                    obs = vision_observe(frame.image, camera, profile)
+                    frame_t = frame.t_s
+                    digest = frame_digest(frame.image)
+                    if debug_dir and st is not NavState.START and (
+                            os.environ.get("WHEATNAV_DEBUG_ALL") or nav.travelled_m > nav.expected_run_m() - 1.5):
+                        _dump_frame(debug_dir, nav, frame.image, obs, t)
+            elif stall_at is not None and t + 1e-9 >= stall_at:
+                obs = None
+            elif frozen_at is not None and t + 1e-9 >= frozen_at and last_obs is not None:
+                obs, frame_t, digest = last_obs, t, last_digest  # the same "frame" again
             else:
                 obs = truth_obs.observe(vehicle.pose)
                 frame_t = t
-            last_obs = obs
+                # No image: the observation's own values stand for the frame's content (they
+                # carry the observer's noise, so they change on every frame).
+                digest = hash(obs) & 0xFFFFFFFFFFFFFFFF
+            if obs is not None:
+                last_obs, last_digest = obs, digest
             if st is NavState.FOLLOW:
                 # Truth lateral error at the bar: smoothed edge just ahead of it.
                 fwd = vp.cutter_forward_m + np.array([0.05, 0.15, 0.25, 0.35])
@@ -504,8 +555,10 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
                 # The geofence takes the raw fixes (it debounces them); the filter is logged.
                 gps_xy = fx
                 gps_err.append(math.hypot(fx[0] - vehicle.pose.x_m, fx[1] - vehicle.pose.y_m))
+        if lost_at is not None and t + 1e-9 >= lost_at and actuator.connected:
+            actuator.lose_link(watchdog_s)
         n_eof = len(nav.log.eof_events)
-        cmd = nav.step(t, obs, frame_t, actuator.odometry(), actuator.state(), gps_xy)
+        cmd = nav.step(t, obs, frame_t, actuator.odometry(), actuator.state(), gps_xy, frame_digest=digest)
         if len(nav.log.eof_events) > n_eof:
             ev = nav.log.eof_events[-1]
             h = nav.run.heading_rad
@@ -522,9 +575,12 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
             if observer == "vision" and last_image is not None and len(eof_figures) < 40:
                 eof_figures.append(_vision_stages(vision_observe, last_image, camera, profile, ev))
         actuator.send(cmd)
+        before = vehicle.pose
         actuator.step(dt)
         t += dt
         pose = vehicle.pose
+        if fault_at is not None:
+            _track_fault(ftrack, fault_at, t, dt, before, vehicle)
         rec["t"].append(t)
         rec["x"].append(pose.x_m)
         rec["y"].append(pose.y_m)
@@ -555,11 +611,33 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
             break
         if stop_after_runs is not None and nav.run_index >= stop_after_runs:
             break
+    if fault_at is not None and t >= fault_at:
+        # The navigator has stopped (or the time is up): the vehicle still brakes, the commands
+        # (STOP) pass through the actuator delay. Simulate until it stands with the cutter off.
+        t_end = t + 5.0
+        while t < t_end and (abs(vehicle.state.speed_mps) > 1e-3 or vehicle.cutter_on):
+            actuator.send(STOP)
+            before = vehicle.pose
+            actuator.step(dt)
+            t += dt
+            _track_fault(ftrack, fault_at, t, dt, before, vehicle)
     actuator.close()
     if progress is not None:
         progress(1.0, nav.state.value)
     metrics = _metrics(world, initial_standing, crop_area0, lat_rec, nav, eof_errors, false_eof,
                        violations, max_outside_m, t, time.perf_counter() - wall0, frames, last_obs)
+    if fault_at is not None:
+        stopped = [tr for tr in nav.log.transitions if tr["to"] == NavState.STOPPED.value]
+        la = ftrack["last_active_t"]
+        metrics["fault"] = {
+            "injected": injected,
+            "detected_after_s": round(stopped[0]["t_s"] - fault_at, 3) if stopped else None,
+            "detected_as": stopped[0]["event"] if stopped else None,
+            "stopped_after_s": (round(la - fault_at, 3) if la is not None else 0.0)
+            if abs(vehicle.state.speed_mps) <= 1e-3 and not vehicle.cutter_on else None,
+            "distance_after_m": round(ftrack["dist_m"], 3),
+            "cutter_on_after_s": round(ftrack["cutter_s"], 3),
+        }
     runs_arr = np.asarray(lat_rec["run"], int)
     errs_arr = np.asarray(lat_rec["err_m"], float)
     eof_by_run = {e["run"]: e.get("truth_error_m") for e in nav.log.eof_events}
@@ -576,6 +654,19 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
     log.update({f"lat_{k}": np.asarray(v) for k, v in lat_rec.items()})
     log.update({f"trace_{k}": np.asarray(v) for k, v in trace.items()})
     return SimResult(metrics, log, nav, world, initial_standing, field_mask, eof_figures, scn)
+
+
+def _track_fault(track: dict[str, Any], fault_at: float, t: float, dt: float, before: Pose2D, vehicle) -> None:
+    """Accumulate what the vehicle did after an injected fault: distance driven (rear axle, m),
+    seconds with the cutter on, the last time it moved or cut."""
+    if t - dt + 1e-9 < fault_at:
+        return
+    after = vehicle.pose
+    track["dist_m"] += math.hypot(after.x_m - before.x_m, after.y_m - before.y_m)
+    if vehicle.cutter_on:
+        track["cutter_s"] += dt
+    if abs(vehicle.state.speed_mps) > 1e-3 or vehicle.cutter_on:
+        track["last_active_t"] = t
 
 
 def _dump_frame(folder: str, nav, image, obs, t: float) -> None:

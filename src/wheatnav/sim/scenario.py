@@ -135,10 +135,16 @@ SCHEMA: tuple[Key, ...] = (
     Key("gps", "enabled", "bool", True, None, "", "Simulate the phone GPS (the geofence's input); false = no fixes at all (a phone without GPS)."),
     Key("gps", "error_m", "float", 3.0, (0.1, 20.0), "m", "Simulated GPS 95 % horizontal error (phone: ~5 m)."),
     Key("gps", "rate_hz", "float", 1.0, (0.1, 20.0), "1/s", "Simulated GPS fix rate."),
+    # fault injection (none by default)
+    Key("faults", "camera_stall_at_s", "float", -1.0, (-1.0, 86400.0), "s", "From this simulated time on the camera delivers no frame (a stalled USB / phone camera); -1 = never."),
+    Key("faults", "camera_frozen_at_s", "float", -1.0, (-1.0, 86400.0), "s", "From this time on the camera re-delivers its last frame, bit-identical, with fresh time stamps (a hung camera app); -1 = never."),
+    Key("faults", "actuator_lost_at_s", "float", -1.0, (-1.0, 86400.0), "s", "From this time on the motor controller link is lost: the actuator reports NOT_CONNECTED, commands and odometry are gone, and the firmware watchdog stops motors and cutter watchdog_s later; -1 = never."),
+    Key("faults", "watchdog_s", "float", 0.25, (0.0, 5.0), "s", "Firmware command watchdog (firmware COMMAND_TIMEOUT_MS = 250): motors and cutter stop this long after the last command received."),
 )
 # fmt: on
 
-SECTIONS = ("field", "crop", "soil", "weeds", "stubble", "sun", "camera", "effects", "vehicle", "nav", "gps")
+SECTIONS = ("field", "crop", "soil", "weeds", "stubble", "sun", "camera", "effects", "vehicle", "nav", "gps",
+            "faults")
 _BY_PATH = {(k.section + "." + k.name if k.section else k.name): k for k in SCHEMA}
 def _spec(k: Key) -> Spec:
     return Spec(k.type, k.range, k.unit)

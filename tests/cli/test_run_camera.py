@@ -1,0 +1,73 @@
+"""`wheatnav run`'s camera thread on a real `cv2.VideoCapture` (a video file written here):
+it supplies the frame digest the navigator's frozen-camera check needs, and a stream that
+ends (a stalled camera) gives no frame rather than an exception."""
+
+import time
+
+import cv2
+import numpy as np
+
+from wheatnav.camera.digest import frame_digest
+from wheatnav.cli.run import _CameraThread
+
+
+def _write(path, frames):
+    w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, (frames[0].shape[1], frames[0].shape[0]))
+    assert w.isOpened()
+    for f in frames:
+        w.write(f)
+    w.release()
+
+
+def _drain(path):
+    cap = cv2.VideoCapture(str(path))
+    assert cap.isOpened()
+    th = _CameraThread(cap)
+    th.start()
+    takes = []
+    t_end = time.monotonic() + 20.0
+    while th.failed_reads == 0 and time.monotonic() < t_end:
+        v = th.take()
+        if v is not None:
+            takes.append(v)
+        time.sleep(0.001)
+    v = th.take()
+    if v is not None:
+        takes.append(v)
+    assert th.stop()
+    cap.release()
+    return th, takes
+
+
+def _decoded(path):
+    cap = cv2.VideoCapture(str(path))
+    out = []
+    while True:
+        ok, img = cap.read()
+        if not ok:
+            break
+        out.append(img)
+    cap.release()
+    return out
+
+
+def test_camera_thread_digests_noisy_and_frozen_video(tmp_path):
+    rng = np.random.default_rng(4)
+    base = rng.integers(0, 255, (120, 160, 3), dtype=np.uint8)
+    noisy = [np.clip(base + rng.normal(0, 6, base.shape), 0, 255).astype(np.uint8) for _ in range(40)]
+    _write(tmp_path / "noisy.avi", noisy)
+    _write(tmp_path / "frozen.avi", [base] * 40)
+
+    dec = _decoded(tmp_path / "noisy.avi")
+    assert len(dec) == 40
+    digests = [frame_digest(d) for d in dec]
+    assert len(set(digests)) == 40  # sensor noise: every decoded frame differs
+    th, takes = _drain(tmp_path / "noisy.avi")
+    assert th.frames == 40 and th.failed_reads >= 1  # all read, then the end of the stream
+    assert takes and takes[-1][2] == digests[-1]
+    assert all(d in digests for _, _, d in takes)
+    assert th.take() is None  # nothing new after the stream ended: the navigator sees it stale
+
+    th, takes = _drain(tmp_path / "frozen.avi")
+    assert th.frames == 40
+    assert len({d for _, _, d in takes}) == 1  # the frozen check's input: one digest
