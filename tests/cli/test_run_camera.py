@@ -12,7 +12,8 @@ from wheatnav.cli.run import _CameraThread
 
 
 def _write(path, frames):
-    w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, (frames[0].shape[1], frames[0].shape[0]))
+    # Lossless (FFV1): identical frames decode bit-identical (MJPG's first frame decodes differently).
+    w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"FFV1"), 10.0, (frames[0].shape[1], frames[0].shape[0]))
     assert w.isOpened()
     for f in frames:
         w.write(f)
@@ -68,6 +69,7 @@ def test_camera_thread_digests_noisy_and_frozen_video(tmp_path):
     assert all(d in digests for _, _, d in takes)
     assert th.take() is None  # nothing new after the stream ended: the navigator sees it stale
 
+    assert len({frame_digest(d) for d in _decoded(tmp_path / "frozen.avi")}) == 1
     th, takes = _drain(tmp_path / "frozen.avi")
     assert th.frames == 40
     assert len({d for _, _, d in takes}) == 1  # the frozen check's input: one digest

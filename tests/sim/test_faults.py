@@ -142,3 +142,9 @@ def test_frame_digest_exact():
     assert frame_digest(np.zeros((480, 640), np.uint8)) != d0  # shape is part of the digest
     with pytest.raises(ValueError, match="shape"):
         frame_digest(np.zeros((0, 4), np.uint8))
+
+
+def test_frame_period_longer_than_camera_timeout_is_rejected():
+    scn = load_scenario(None, {**SMALL, "nav.fps": 0.8})
+    with pytest.raises(ValueError, match="camera_timeout_s"):
+        simulate(scn, observer="truth", max_sim_s=2.0)

@@ -396,6 +396,10 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
     fps = float(fps or _section_get(navsec, "fps", 6.0))
     control_hz = float(_section_get(navsec, "control_hz", 20.0))
     max_sim_s = float(max_sim_s or _section_get(navsec, "max_sim_s", 3600.0))
+    ct = nav_config.safety.camera_timeout_s
+    if 0 < ct <= 1.0 / fps:
+        raise ValueError(f"nav.fps = {fps:g} with safety.camera_timeout_s = {ct:g}: a frame every {1 / fps:g} s "
+                         "looks like a stalled camera; raise the frame rate or the timeout")
     vp = vehicle_params_from_scenario(scn)
     world = World.from_scenario(scn)
     camera = scn.camera_model()
