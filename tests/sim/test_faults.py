@@ -148,3 +148,12 @@ def test_frame_period_longer_than_camera_timeout_is_rejected():
     scn = load_scenario(None, {**SMALL, "nav.fps": 0.8})
     with pytest.raises(ValueError, match="camera_timeout_s"):
         simulate(scn, observer="truth", max_sim_s=2.0)
+
+
+def test_noise_free_rendered_camera_standing_still_is_not_frozen():
+    """effects.noise = 0 renders bit-identical frames while the vehicle stands (at the turn's
+    stop): without sensor noise the simulator gives no digest, so no false frozen stop."""
+    scn = load_scenario(None, {**SMALL, "field.length_m": 6.0, "effects.noise": 0.0})
+    cfg = load_nav_config(None, {"safety.frozen_frames": 3})
+    res = simulate(scn, observer="vision", stop_after_runs=1, nav_config=cfg)
+    assert res.metrics["stop_reason"] is None and res.metrics["turns"] == 1

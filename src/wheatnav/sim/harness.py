@@ -436,6 +436,7 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
                                   ("actuator_lost", lost_at)) if v is not None}
     fault_at = min(injected.values()) if injected else None
     ftrack = {"dist_m": 0.0, "last_active_t": None, "cutter_s": 0.0}
+    sensor_noise = float(_section_get(scn.effects, "noise", 0.5)) > 0
 
     renderer = None
     vision_observe = None
@@ -502,7 +503,9 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
                     last_image = frame.image
                     obs = vision_observe(frame.image, camera, profile)
                     frame_t = frame.t_s
-                    digest = frame_digest(frame.image)
+                    # A noise-free rendered camera repeats its bytes whenever the vehicle stands
+                    # still, which no real sensor does: no digest then (the frozen check is off).
+                    digest = frame_digest(frame.image) if sensor_noise else None
                     if debug_dir and st is not NavState.START and (
                             os.environ.get("WHEATNAV_DEBUG_ALL") or nav.travelled_m > nav.expected_run_m() - 1.5):
                         _dump_frame(debug_dir, nav, frame.image, obs, t)
