@@ -14,6 +14,11 @@ import sys
 
 from wheatnav import __version__
 
+# FFmpeg (behind cv2.VideoCapture) reads its log level once, when the first capture opens:
+# set it before any command runs, so a corrupt video gives our one line, not FFmpeg's too.
+# AV_LOG_QUIET = -8; a user's own setting wins.
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+
 COMMANDS = ("demo", "simulate", "matrix", "run", "render", "segment", "evaluate", "bench", "gps", "field", "motor")
 
 
