@@ -86,6 +86,7 @@ class EofConfig:
     learn_slip: bool = True
     slip_deadband: float = 0.02
     scale_without_latency: bool = True
+    ahead_needs_bar: bool = False
 
 
 @dataclass(frozen=True)

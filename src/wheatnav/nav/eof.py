@@ -120,6 +120,11 @@ class EndOfFieldDetector:
         self._reason = ""
         self.fired = None
 
+    def defer(self) -> None:
+        """Withhold the event just fired without losing its confirmation: the next frame that
+        still shows the cue fires again at once (another signal must agree first)."""
+        self.fired = None
+
     def cue(self, crop_distance_m: float | None, apparent_height_px: float | None) -> str:
         """Single-frame cue against the current baseline: a reason string, or "" for none."""
         c = self.config

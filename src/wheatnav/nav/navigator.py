@@ -799,9 +799,17 @@ class Navigator:
         if obs is not None:
             d, h = bar_front_signal(obs, self.camera, *self._cue_band)
             self.last_cue = (d, h)
+            bar_cue = self.eof.cue(d, h)
             ev_bar = self.eof.update(d, h, travelled)
             ev2 = self.eof_ahead.update(getattr(obs, "crop_distance_m", None),
                                         getattr(obs, "apparent_height_px", None), travelled)
+            if ev2 is not None and ev_bar is None and cfg.eof.ahead_needs_bar and not bar_cue:
+                # Straight ahead of the camera lies the cut/uncut edge, with the stubble and the
+                # vehicle's shadow beside it: false crop there that comes and goes makes that
+                # front jump while the corridor the bar will cut still holds crop. The
+                # straight-ahead cue only seconds the bar's corridor (it may be a frame earlier).
+                self.eof_ahead.defer()
+                ev2 = None
             ev = ev_bar or ev2
             if ev is not None:
                 early = cfg.eof.plan_window_m > 0 and travelled < expected - early_w
