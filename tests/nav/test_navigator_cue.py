@@ -44,10 +44,23 @@ def _near_the_end(**overrides) -> Bench:
 
 def test_a_straight_ahead_jump_with_crop_in_the_bar_corridor_does_not_end_the_run():
     b = _near_the_end()
-    for _ in range(20):  # 0.3 m of travel: far more than the 3 confirming frames
+    n = 0
+    while b.nav.travelled_m < b.nav.expected_run_m() - 0.03:  # ~0.27 m: many more than 3 frames
         b.step(AHEAD_JUMPS)
+        n += 1
+    assert n >= 8
     assert b.nav.state is NavState.FOLLOW
     assert b.nav.log.eof_events == []
+    assert len(b.nav.log.deferred_eof) >= n - 3  # withheld on every frame from the 3rd on
+
+
+def test_past_the_expected_end_line_the_straight_ahead_cue_ends_the_run_alone():
+    # false crop can also hold the corridor's front at the image bottom after the real end
+    b = _near_the_end()
+    assert b.until(NavState.END_OF_FIELD, AHEAD_JUMPS, max_steps=40)
+    ev = b.nav.log.eof_events[-1]
+    assert ev["source"] == "vision"
+    assert ev["expected_m"] <= ev["travelled_m"] < ev["expected_m"] + 0.05
 
 
 def test_without_the_corridor_check_the_same_frames_end_the_run():

@@ -102,6 +102,7 @@ class NavLog:
     transitions: list[dict[str, Any]] = field(default_factory=list)
     eof_events: list[dict[str, Any]] = field(default_factory=list)
     rejected_eof: list[dict[str, Any]] = field(default_factory=list)
+    deferred_eof: list[dict[str, Any]] = field(default_factory=list)  # straight-ahead cues the bar's corridor did not second
     turns: list[dict[str, Any]] = field(default_factory=list)
 
 
@@ -803,13 +804,18 @@ class Navigator:
             ev_bar = self.eof.update(d, h, travelled)
             ev2 = self.eof_ahead.update(getattr(obs, "crop_distance_m", None),
                                         getattr(obs, "apparent_height_px", None), travelled)
-            if ev2 is not None and ev_bar is None and cfg.eof.ahead_needs_bar and not bar_cue:
+            if (ev2 is not None and ev_bar is None and cfg.eof.ahead_needs_bar and not bar_cue
+                    and travelled < expected):
                 # Straight ahead of the camera lies the cut/uncut edge, with the stubble and the
                 # vehicle's shadow beside it: false crop there that comes and goes makes that
-                # front jump while the corridor the bar will cut still holds crop. The
-                # straight-ahead cue only seconds the bar's corridor (it may be a frame earlier).
+                # front jump while the corridor the bar will cut still holds crop. Before the
+                # expected end line the straight-ahead cue only seconds the bar's corridor (it
+                # may come a frame earlier); past it, it ends the run alone (false crop can hold
+                # the corridor's front at the image bottom after the real end, too).
                 self.eof_ahead.defer()
                 ev2 = None
+                self.log.deferred_eof.append({"t_s": round(t_s, 3), "run": self.run_index,
+                                              "travelled_m": round(travelled, 3)})
             ev = ev_bar or ev2
             if ev is not None:
                 early = cfg.eof.plan_window_m > 0 and travelled < expected - early_w
