@@ -84,3 +84,13 @@ def test_a_straight_ahead_cue_already_confirmed_fires_as_soon_as_the_corridor_ag
     b.step(FIELD_END)  # first frame the corridor shows it: the straight-ahead confirmation counts
     assert b.nav.state is NavState.END_OF_FIELD
     assert b.nav.log.eof_events[-1]["travelled_m"] < travelled + 0.05
+
+
+def test_before_the_window_a_straight_ahead_cue_is_rejected_as_any_early_cue():
+    b = Bench(12.0, 8.0).to_follow()
+    while b.nav.travelled_m < 4.0:
+        b.step(IN_CROP)
+    for _ in range(10):
+        b.step(AHEAD_JUMPS)
+    assert b.nav.state is NavState.FOLLOW
+    assert len(b.nav.log.rejected_eof) >= 1 and b.nav.log.deferred_eof == []

@@ -805,13 +805,15 @@ class Navigator:
             ev2 = self.eof_ahead.update(getattr(obs, "crop_distance_m", None),
                                         getattr(obs, "apparent_height_px", None), travelled)
             if (ev2 is not None and ev_bar is None and cfg.eof.ahead_needs_bar and not bar_cue
-                    and travelled < expected):
+                    and expected - early_w <= travelled < expected):
                 # Straight ahead of the camera lies the cut/uncut edge, with the stubble and the
                 # vehicle's shadow beside it: false crop there that comes and goes makes that
-                # front jump while the corridor the bar will cut still holds crop. Before the
-                # expected end line the straight-ahead cue only seconds the bar's corridor (it
-                # may come a frame earlier); past it, it ends the run alone (false crop can hold
-                # the corridor's front at the image bottom after the real end, too).
+                # front jump while the corridor the bar will cut still holds crop. In the
+                # window before the expected end line, where a cue would be taken, the
+                # straight-ahead cue only seconds the bar's corridor (it may come a frame
+                # earlier); past the line it ends the run alone (false crop can hold the
+                # corridor's front at the image bottom after the real end, too); earlier
+                # still it is rejected as any early cue.
                 self.eof_ahead.defer()
                 ev2 = None
                 self.log.deferred_eof.append({"t_s": round(t_s, 3), "run": self.run_index,
