@@ -168,8 +168,9 @@ def test_stand_region_keeps_stalk_anchored_regions_and_closes_gaps():
     colour[90:98, 5:40] = 255      # a straw patch: crop-coloured but no stalks
     stalks = np.zeros_like(colour)
     stalks[20:80, 20:80:4] = 255
+    # the stalk-density cut off: this is about seeds, joins and closings (its own test below)
     p = RegionParams(join_width_px=7, join_height_px=7, min_seed_fraction=0.05, close_width_px=5,
-                     close_height_px=5, min_area_fraction=0.01)
+                     close_height_px=5, min_area_fraction=0.01, min_stalk_density=0.0)
     out = stages.stand_region(colour, stalks, p)
     assert (out[20:80, 20:77] > 0).all()
     assert (out[5:15, 20:80] > 0).all()
@@ -251,8 +252,9 @@ def test_stand_foot_bound_and_margin():
     colour[10:80, 10:30] = 255          # a stand whose lowest 30 rows carry no full-length stalk
     stalks = np.zeros_like(colour)
     stalks[10:50, 10:30:2] = 255
+    # the stalk-density cut off: this is about the foot bound alone
     p = RegionParams(join_width_px=0, join_height_px=0, min_seed_fraction=0.05, foot_width_px=0,
-                     close_width_px=0, close_height_px=0, min_area_fraction=0.0)
+                     close_width_px=0, close_height_px=0, min_area_fraction=0.0, min_stalk_density=0.0)
     out = stages.stand_region(colour, stalks, p)
     rows = np.flatnonzero(out[:, 20])
     assert rows.min() == 10 and 48 <= rows.max() <= 51      # cut at the lowest stalk

@@ -219,7 +219,7 @@ class RegionParams:
     close_width_px: float = 9.0
     close_height_px: float = 9.0
     min_area_fraction: float = 0.002
-    min_stalk_density: float = 0.0
+    min_stalk_density: float = 0.3
     density_window: float = 0.094
 
 
