@@ -36,3 +36,14 @@ def test_errors_name_the_key(tmp_path, text, needle):
     with pytest.raises(NavConfigError) as exc:
         load_nav_config(p)
     assert needle in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_dataclass_defaults_are_the_packaged_profile():
+    """NavConfig() built in code and the packaged nav_default.toml are one default, not two."""
+    from dataclasses import asdict
+
+    from wheatnav.nav.config import NavConfig, load_nav_config
+
+    built, packaged = asdict(NavConfig()), asdict(load_nav_config())
+    diff = {(s, k): (v, packaged[s][k]) for s, sec in built.items() for k, v in sec.items() if packaged[s][k] != v}
+    assert diff == {}

@@ -236,7 +236,7 @@ def test_crab_angle_is_learnt_from_the_edge_creep_under_side_slip():
     # odometry (no drift in it), so the edge creeps across the odometry frame. The learnt
     # crab angle matches the true drift angle of the last 10 m within 1 deg, and the bar
     # holds its line within 2 cm RMS.
-    f, xs, e, lat = _dead_reckoned_loop(0.10, seed=3)
+    f, xs, e, lat = _dead_reckoned_loop(0.10, seed=3, crab_gain=0.05)
     true_deg = math.degrees(math.atan(float(np.mean(lat[xs > xs[-1] - 10.0]))))
     assert abs(true_deg) > 3.0
     assert math.degrees(f.crab_rad) == pytest.approx(true_deg, abs=1.0)
@@ -245,5 +245,5 @@ def test_crab_angle_is_learnt_from_the_edge_creep_under_side_slip():
     # Learning off: nothing learnt; no slip: nothing (noise) learnt either.
     g, _, _, _ = _dead_reckoned_loop(0.10, seed=3, crab_gain=0.0)
     assert g.crab_rad == 0.0
-    h, _, _, _ = _dead_reckoned_loop(0.0, seed=3)
+    h, _, _, _ = _dead_reckoned_loop(0.0, seed=3, crab_gain=0.05)
     assert abs(math.degrees(h.crab_rad)) < 0.3

@@ -52,7 +52,7 @@ class EdgeConfig:
     min_edge_length_m: float = 1.0
     max_initial_offset_m: float = 0.4
     max_initial_angle_deg: float = 10.0
-    crab_gain: float = 0.05
+    crab_gain: float = 0.0
     crab_band_m: float = 0.1
     crab_settle_m: float = 1.0
     crab_max_deg: float = 7.0
@@ -77,16 +77,16 @@ class EofConfig:
     confirm_frames: int = 3
     baseline_frames: int = 8
     min_run_m: float = 1.5
-    plan_window_m: float = 1.0
+    plan_window_m: float = 0.5
     plan_overrun_m: float = 1.0
     plan_overrun_frac: float = 0.12
-    overrun_m: float = 0.1
+    overrun_m: float = 0.15
     fire_offset_m: float = 0.27
-    cut_during_overrun: bool = False
+    cut_during_overrun: bool = True
     learn_slip: bool = True
-    slip_deadband: float = 0.02
+    slip_deadband: float = 1.0
     scale_without_latency: bool = True
-    ahead_needs_bar: bool = False
+    ahead_needs_bar: bool = True
 
 
 @dataclass(frozen=True)
@@ -103,11 +103,11 @@ class TurnConfig:
     align_agree_deg: float = 3.0
     align_wait_s: float = 2.0
     align_agree_m: float = 0.05
-    shift_iterations: int = 2
+    shift_iterations: int = 0
     shift_min_m: float = 0.04
     shift_max_m: float = 1.0
     shift_clearance_m: float = 0.1
-    reanchor: bool = True
+    reanchor: bool = False
 
 
 @dataclass(frozen=True)
@@ -132,12 +132,12 @@ class MapConfig:
 class LocaliseConfig:
     """Keeping the odometry frame on the field with what vision sees (see nav_default.toml)."""
 
-    enabled: bool = False
+    enabled: bool = True
     lateral_gain: float = 0.2
     heading_gain: float = 0.05
     settle_m: float = 1.0
     max_offset_m: float = 0.5
-    max_angle_deg: float = 6.0
+    max_angle_deg: float = 20.0
     along_gain: float = 0.7
     along_max_m: float = 1.0
     along_deadband_m: float = 0.25
