@@ -406,3 +406,102 @@ def test_short_mean_is_numpys():
         for _ in range(200):
             v = (rng.standard_normal(n) * rng.choice([1e-3, 1.0, 1e3])).tolist()
             assert fast._mean(v) == float(np.mean(v)), v
+
+
+def test_fast_sparse_stalks_cut_equals_the_reference():
+    # the compiled box counts, their threshold and the 3x3 dilation against OpenCV's
+    from dataclasses import replace
+    rp0 = load_profile(None).region
+    rng = np.random.default_rng(26)
+    removed = kept = 0
+    for i in range(300):
+        # (OpenCV's compare takes a tiny image for a scalar: the reference needs >= 5 px)
+        rows, cols = int(rng.integers(5, 70)), int(rng.integers(5, 90))
+        region = np.where(rng.random((rows, cols)) < rng.uniform(0, 1), 255, 0).astype(np.uint8)
+        stalks = np.where(rng.random((rows, cols)) < rng.uniform(0, 0.6), 255, 0).astype(np.uint8)
+        if i % 4 == 0:      # whole columns: the replicated borders count them again
+            stalks[:] = 255 * (rng.random((1, cols)) < 0.3)
+        rp = replace(rp0, min_stalk_density=float(rng.choice([0.0, 0.1, 0.3, 0.5, 1.0, rng.uniform(0, 1)])),
+                     density_window=float(rng.uniform(0.01, 1.0)))
+        ref = stages.sparse_stalks_cut(region, stalks, rp)
+        got = fast.sparse_stalks_cut(region, stalks, rp)
+        assert np.array_equal(got, ref), (i, rows, cols, rp.min_stalk_density, rp.density_window)
+        removed += int(np.count_nonzero(region) - np.count_nonzero(ref))
+        kept += int(np.count_nonzero(ref))
+    assert removed > 5000 and kept > 5000      # both outcomes compared
+
+
+def test_compiled_colour_thresholds_equal_the_python_reference():
+    # Otsu, the blend towards soil_threshold, the band-drop limit and the integer codes of
+    # _kernels.colour_thresholds against stages._threshold_from_otsu and its loop
+    import math
+    from dataclasses import replace
+
+    from wheatnav.vision import _kernels
+    base = load_profile(None).colour
+    rng = np.random.default_rng(27)
+    hists = _random_hists(600, seed=3).astype(np.int64)
+    blended = 0
+    for _ in range(100):
+        p = replace(base, adaptive_range=float(rng.choice([0.0, 0.1, 0.3, 2.0])),
+                    min_separability=float(rng.uniform(0, 0.8)), soil_threshold=float(rng.uniform(-1, 1)),
+                    band_drop_max=float(rng.choice([-1.0, 0.0, 0.05, 0.5])),
+                    score_weight_s=float(rng.uniform(-2, 2)), score_weight_v=float(rng.uniform(-2, 2)))
+        p = replace(p, full_separability=float(p.min_separability + rng.choice([0.0, 0.1, 0.3])))
+        nb = int(rng.integers(1, 9))
+        h = hists[rng.integers(0, len(hists), nb)]
+        ad = bool(p.adaptive and p.adaptive_range > 0)
+        dpar = np.array([[p.soil_threshold, p.adaptive_range, p.min_separability, p.full_separability,
+                          *stages.score_range(p), p.band_drop_max]], np.float64)
+        ithr, ts0 = np.empty((1, nb), np.int64), np.empty(nb)
+        _kernels.colour_thresholds(h[None], np.array([ad]), dpar, ithr, ts0)
+        lo, hi = stages.score_range(p)
+        ts = []
+        for b in range(nb):
+            code, sep = stages.otsu_threshold(h[b])
+            t = stages._threshold_from_otsu(float(h[b].sum()), code, sep, p) if ad else float(p.soil_threshold)
+            blended += t != p.soil_threshold
+            if ts and p.band_drop_max >= 0:
+                t = max(t, ts[-1] - p.band_drop_max)
+            ts.append(t)
+            assert ithr[0, b] == math.floor((t - lo) / (hi - lo) * 255.0)
+        assert ts0.tolist() == ts
+    assert blended > 50
+
+
+def test_greener_candidate_is_the_reference_decision():
+    # _kernels.greener_candidate is True exactly when stages.greener_cuts finds a band to
+    # split (before its image checks): the fast colour stage skips the reference otherwise
+    from dataclasses import replace
+
+    from wheatnav.vision import _kernels
+    base = load_profile(None).colour
+    rng = np.random.default_rng(28)
+    stats = []
+    for _name, img in _colour_frames():
+        work = stages.bgr_to_work(img, 320)
+        hsv = cv2.blur(stages.bgr_to_hsv(work), (3, 3))
+        edges = stages._band_edges(hsv.shape[0], base.greener_bands)
+        for mask in (stages.colour_mask(stages.bgr_to_hsv(work), base, None, None)[0],
+                     np.full(hsv.shape[:2], 255, np.uint8)):
+            stats.append(stages.greener_stats(cv2.extractChannel(hsv, 0), work, mask, edges))
+    for _ in range(100):     # two random hue populations with their own colours
+        s = np.zeros((3, 3, 256), np.int64)
+        for b in range(3):
+            for _k in range(2):
+                c = int(rng.integers(0, 256))
+                n = rng.integers(0, 500, int(rng.integers(1, 40)))
+                s[b, 0, c : c + n.size] += n[: 256 - c]
+                s[b, 1, c : c + n.size] += n[: 256 - c] * int(rng.integers(50, 200))
+                s[b, 2, c : c + n.size] += n[: 256 - c] * int(rng.integers(50, 200))
+        stats.append(s)
+    found = 0
+    for i, s in enumerate(stats):
+        p = base if i % 2 else replace(base, greener_chroma_gap=float(rng.uniform(0, 0.05)),
+                                       greener_separability=float(rng.uniform(0.3, 0.8)),
+                                       hue_min_deg=float(rng.choice([18.0, 350.0])))
+        plan = fast._colour_plan(p, 240)[-1]
+        got = _kernels.greener_candidate(s, *plan)
+        assert got == bool(stages.greener_cuts(s, p, None)), i
+        found += got
+    assert 10 < found < len(stats) - 10     # both outcomes compared

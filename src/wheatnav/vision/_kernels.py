@@ -196,11 +196,17 @@ def colour_threshold(hsv, hue_lut, plane_lut, score_luts, band_of_row, threshold
     for b in range(nb):
         cb = comb[b]
         if nd == 2:
-            # both directions in one pass (the thresholds as bytes: a code > 255 keeps nothing)
+            # both directions in one pass, on bytes (code > t is code >= t + 1; a t below 0
+            # keeps every code, one of 255 and more none): 4x faster than int64 compares
             l0, l1 = score_luts[0], score_luts[1]
             t0, t1 = thresholds[0, b], thresholds[1, b]
+            u0 = np.uint8(min(max(t0 + 1, 0), 255))
+            u1 = np.uint8(min(max(t1 + 1, 0), 255))
+            k0 = np.uint8(0) if t0 >= 255 else np.uint8(255)
+            k1 = np.uint8(0) if t1 >= 255 else np.uint8(255)
             for i in range(65536):
-                cb[i] = plane_lut[i] & np.uint8(-np.int8((np.int64(l0[i]) > t0) | (np.int64(l1[i]) > t1)))
+                m = (np.uint8(0) - np.uint8(l0[i] >= u0)) & k0 | (np.uint8(0) - np.uint8(l1[i] >= u1)) & k1
+                cb[i] = plane_lut[i] & m
             continue
         for i in range(65536):
             cb[i] = 0
@@ -855,3 +861,198 @@ def measure_scan(region, open_half, ci, first_in, last_in, c0, c1, top_w, bot_w,
     out[1] = s
     extents_to_input(top_w, bot_w, ci, first_in, last_in, top, bot)
     return band_medians(top, bot, c0, c1)
+
+
+@njit(cache=True, nogil=True)
+def sparse_cut(region, stalks, k, need, out):
+    """`stages.sparse_stalks_cut` of {0, 255} masks in one pass: ``out`` is ``region`` where
+    the k x k box (BORDER_REPLICATE) around a pixel holds at least ``need`` stalk pixels
+    (the integer count from which the reference's float32 comparison holds), or where the
+    stalks dilated 3x3 are set (outside ignored); else 0.
+
+    The box counts are exact integers: a running k-row count per column (a replicated
+    border folds into clamped row indices, whose window moves by one row at a time like any
+    other), then along the row the difference of two prefix sums k apart, the replicated
+    border being the first or last column's count repeated. k <= 32767.
+    """
+    rows, cols = region.shape
+    r = k // 2
+    col = np.zeros(cols, np.int16)
+    for dy in range(-r, r + 1):
+        sr = stalks[min(max(dy, 0), rows - 1)]
+        for x in range(cols):
+            col[x] += np.int16(sr[x] != 0)
+    pre = np.zeros(cols + 2 * r + 1, np.int32)
+    pre_mid, pre_end = pre[r + 1 : r + 1 + cols], pre[r + 1 + cols :]
+    hi, lo = pre[k : k + cols], pre[:cols]
+    # the rows' OR with a replicated column each side (the 3x3 dilation's horizontal half)
+    vp = np.empty(cols + 2, np.uint8)
+    va, vb, vc = vp[:cols], vp[1 : cols + 1], vp[2:]
+    for y in range(rows):
+        rr, orow = region[y], out[y]
+        has = np.uint8(0)
+        for x in range(cols):
+            has |= rr[x]
+        if has:
+            c0, c1 = np.int32(col[0]), np.int32(col[cols - 1])
+            s = np.int32(0)
+            for j in range(r):
+                s += c0
+                pre[j + 1] = s
+            for x in range(cols):
+                s += col[x]
+                pre_mid[x] = s
+            for j in range(r):
+                s += c1
+                pre_end[j] = s
+            sa, sb, sc = stalks[max(y - 1, 0)], stalks[y], stalks[min(y + 1, rows - 1)]
+            for x in range(cols):
+                vb[x] = sa[x] | sb[x] | sc[x]
+            vp[0], vp[cols + 1] = vp[1], vp[cols]
+            for x in range(cols):
+                keep = np.uint8(hi[x] - lo[x] >= need) | np.uint8((va[x] | vb[x] | vc[x]) != 0)
+                orow[x] = rr[x] & (np.uint8(255) * keep)
+        else:
+            for x in range(cols):
+                orow[x] = 0
+        if y + 1 < rows:
+            sa, sb = stalks[min(y + 1 + r, rows - 1)], stalks[max(y - r, 0)]
+            for x in range(cols):
+                col[x] += np.int16(sa[x] != 0) - np.int16(sb[x] != 0)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _py_min(a, b):
+    # Python's min(a, b): the first argument unless the second is smaller
+    return b if b < a else a
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _py_max(a, b):
+    # Python's max(a, b): the first argument unless the second is larger
+    return b if b > a else a
+
+
+@njit(cache=True, nogil=True)
+def colour_thresholds(hists, adaptive, dpar, ithr, ts0):
+    """The per-band thresholds of `stages._banded_thresholds` from the score histograms: Otsu
+    (`otsu_rows`), `stages._threshold_from_otsu`, the band-drop limit and the integer codes,
+    with the same float64 operations in the same order as the Python reference.
+
+    Parameters
+    ----------
+    hists : ndarray, (nd, nb, 256) int64
+        Score histograms of the candidates per direction and band (`score_histograms`).
+    adaptive : ndarray, (nd,) bool
+        ``adaptive and adaptive_range > 0`` of each direction.
+    dpar : ndarray, (nd, 7) float64
+        Per direction: soil_threshold, adaptive_range, min_separability, full_separability,
+        the score range's lo and hi (`stages.score_range`), band_drop_max.
+    ithr : ndarray, (nd, nb) int64
+        Out: ``floor((t - lo) / (hi - lo) * 255)`` of each threshold ``t``.
+    ts0 : ndarray, (nb,) float64
+        Out: the first direction's thresholds (score units).
+    """
+    nd, nb = hists.shape[0], hists.shape[1]
+    row = np.empty((1, 256), np.float64)
+    code = np.empty(1, np.int64)
+    sep = np.empty(1, np.float64)
+    for j in range(nd):
+        t0, rng, mins, fulls = dpar[j, 0], dpar[j, 1], dpar[j, 2], dpar[j, 3]
+        lo, hi, drop = dpar[j, 4], dpar[j, 5], dpar[j, 6]
+        prev = 0.0
+        for b in range(nb):
+            t = t0
+            if adaptive[j]:
+                total = 0.0
+                for c in range(256):
+                    row[0, c] = np.float64(hists[j, b, c])
+                    total += row[0, c]
+                otsu_rows(row, code, sep)
+                s = sep[0]
+                if not total < 64 and not s < mins:
+                    span = fulls - mins
+                    w = 1.0 if span <= 0 else _py_min(1.0, (s - mins) / span)
+                    tt = lo + (code[0] + 0.5) / 255.0 * (hi - lo)
+                    tt = _py_min(_py_max(tt, t0 - rng), t0 + rng)
+                    t = t0 + w * (tt - t0)
+            if b > 0 and drop >= 0:
+                t = _py_max(t, prev - drop)
+            prev = t
+            ithr[j, b] = np.int64(np.floor((t - lo) / (hi - lo) * 255.0))
+            if j == 0:
+                ts0[b] = t
+
+
+@njit(cache=True, nogil=True)
+def _chroma(n, sum_g, sum_r):
+    # `stages._class_chromaticity`
+    scale = 1.0 / n if n else 0.0
+    g = np.float64(sum_g) * scale
+    r = np.float64(sum_r) * scale
+    return 0.5 if r + g <= 0 else g / (r + g)
+
+
+@njit(cache=True, nogil=True)
+def greener_candidate(gstats, lo, top, separability, min_share, hue_gap_deg, chroma_gap, edge_share):
+    """Whether some band of `stages.greener_cuts` has a hue split (`stages._greener_cut`) whose
+    upper class is greener by ``chroma_gap``: only then can a cut be found (and checked, and
+    propagated); without one `stages.greener_cuts` returns no cut. The same float64 arithmetic
+    (sums of integer counts are exact in any order).
+
+    Parameters
+    ----------
+    gstats : ndarray, (bands, 3, 256) int64
+        `stages.greener_stats`.
+    lo : int
+        Hue code of the wedge's lower plane (the histograms are read from it).
+    top : int
+        ``int(width * 256 / 360)`` of the wedge's width in degrees.
+    edge_share : float
+        `stages._EDGE_SHARE`.
+    """
+    ng = gstats.shape[0]
+    hr = np.empty((1, 256), np.float64)
+    cum = np.empty((3, 256), np.int64)
+    code = np.empty(1, np.int64)
+    sep = np.empty(1, np.float64)
+    for b in range(ng):
+        n = 0.0
+        for j in range(3):
+            s = np.int64(0)
+            for c in range(256):
+                s += gstats[b, j, (c + lo) % 256]
+                cum[j, c] = s
+        for c in range(256):
+            hr[0, c] = np.float64(gstats[b, 0, (c + lo) % 256])
+            n += hr[0, c]
+        otsu_rows(hr, code, sep)
+        k = code[0]
+        if n < 64 or sep[0] < separability:
+            continue
+        n0 = 0.0
+        d0 = 0.0
+        for c in range(k + 1):
+            n0 += hr[0, c]
+            d0 += hr[0, c] * np.float64(c)
+        n1 = n - n0
+        if n0 <= 0 or n1 <= 0 or n0 < min_share * n or n1 < min_share * n:
+            continue
+        d1 = 0.0
+        for c in range(k + 1, 256):
+            d1 += hr[0, c] * np.float64(c)
+        m0 = d0 / n0
+        m1 = d1 / n1
+        if (m1 - m0) * 360.0 / 256.0 < hue_gap_deg:
+            continue
+        edge = 0.0
+        for c in range(max(k + 1, top - 2), min(top + 1, 256)):
+            edge += hr[0, c]
+        if edge > edge_share * n1:
+            continue
+        g_low = _chroma(cum[0, k], cum[1, k], cum[2, k])
+        g_high = _chroma(cum[0, 255] - cum[0, k], cum[1, 255] - cum[1, k], cum[2, 255] - cum[2, k])
+        if g_high - g_low < chroma_gap:
+            continue
+        return True
+    return False

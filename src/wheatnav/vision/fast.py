@@ -8,7 +8,6 @@ image shape and the profile is built once and cached.
 
 from __future__ import annotations
 
-import math
 from functools import lru_cache
 
 import cv2
@@ -99,9 +98,17 @@ def _colour_plan(params: ColourParams, rows: int):
     edges = stages._band_edges(rows, params.threshold_bands)
     adaptive = np.array([bool(d.adaptive and d.adaptive_range > 0) for d in dirs])
     gedges = stages._band_edges(rows, int(params.greener_bands))
+    # per direction the numbers of stages._threshold_from_otsu and the band-drop limit
+    dpar = np.array([[d.soil_threshold, d.adaptive_range, d.min_separability, d.full_separability,
+                      *stages.score_range(d), d.band_drop_max] for d in dirs], np.float64)
+    # the numbers of stages._greener_cut and greener_cuts' chromaticity test
+    lo = int(round(params.hue_min_deg * 256.0 / 360.0)) % 256
+    top = int((params.hue_max_deg - params.hue_min_deg) % 360.0 * 256.0 / 360.0)
+    gpar = (lo, top, float(params.greener_separability), float(params.greener_min_share),
+            float(params.greener_hue_gap_deg), float(params.greener_chroma_gap), float(stages._EDGE_SHARE))
     plan = (dirs, edges, len(edges) - 1, plane, scores, _band_of_row(edges, rows), adaptive,
-            gedges, _band_of_row(gedges, rows))
-    for a in (plane, scores, adaptive):
+            gedges, _band_of_row(gedges, rows), dpar, gpar)
+    for a in (plane, scores, adaptive, dpar):
         a.setflags(write=False)
     return plan
 
@@ -125,41 +132,22 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None,
         k = int(params.blur_px) | 1
         hsv = cv2.blur(hsv, (k, k))
     rows, cols = hsv.shape[:2]
-    dirs, edges, nb, plane, scores, band_of_row, adaptive, gedges, gband = _colour_plan(params, rows)
+    dirs, edges, nb, plane, scores, band_of_row, adaptive, gedges, gband, dpar, gpar = _colour_plan(params, rows)
     hue_lut = stages.hue_wedge_lut(params)
-    ithr = np.zeros((len(dirs), nb), np.int64)
+    ithr = np.empty((len(dirs), nb), np.int64)
+    ts0 = np.empty(nb, np.float64)
+    hists = np.zeros((len(dirs), nb, 256), np.int64)
     if adaptive.any():
-        hists = np.zeros((len(dirs), nb, 256), np.int64)
         _kernels.score_histograms(hsv, hue_lut, plane, scores, band_of_row,
                                   2 if rows * cols > 8192 else 1, hists)
-        stack = hists[adaptive].reshape(-1, 256).astype(np.float64)
-        codes, seps = stages.otsu_thresholds(stack)
-        # Python numbers: the same float64 arithmetic below, without numpy scalar overhead
-        codes, seps, totals = codes.tolist(), seps.tolist(), stack.sum(axis=1).tolist()
-    ts0 = []
-    i = 0
-    for j, d in enumerate(dirs):
-        lo, hi = stages.score_range(d)
-        ts = []
-        for b in range(nb):
-            if adaptive[j]:
-                t = stages._threshold_from_otsu(totals[i], codes[i], seps[i], d)
-                i += 1
-            else:
-                t = float(d.soil_threshold)
-            if ts and d.band_drop_max >= 0:
-                # near crop is no paler than far crop (see stages._banded_thresholds)
-                t = max(t, ts[-1] - d.band_drop_max)
-            ts.append(t)
-            ithr[j, b] = math.floor((t - lo) / (hi - lo) * 255.0)
-        if j == 0:
-            ts0 = ts
+    _kernels.colour_thresholds(hists, adaptive, dpar, ithr, ts0)
     out = np.empty((rows, cols), np.uint8)
     hue = np.empty((rows, cols), np.uint8)
     gstats = np.zeros((len(gedges) - 1, 3, 256), np.int64)
     _kernels.colour_threshold(hsv, hue_lut, plane, scores, band_of_row, ithr,
                               bgr if greener else hsv, gband, out, hue, gstats)
-    if greener:
+    if greener and _kernels.greener_candidate(gstats, *gpar):
+        # a band may be split: the reference's decisions (its checks look at the images)
         check = stages.greener_checker(hue, bgr, out, gedges, params)
         out = stages.apply_greener_cuts(hue, out, gedges, stages.greener_cuts(gstats, params, check), params)
     if params.median_px >= 3:
@@ -170,7 +158,7 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None,
         s_, v_ = cv2.extractChannel(hsv, 1), cv2.extractChannel(hsv, 2)
         debug("colour_candidates", cv2.bitwise_and(wedge, stages._plane(s_, v_, params, 1.0)))
         debug("colour_mask", out)
-    return out, _mean(ts0)
+    return out, _mean(ts0.tolist())
 
 
 def _mean(values) -> float:
@@ -239,7 +227,7 @@ def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, s
     kc = _kernel_px(params.close_width_px, params.close_height_px, scale)
     if kc is not None:
         region = cv2.morphologyEx(region, cv2.MORPH_CLOSE, kc, borderType=cv2.BORDER_REPLICATE)
-    return stages.sparse_stalks_cut(region, stalks, params)
+    return sparse_stalks_cut(region, stalks, params)
 
 
 def textured_stalks(stalks: np.ndarray, hsv: np.ndarray, min_contrast: float, window_px: int) -> np.ndarray:
@@ -264,3 +252,28 @@ def textured_stalks(stalks: np.ndarray, hsv: np.ndarray, min_contrast: float, wi
     hs, hd = np.empty((k + 1, stalks.shape[1]), sums_t), np.empty((k + 1, stalks.shape[1]), sums_t)
     removed = _kernels.textured_gate(stalks, hsv, k, np.float32(min_contrast * k), out, hs, hd)
     return out if removed else stalks
+
+
+@lru_cache(maxsize=64)
+def _density_need(k: int, density: float) -> int:
+    # the fewest stalk pixels of a k x k box that pass the reference's comparison (float32
+    # box counts against the float share times the box's area, cv2.compare CMP_GE), found by
+    # that comparison itself on every count 0 .. k^2; k^2 + 1 when none passes
+    counts = np.arange(k * k + 1, dtype=np.float32).reshape(1, -1)
+    ok = cv2.compare(counts, float(density) * k * k, cv2.CMP_GE).ravel()
+    return int(np.argmax(ok)) if ok.any() else k * k + 1
+
+
+def sparse_stalks_cut(region: np.ndarray, stalks: np.ndarray, params: RegionParams) -> np.ndarray:
+    """`stages.sparse_stalks_cut` in one compiled pass (the box counts, their threshold, the
+    3x3 dilation of the stalks, the OR and the AND); ``region`` itself when off."""
+    stages._check_mask(region, "region")
+    stages._check_mask(stalks, "stalks")
+    if params.min_stalk_density <= 0:
+        return region
+    k = max(1, int(round(params.density_window * region.shape[1])) | 1)
+    if stalks.shape != region.shape or k > 32767:
+        return stages.sparse_stalks_cut(region, stalks, params)
+    out = np.empty_like(region)
+    _kernels.sparse_cut(region, stalks, k, _density_need(k, float(params.min_stalk_density)), out)
+    return out
