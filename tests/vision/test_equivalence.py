@@ -505,3 +505,20 @@ def test_greener_candidate_is_the_reference_decision():
         assert got == bool(stages.greener_cuts(s, p, None)), i
         found += got
     assert 10 < found < len(stats) - 10     # both outcomes compared
+
+
+def test_fast_bgr_to_work_equals_the_reference():
+    # the compiled 2x2 means against OpenCV's INTER_AREA halvings (and its final resize)
+    rng = np.random.default_rng(29)
+    shapes = [(480, 640, 320), (720, 1280, 320), (1080, 1920, 320), (600, 800, 320), (481, 640, 320)]
+    shapes += [(int(rng.integers(2, 300)), int(rng.integers(2, 400)), int(rng.integers(1, 200))) for _ in range(120)]
+    halved = 0
+    for i, (rows, cols, w) in enumerate(shapes):
+        img = rng.integers(0, 256, (rows, cols, 3), dtype=np.uint8)
+        if i % 3 == 0:
+            img = img[:, ::-1]      # a strided view
+        ref = stages.bgr_to_work(img, w)
+        got = fast.bgr_to_work(img, w)
+        assert got.shape == ref.shape and np.array_equal(got, ref), (rows, cols, w)
+        halved += cols >= 2 * w and rows % 2 == 0 and cols % 2 == 0
+    assert halved > 20
