@@ -103,7 +103,7 @@ def _segment(image_bgr, camera, prof, debug, use_lines=True):
     stages._check_bgr(image_bgr, min_px=2)
     rows, cols = image_bgr.shape[:2]
     cam = camera if (camera.width, camera.height) == (cols, rows) else camera.scaled(cols, rows)
-    work = stages.bgr_to_work(image_bgr, prof.region.work_width_px)
+    work = fast.bgr_to_work(image_bgr, prof.region.work_width_px)
     scale = work.shape[1] / cols
     if debug is not None:
         debug("work_image", work)
