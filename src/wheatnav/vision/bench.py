@@ -108,7 +108,7 @@ def bench_resolution(width: int, height: int, n: int, scenes: int, profile, synt
     res["pipeline_ms"], res["pipeline_cpu_ms"] = _medians_ms(lambda f: observe(f, cam, prof), frames, n)
     # per stage, on the stage's own input from the previous stage, with the functions observe()
     # runs (the compiled fast path of `wheatnav.vision.fast`)
-    works = [stages.bgr_to_work(f, work_w) for f in frames]
+    works = [fast.bgr_to_work(f, work_w) for f in frames]
     hsvs = [stages.bgr_to_hsv(w) for w in works]
     cols = [fast.colour_mask(h, prof.colour, None, w)[0] for h, w in zip(hsvs, works, strict=True)]
     limits = stages.length_limits_px(cam, works[0].shape[0], works[0].shape[1], prof.lines)
@@ -121,7 +121,7 @@ def bench_resolution(width: int, height: int, n: int, scenes: int, profile, synt
     masks = [stages.work_to_input(r, height, width) for r in regions]
     idx = {id(f): i for i, f in enumerate(frames)}
     st = {}
-    st["resample"] = _median_ms(lambda f: stages.bgr_to_work(f, work_w), frames, n)
+    st["resample"] = _median_ms(lambda f: fast.bgr_to_work(f, work_w), frames, n)
     st["hsv"] = _median_ms(lambda f: stages.bgr_to_hsv(works[idx[id(f)]]), frames, n)
     st["colour"] = _median_ms(
         lambda f: fast.colour_mask(hsvs[idx[id(f)]], prof.colour, None, works[idx[id(f)]]), frames, n)
