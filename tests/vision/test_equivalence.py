@@ -522,3 +522,14 @@ def test_fast_bgr_to_work_equals_the_reference():
         assert got.shape == ref.shape and np.array_equal(got, ref), (rows, cols, w)
         halved += cols >= 2 * w and rows % 2 == 0 and cols % 2 == 0
     assert halved > 20
+
+
+@pytest.mark.parametrize("shape,size", [((240, 320), (640, 480)), ((180, 320), (1280, 720)),
+                                        ((37, 53), (106, 74)), ((37, 53), (212, 148)),
+                                        ((240, 320), (800, 600)), ((240, 320), (640, 481)), ((5, 7), (5, 7))])
+def test_fast_work_to_input_equals_the_reference(shape, size):
+    rng = np.random.default_rng(shape[1])
+    m = rng.integers(0, 256, shape, dtype=np.uint8)   # any bytes, not only {0, 255}
+    for mask in (m, m[:, ::-1]):                       # also a strided view
+        got = fast.work_to_input(mask, size[1], size[0])
+        assert got.flags.c_contiguous and np.array_equal(got, stages.work_to_input(mask, size[1], size[0]))

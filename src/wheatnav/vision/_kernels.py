@@ -1088,3 +1088,26 @@ def half_bgr(img, out, colsum, mean):
             o[3 * j] = mean[6 * j]
             o[3 * j + 1] = mean[6 * j + 1]
             o[3 * j + 2] = mean[6 * j + 2]
+
+
+@njit(cache=True, nogil=True)
+def widen_rows(mask, f, out):
+    """The nearest upscale of ``mask`` (h, w) by an exact integer factor ``f`` into ``out``
+    (f h, f w): each byte f times along the row, each row f times (what OpenCV's
+    INTER_NEAREST copies at an exact factor 2 or 4, see `stages.work_to_input`)."""
+    h, w = mask.shape
+    cols = w * f
+    for i in range(h):
+        m, o = mask[i], out[f * i]
+        if f == 2:
+            for x in range(w):
+                o[2 * x] = m[x]
+                o[2 * x + 1] = m[x]
+        else:
+            for x in range(w):
+                for j in range(f):
+                    o[f * x + j] = m[x]
+        for j in range(1, f):
+            d = out[f * i + j]
+            for x in range(cols):
+                d[x] = o[x]

@@ -38,6 +38,20 @@ def bgr_to_work(image_bgr: np.ndarray, work_width_px: int) -> np.ndarray:
     return img
 
 
+def work_to_input(mask_work: np.ndarray, rows: int, cols: int) -> np.ndarray:
+    """`stages.work_to_input`: the exact 2x and 4x upscales in one compiled pass (each working
+    row widened once into its first output row and copied to the others); the reference for
+    any other size."""
+    stages._check_mask(mask_work, "mask_work")
+    h, w = mask_work.shape
+    f = cols // w if w else 0
+    if f not in (2, 4) or (rows, cols) != (h * f, w * f):
+        return stages.work_to_input(mask_work, rows, cols)
+    out = np.empty((rows, cols), np.uint8)
+    _kernels.widen_rows(mask_work, f, out)
+    return out
+
+
 @lru_cache(maxsize=64)
 def _line_plan(limits_key: bytes, rows: int, tilt_deg: float):
     # bands of equal minimum length and the vertical segments of each band's line kernels
