@@ -132,7 +132,7 @@ def _segment(image_bgr, camera, prof, debug, use_lines=True):
     region = stages.drop_green(region, stages.green_plants(hsv, prof.colour))
     if debug is not None:
         debug("region", region)
-    mask = stages.work_to_input(region, rows, cols)
+    mask = fast.work_to_input(region, rows, cols)
     if debug is not None:
         debug("mask", mask)
     return mask, region, cam, thr
