@@ -131,7 +131,7 @@ def bench_resolution(width: int, height: int, n: int, scenes: int, profile, synt
         lambda f: fast.textured_stalks(lines[idx[id(f)]], hsvs[idx[id(f)]], lp.min_contrast, lp.contrast_window_px), frames, n)
     st["region"] = _median_ms(
         lambda f: fast.stand_region(cols[idx[id(f)]], stalks[idx[id(f)]], prof.region, scale, None, limits), frames, n)
-    st["upscale"] = _median_ms(lambda f: stages.work_to_input(regions[idx[id(f)]], height, width), frames, n)
+    st["upscale"] = _median_ms(lambda f: fast.work_to_input(regions[idx[id(f)]], height, width), frames, n)
     st["measure"] = _median_ms(lambda f: _measure(masks[idx[id(f)]], regions[idx[id(f)]], cam, prof, 0.0), frames, n)
     res["stages_ms"] = {k: round(v, 4) for k, v in st.items()}
     res["ratio"] = res["pipeline_ms"] / res["cvtcolor_ms"]
