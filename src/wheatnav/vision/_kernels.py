@@ -512,7 +512,7 @@ def _reflect(p, n):
 
 
 @njit(cache=True, nogil=True)
-def textured_gate(stalks, hsv, k, ratio, out, hs, hd):
+def textured_gate(stalks, hsv, k, ratio, out, hs, hd, lv_s, lv_c):
     """`wheatnav.vision.shadow.textured_stalks` of a {0, 255} stalk mask and the V plane of ``hsv``.
 
     The same integer box sums as the reference's ``cv2.boxFilter`` calls (BORDER_REFLECT):
@@ -524,7 +524,8 @@ def textured_gate(stalks, hsv, k, ratio, out, hs, hd):
     integers in any order. ``out`` (rows, cols) uint8 receives the kept stalks (255/0).
     ``hs``, ``hd`` (k + 1, cols): scratch rows of the horizontal box sums, int16 when
     ``255 k^2 <= 32767`` (k <= 11: twice the vector width), else int32; k <= 127 (the column
-    sums are int16). Returns the number of stalk pixels removed.
+    sums are int16). ``lv_s``, ``lv_c`` (8, cols + 2 (k // 2)) of the same type: scratch rows
+    of the power-of-two column sums. Returns the number of stalk pixels removed.
     """
     rows, cols = stalks.shape
     r = k // 2
@@ -574,16 +575,34 @@ def textured_gate(stalks, hsv, k, ratio, out, hs, hd):
                 spad[j] = spad[r + xi[j]]
                 cpad[r + cols + j] = cpad[r + xi[r + cols + j]]
                 spad[r + cols + j] = spad[r + xi[r + cols + j]]
-            # horizontal k-box sums: k shifted views added
+            # horizontal k-box sums: sums over 2^q consecutive columns (level q, each the
+            # previous level plus itself shifted), then k as a sum of levels (k = 7: 4 adds
+            # per column instead of 6); exact integers in any order
             hsy, hdy = hs[t % m], hd[t % m]
+            for x in range(w):
+                lv_s[0, x] = spad[x]
+                lv_c[0, x] = cpad[x]
+            q = 1
+            span = 1
+            while 2 * span <= k:
+                a_s, b_s, o_s = lv_s[q - 1, : w - span], lv_s[q - 1, span:w], lv_s[q, : w - span]
+                a_c, b_c, o_c = lv_c[q - 1, : w - span], lv_c[q - 1, span:w], lv_c[q, : w - span]
+                for x in range(w - span):
+                    o_s[x] = a_s[x] + b_s[x]
+                    o_c[x] = a_c[x] + b_c[x]
+                span *= 2
+                q += 1
             for x in range(cols):
-                hsy[x] = spad[x]
-                hdy[x] = cpad[x]
-            for j in range(1, k):
-                sj, cj = spad[j : j + cols], cpad[j : j + cols]
-                for x in range(cols):
-                    hsy[x] += sj[x]
-                    hdy[x] += cj[x]
+                hsy[x] = 0
+                hdy[x] = 0
+            off = 0
+            for lev in range(q - 1, -1, -1):
+                if k & (1 << lev):
+                    ls, lc = lv_s[lev, off : off + cols], lv_c[lev, off : off + cols]
+                    for x in range(cols):
+                        hsy[x] += ls[x]
+                        hdy[x] += lc[x]
+                    off += 1 << lev
         y = t - r
         if y < 0:
             continue
@@ -1111,3 +1130,21 @@ def widen_rows(mask, f, out):
             d = out[f * i + j]
             for x in range(cols):
                 d[x] = o[x]
+
+
+@njit(cache=True, nogil=True)
+def colour_pass(hsv, hue_lut, plane_lut, score_luts, band_of_row, step, adaptive, dpar, bgr, gband_of_row,
+                greener, gpar, out, hue, gstats, ts0):
+    """`score_histograms`, `colour_thresholds`, `colour_threshold` and (with ``greener``)
+    `greener_candidate` in one call (``gpar`` its arguments after ``gstats``). Returns
+    `greener_candidate`'s answer, False without ``greener``."""
+    nd, nb = dpar.shape[0], ts0.size
+    hists = np.zeros((nd, nb, 256), np.int64)
+    if adaptive.any():
+        score_histograms(hsv, hue_lut, plane_lut, score_luts, band_of_row, step, hists)
+    ithr = np.empty((nd, nb), np.int64)
+    colour_thresholds(hists, adaptive, dpar, ithr, ts0)
+    colour_threshold(hsv, hue_lut, plane_lut, score_luts, band_of_row, ithr, bgr, gband_of_row, out, hue, gstats)
+    if not greener:
+        return False
+    return greener_candidate(gstats, gpar[0], gpar[1], gpar[2], gpar[3], gpar[4], gpar[5], gpar[6])

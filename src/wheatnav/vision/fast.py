@@ -169,19 +169,16 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None,
     rows, cols = hsv.shape[:2]
     dirs, edges, nb, plane, scores, band_of_row, adaptive, gedges, gband, dpar, gpar = _colour_plan(params, rows)
     hue_lut = stages.hue_wedge_lut(params)
-    ithr = np.empty((len(dirs), nb), np.int64)
     ts0 = np.empty(nb, np.float64)
-    hists = np.zeros((len(dirs), nb, 256), np.int64)
-    if adaptive.any():
-        _kernels.score_histograms(hsv, hue_lut, plane, scores, band_of_row,
-                                  2 if rows * cols > 8192 else 1, hists)
-    _kernels.colour_thresholds(hists, adaptive, dpar, ithr, ts0)
     out = np.empty((rows, cols), np.uint8)
     hue = np.empty((rows, cols), np.uint8)
     gstats = np.zeros((len(gedges) - 1, 3, 256), np.int64)
-    _kernels.colour_threshold(hsv, hue_lut, plane, scores, band_of_row, ithr,
-                              bgr if greener else hsv, gband, out, hue, gstats)
-    if greener and _kernels.greener_candidate(gstats, *gpar):
+    # the score histograms (every 2nd row and column of larger images), the thresholds, the
+    # mask with the greener statistics and the greener pre-test in one compiled call
+    candidate = _kernels.colour_pass(hsv, hue_lut, plane, scores, band_of_row, 2 if rows * cols > 8192 else 1,
+                                     adaptive, dpar, bgr if greener else hsv, gband, greener, gpar,
+                                     out, hue, gstats, ts0)
+    if candidate:
         # a band may be split: the reference's decisions (its checks look at the images)
         check = stages.greener_checker(hue, bgr, out, gedges, params)
         out = stages.apply_greener_cuts(hue, out, gedges, stages.greener_cuts(gstats, params, check), params)
@@ -285,7 +282,8 @@ def textured_stalks(stalks: np.ndarray, hsv: np.ndarray, min_contrast: float, wi
     # the horizontal box sums (<= 255 k^2) in int16 where they fit
     sums_t = np.int16 if 255 * k * k <= 32767 else np.int32
     hs, hd = np.empty((k + 1, stalks.shape[1]), sums_t), np.empty((k + 1, stalks.shape[1]), sums_t)
-    removed = _kernels.textured_gate(stalks, hsv, k, np.float32(min_contrast * k), out, hs, hd)
+    lv_s, lv_c = (np.empty((8, stalks.shape[1] + 2 * (k // 2)), sums_t) for _ in range(2))
+    removed = _kernels.textured_gate(stalks, hsv, k, np.float32(min_contrast * k), out, hs, hd, lv_s, lv_c)
     return out if removed else stalks
 
 
