@@ -524,7 +524,7 @@ def textured_gate(stalks, hsv, k, ratio, out, hs, hd, lv_s, lv_c):
     integers in any order. ``out`` (rows, cols) uint8 receives the kept stalks (255/0).
     ``hs``, ``hd`` (k + 1, cols): scratch rows of the horizontal box sums, int16 when
     ``255 k^2 <= 32767`` (k <= 11: twice the vector width), else int32; k <= 127 (the column
-    sums are int16). ``lv_s``, ``lv_c`` (8, cols + 2 (k // 2)) of the same type: scratch rows
+    sums are int16) and cols < 65536. ``lv_s``, ``lv_c`` (8, cols + 2 (k // 2)) of the same type: scratch rows
     of the power-of-two column sums. Returns the number of stalk pixels removed.
     """
     rows, cols = stalks.shape
@@ -620,12 +620,17 @@ def textured_gate(stalks, hsv, k, ratio, out, hs, hd, lv_s, lv_c):
             for x in range(cols):
                 num[x] += np.int32(ha[x]) - np.int32(hb[x])
         sr, orow, den = stalks[y], out[y], hd[y % m]
+        # the row's counts in uint16 (cols < 65536; a wider sum does not vectorise as well)
+        rt = np.uint16(0)
+        rk = np.uint16(0)
         for x in range(cols):
             on = np.uint8(sr[x] != 0)
             ok = np.uint8(np.float32(num[x]) >= np.float32(den[x]) * ratio)
             orow[x] = np.uint8(255) * (on & ok)
-            total += on
-            kept += on & ok
+            rt += on
+            rk += on & ok
+        total += rt
+        kept += rk
     return total - kept
 
 

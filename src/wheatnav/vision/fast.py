@@ -275,8 +275,8 @@ def textured_stalks(stalks: np.ndarray, hsv: np.ndarray, min_contrast: float, wi
     if hsv.shape[:2] != stalks.shape:
         raise ValueError(f"stalks {stalks.shape} and value {hsv.shape[:2]} differ in shape")
     k = int(window_px) | 1
-    if k > 127:
-        # the kernel's column sums are int16
+    if k > 127 or stalks.shape[1] >= 65536:
+        # the kernel's column sums are int16, its row counts uint16
         return shadow.textured_stalks(stalks, cv2.extractChannel(hsv, 2), min_contrast, window_px)
     out = np.empty_like(stalks)
     # the horizontal box sums (<= 255 k^2) in int16 where they fit
