@@ -533,3 +533,24 @@ def test_fast_work_to_input_equals_the_reference(shape, size):
     for mask in (m, m[:, ::-1]):                       # also a strided view
         got = fast.work_to_input(mask, size[1], size[0])
         assert got.flags.c_contiguous and np.array_equal(got, stages.work_to_input(mask, size[1], size[0]))
+
+
+def test_compiled_3x3_closing_and_halves_equal_opencv():
+    # _kernels.close3_halves (fast.stand_region at the default 3x3 join) against OpenCV's
+    # closing with replicated borders and region_halves
+    from wheatnav.vision import _kernels
+    k3 = cv2.getStructuringElement(cv2.MORPH_RECT, (3, 3))
+    rng = np.random.default_rng(30)
+    changed = 0
+    for _ in range(200):
+        rows, cols = 2 * int(rng.integers(1, 40)), 2 * int(rng.integers(1, 50))
+        colour = np.where(rng.random((rows, cols)) < rng.uniform(0, 1), 255, 0).astype(np.uint8)
+        stalks = colour & np.where(rng.random((rows, cols)) < 0.3, 255, 0).astype(np.uint8)
+        ref = cv2.morphologyEx(colour, cv2.MORPH_CLOSE, k3, borderType=cv2.BORDER_REPLICATE)
+        changed += int(np.count_nonzero(ref != colour))
+        small, seeds = np.empty((rows // 2, cols // 2), np.uint8), np.empty((rows // 2, cols // 2), np.uint8)
+        _kernels.region_halves(ref, stalks, small, seeds)
+        got = [np.empty_like(colour), np.empty_like(small), np.empty_like(seeds)]
+        _kernels.close3_halves(colour, stalks, *got)
+        assert all(np.array_equal(g, r) for g, r in zip(got, (ref, small, seeds), strict=True))
+    assert changed > 1000        # the closing does fill gaps

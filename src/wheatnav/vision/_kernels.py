@@ -282,6 +282,50 @@ def region_halves(joined, stalks, small, seeds_small):
 
 
 @njit(cache=True, nogil=True)
+def close3_halves(colour, stalks, joined, small, seeds_small):
+    """OpenCV's ``morphologyEx(colour, MORPH_CLOSE, 3x3 rect, borderType=BORDER_REPLICATE)``
+    ORed with ``stalks`` into ``joined``, then `region_halves`' two half-resolution images, in
+    one pass: each dilated row (max of the 3x3 neighbourhood, rows and columns clamped: the
+    replicated border) is made once into a ring of three, each eroded row (the min of three
+    dilated rows and columns, clamped likewise) as soon as its lower neighbour exists. Rows
+    and columns of the images are even."""
+    rows, cols = colour.shape
+    dil = np.empty((3, cols + 2), np.uint8)
+    vm = np.empty(cols + 2, np.uint8)
+    vmid = vm[1 : cols + 1]
+    left, right = vm[:cols], vm[2:]
+    for t in range(rows + 1):
+        if t < rows:
+            a, b, c = colour[max(t - 1, 0)], colour[t], colour[min(t + 1, rows - 1)]
+            for x in range(cols):
+                vmid[x] = max(a[x], max(b[x], c[x]))
+            vm[0] = vm[1]
+            vm[cols + 1] = vm[cols]
+            d = dil[t % 3]
+            dm = d[1 : cols + 1]
+            for x in range(cols):
+                dm[x] = max(left[x], max(vmid[x], right[x]))
+            d[0] = d[1]
+            d[cols + 1] = d[cols]
+        y = t - 1
+        if y < 0:
+            continue
+        da, db, dc = dil[max(y - 1, 0) % 3], dil[y % 3], dil[min(y + 1, rows - 1) % 3]
+        for x in range(cols + 2):
+            vm[x] = min(da[x], min(db[x], dc[x]))
+        jr, sr = joined[y], stalks[y]
+        for x in range(cols):
+            jr[x] = min(left[x], min(vmid[x], right[x])) | sr[x]
+    h2, w2 = small.shape
+    for i in range(h2):
+        j0, s0, s1 = joined[2 * i], stalks[2 * i], stalks[2 * i + 1]
+        out, seeds = small[i], seeds_small[i]
+        for j in range(w2):
+            out[j] = j0[2 * j]
+            seeds[j] = (np.int32(s0[2 * j]) + s0[2 * j + 1] + s1[2 * j] + s1[2 * j + 1] + 2) >> 2
+
+
+@njit(cache=True, nogil=True)
 def region_keep(lab, n, seeds_small, min_seed_fraction, stalk_seed_fraction, min_area, foot_half,
                 limits, foot_scale, joined, region):
     """The stand-region decision of `stages.stand_region` after the labelling, in one call.

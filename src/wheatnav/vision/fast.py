@@ -234,14 +234,19 @@ def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, s
     kd = _kernel_px(params.denoise_px, params.denoise_px, scale)
     solid = colour if kd is None else cv2.morphologyEx(colour, cv2.MORPH_OPEN, kd)
     kj = _kernel_px(params.join_width_px, params.join_height_px, scale)
-    if kj is None:
-        joined = solid.copy()
-    else:
-        joined = cv2.morphologyEx(solid, cv2.MORPH_CLOSE, kj, borderType=cv2.BORDER_REPLICATE)
     h2, w2 = rows // 2, cols // 2
     small = np.empty((h2, w2), np.uint8)
     seeds_small = np.empty((h2, w2), np.uint8)
-    _kernels.region_halves(joined, stalks, small, seeds_small)
+    if kj is not None and kj.shape == (3, 3):
+        # the 3x3 closing (the default at the 320-px width), the OR and both halves in one pass
+        joined = np.empty_like(solid)
+        _kernels.close3_halves(solid, stalks, joined, small, seeds_small)
+    else:
+        if kj is None:
+            joined = solid.copy()
+        else:
+            joined = cv2.morphologyEx(solid, cv2.MORPH_CLOSE, kj, borderType=cv2.BORDER_REPLICATE)
+        _kernels.region_halves(joined, stalks, small, seeds_small)
     # the labels only (the areas are counted in region_keep: 3x faster than with the stats)
     n, lab = cv2.connectedComponents(small, connectivity=8, ltype=cv2.CV_32S)
     kh = max(1, int(round(params.foot_width_px * scale / 2)) | 1)
