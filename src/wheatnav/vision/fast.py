@@ -39,13 +39,13 @@ def bgr_to_work(image_bgr: np.ndarray, work_width_px: int) -> np.ndarray:
 
 
 def work_to_input(mask_work: np.ndarray, rows: int, cols: int) -> np.ndarray:
-    """`stages.work_to_input`: the exact 2x and 4x upscales in one compiled pass (each working
-    row widened once into its first output row and copied to the others); the reference for
-    any other size."""
+    """`stages.work_to_input`: the exact 2x upscale in one compiled pass (each working row
+    widened once into its first output row and copied to the second); the reference for any
+    other size (at 4x its widened integer view is faster than the compiled byte loop)."""
     stages._check_mask(mask_work, "mask_work")
     h, w = mask_work.shape
     f = cols // w if w else 0
-    if f not in (2, 4) or (rows, cols) != (h * f, w * f):
+    if f != 2 or (rows, cols) != (h * f, w * f):
         return stages.work_to_input(mask_work, rows, cols)
     out = np.empty((rows, cols), np.uint8)
     _kernels.widen_rows(mask_work, f, out)
