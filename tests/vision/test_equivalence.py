@@ -22,7 +22,7 @@ from wheatnav.vision.profile import load_profile
 PINNED = {
     "edge": ("c8e6924ee9078f9e", 0.3369, True, False),
     "end": ("b462b071ba6a8726", 0.3407, True, False),
-    "greener": ("05830cf9fafa85b0", 0.3363, False, True),
+    "greener": ("e13ae22decf6357b", 0.3363, False, True),  # green_among_crop: 4 px of the greener part
     "noisy720": ("ac7ead9b3afe55fa", 0.3976, True, False),
 }
 
@@ -399,7 +399,6 @@ def test_nearest_crop_table_equals_the_ray_cast():
     assert seen > 40
 
 
-
 def test_short_mean_is_numpys():
     rng = np.random.default_rng(25)
     for n in range(1, 12):
@@ -554,3 +553,34 @@ def test_compiled_3x3_closing_and_halves_equal_opencv():
         _kernels.close3_halves(colour, stalks, *got)
         assert all(np.array_equal(g, r) for g, r in zip(got, (ref, small, seeds), strict=True))
     assert changed > 1000        # the closing does fill gaps
+
+
+_GREEN_VARIANTS = (
+    {}, {"crop_green_rows_px": 1}, {"crop_green_rows_px": 3}, {"crop_green_rows_px": 31},
+    {"crop_green_noise": 0.0}, {"crop_green_spread": 0.0, "crop_green_margin_deg": 2.0},
+    {"greener_bands": 1}, {"greener_bands": 8},
+)
+
+
+@pytest.mark.parametrize("variant", _GREEN_VARIANTS, ids=lambda v: ",".join(f"{k}={x}" for k, x in v.items()) or "default")
+def test_fast_green_among_crop_equals_the_reference(variant):
+    from dataclasses import replace
+    params = replace(load_profile(None).colour, **variant)
+    rng = np.random.default_rng(21)
+    found = 0
+    for name, img in _colour_frames():
+        work = stages.bgr_to_work(img, 320)
+        for density in (0.3, 0.9, 1.0):
+            region = np.where(rng.random(work.shape[:2]) < density, 255, 0).astype(np.uint8)
+            # a few green plants (columns of hue ~75 deg) among the crop
+            plants = work.copy()
+            for c in rng.integers(0, work.shape[1], 4):
+                plants[:, c:c + 2] = (40, 170, 120)
+            for im in (work, plants):
+                ref = stages.green_among_crop(im, region, params)
+                got = fast.green_among_crop(im, region, params)
+                assert (ref is None) == (got is None), name
+                if ref is not None:
+                    assert np.array_equal(got, ref), name
+                    found += int(np.count_nonzero(ref) > 0)
+    assert found >= 4

@@ -415,8 +415,11 @@ def test_the_stand_is_not_closed_across_a_green_plant():
     plant = (slice(rows[0] + 20, rows[-1] - 20), slice(420, 424))
     img[plant] = _hsv_bgr(80, 0.6, 0.55)
     prof = load_profile(None)
-    on = observe(img, cam, replace(prof, colour=replace(prof.colour, green_max_deg=150.0))).mask
-    off = observe(img, cam, replace(prof, colour=replace(prof.colour, green_max_deg=0.0))).mask
+    on = observe(img, cam, replace(prof, colour=replace(prof.colour, green_max_deg=150.0,
+                                                        crop_green_margin_deg=0.0))).mask
+    # (with the green-among-crop test of the default profile off too: it drops the plant as well)
+    off = observe(img, cam, replace(prof, colour=replace(prof.colour, green_max_deg=0.0,
+                                                         crop_green_margin_deg=0.0))).mask
     assert (off[plant] == 255).mean() > 0.95           # filled by the closing without the test
     assert (on[plant] == 0).mean() > 0.95
     # nothing else changes but the plant's blurred fringe (3x3 working pixels = 6 input px)

@@ -1197,3 +1197,67 @@ def colour_pass(hsv, hue_lut, plane_lut, score_luts, band_of_row, step, adaptive
     if not greener:
         return False
     return greener_candidate(gstats, gpar[0], gpar[1], gpar[2], gpar[3], gpar[4], gpar[5], gpar[6])
+
+
+@njit(cache=True, nogil=True)
+def column_means(flat, k, mean_lut, dst):
+    """Rounded means of ``k`` (odd) rows down each column, rows replicated at the borders:
+    ``(boxFilter(CV_16U, (1, k), normalize=False, BORDER_REPLICATE) + k // 2) // k``
+    (`stages._column_hsv`), by running column sums.
+
+    ``flat`` and ``dst`` are (rows, cols * channels) uint8 views of the images; ``mean_lut``
+    (k * 255 + 1,) uint8 maps a column sum to its rounded mean (no divisions in the loop).
+    """
+    rows, n = flat.shape
+    h = k // 2
+    acc = np.zeros(n, np.int32)
+    for j in range(-h, h + 1):
+        src = flat[min(max(j, 0), rows - 1)]
+        for x in range(n):
+            acc[x] += np.int32(src[x])
+    for y in range(rows):
+        d = dst[y]
+        for x in range(n):
+            d[x] = mean_lut[acc[x]]
+        add = flat[min(y + h + 1, rows - 1)]
+        sub = flat[max(y - h, 0)]
+        for x in range(n):
+            acc[x] += np.int32(add[x]) - np.int32(sub[x])
+
+
+@njit(cache=True, nogil=True)
+def green_histograms(hsv, region, bgr, band_of_row, rot, hists, steps):
+    """`stages.green_among_crop`'s histograms in one pass: per band the rotated hue codes
+    (``(h + rot) & 255``) of the region's pixels, and the absolute steps of G between
+    vertical neighbours that both lie in the region. ``hists`` (bands, 256) and ``steps``
+    (256,) int64 are added to (pass zeros)."""
+    rows, cols = region.shape
+    for y in range(rows):
+        hr, rr, hb = hsv[y], region[y], hists[band_of_row[y]]
+        for x in range(cols):
+            if rr[x] != 0:
+                hb[(np.int64(hr[x, 0]) + rot) & 255] += 1
+    for y in range(rows - 1):
+        r0, r1, g0, g1 = region[y], region[y + 1], bgr[y], bgr[y + 1]
+        for x in range(cols):
+            if r0[x] != 0 and r1[x] != 0:
+                steps[abs(np.int64(g1[x, 1]) - np.int64(g0[x, 1]))] += 1
+
+
+@njit(cache=True, nogil=True)
+def green_apply(hsv, region, band_of_row, rot, med, step, shift_min, clipped, out):
+    """`stages.green_among_crop`'s decision: 255 where the region's rotated hue code lies
+    more than ``step[b]`` above ``med[b]`` (float comparison of the integer difference, as
+    numpy), ``(code - med) * S * V > shift_min`` (int64 against float64) and ``V < clipped``."""
+    rows, cols = region.shape
+    for y in range(rows):
+        b = band_of_row[y]
+        m, st = med[b], step[b]
+        hr, rr, o = hsv[y], region[y], out[y]
+        for x in range(cols):
+            o[x] = 0
+            if rr[x] != 0:
+                dh = ((np.int64(hr[x, 0]) + rot) & 255) - m
+                v = np.int64(hr[x, 2])
+                if dh > st and v < clipped and dh * np.int64(hr[x, 1]) * v > shift_min:
+                    o[x] = 255

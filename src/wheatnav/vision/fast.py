@@ -315,3 +315,47 @@ def sparse_stalks_cut(region: np.ndarray, stalks: np.ndarray, params: RegionPara
     out = np.empty_like(region)
     _kernels.sparse_cut(region, stalks, k, _density_need(k, float(params.min_stalk_density)), out)
     return out
+
+
+@lru_cache(maxsize=8)
+def _mean_lut(k: int) -> np.ndarray:
+    # column sum of k uint8 values -> its rounded mean, (s + k // 2) // k
+    lut = ((np.arange(k * 255 + 1) + k // 2) // k).astype(np.uint8)
+    lut.setflags(write=False)
+    return lut
+
+
+def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourParams) -> np.ndarray | None:
+    """`stages.green_among_crop` (the same output bit for bit): the column means and both
+    histograms compiled, the per-band decisions by the reference's `stages.green_cuts`."""
+    stages._check_bgr(work_bgr, "work_bgr")
+    stages._check_mask(region, "region")
+    if work_bgr.shape[:2] != region.shape:
+        raise ValueError(f"work_bgr {work_bgr.shape[:2]} and region {region.shape} differ in shape")
+    if params.crop_green_margin_deg <= 0:
+        return None
+    k = max(1, int(params.crop_green_rows_px) | 1)
+    bgr = np.ascontiguousarray(work_bgr)
+    if k > 1:
+        avg = np.empty_like(bgr)
+        rows, cols = bgr.shape[:2]
+        _kernels.column_means(bgr.reshape(rows, cols * 3), k, _mean_lut(k), avg.reshape(rows, cols * 3))
+    else:
+        avg = bgr
+    hsv = cv2.cvtColor(avg, cv2.COLOR_BGR2HSV_FULL)
+    rows = region.shape[0]
+    edges = stages._band_edges(rows, params.greener_bands)
+    bands = _band_of_row(edges, rows)
+    reg = np.ascontiguousarray(region)
+    hists = np.zeros((len(edges) - 1, 256), np.int64)
+    steps = np.zeros(256, np.int64)
+    _kernels.green_histograms(hsv, reg, bgr, bands, stages._HUE_ROT, hists, steps)
+    cuts = stages.green_cuts(hists, steps, k, params)
+    if cuts is None:
+        return None
+    med, step, shift_min = cuts
+    if not stages.green_possible(hists, med, step):
+        return None
+    out = np.empty_like(reg)
+    _kernels.green_apply(hsv, reg, bands, stages._HUE_ROT, med, step, shift_min, stages._CLIPPED, out)
+    return out

@@ -130,6 +130,9 @@ def _segment(image_bgr, camera, prof, debug, use_lines=True):
                                  limits if use_lines else None)
     # the final closing fills gaps between stalks, not green plants (unripe wheat, weeds)
     region = stages.drop_green(region, stages.green_plants(hsv, prof.colour))
+    # green plants standing among the ripe crop (a patch's border, weeds in the stand), judged
+    # against the ripe crop of the frame on the column-averaged colour
+    region = stages.drop_green(region, fast.green_among_crop(work, region, prof.colour))
     if debug is not None:
         debug("region", region)
     mask = fast.work_to_input(region, rows, cols)

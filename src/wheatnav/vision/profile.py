@@ -89,6 +89,12 @@ class ColourParams:
         Green plants (`stages.green_plants`): hues beyond ``hue_max_deg`` up to this (degrees;
         0 = off) on the shade plane's kept side are never part of the stand (the final
         closing does not fill them).
+    crop_green_margin_deg, crop_green_spread, crop_green_noise, crop_green_rows_px : float, float, float, int
+        Green plants among the ripe crop (`stages.green_among_crop`): a pixel of the stand whose
+        hue, averaged over ``crop_green_rows_px`` working rows down its column, lies above its
+        band's median crop hue by at least ``crop_green_margin_deg`` (degrees; 0 = off) and by
+        ``crop_green_spread`` times the crop's lower-side hue spread, with a colour shift of more
+        than ``crop_green_noise`` times the frame's estimated noise, is dropped from the stand.
     exposure_percentile, exposure_target : float
         Exposure normalisation: V is scaled so that this percentile of V over the frame
         lands on the target, [0, 1] (percentile 0 switches it off), so the thresholds hold
@@ -129,6 +135,10 @@ class ColourParams:
     greener_max_mixing: float = 0.25
     greener_mixing_px: int = 7
     band_drop_max: float = 0.05
+    crop_green_margin_deg: float = 10.0
+    crop_green_spread: float = 2.5
+    crop_green_noise: float = 2.0
+    crop_green_rows_px: int = 7
 
 
 @dataclass(frozen=True)
@@ -295,6 +305,10 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
         "greener_max_mixing": (float, 0.0, 1.0, ""),
         "greener_mixing_px": (int, 1, 31, "px"),
         "band_drop_max": (float, -1.0, 4.0, "score"),
+        "crop_green_margin_deg": (float, 0.0, 90.0, "deg"),
+        "crop_green_spread": (float, 0.0, 10.0, ""),
+        "crop_green_noise": (float, 0.0, 10.0, ""),
+        "crop_green_rows_px": (int, 1, 31, "px"),
     }),
     "lines": (LineParams, {
         "tilt_deg": (float, 0.0, 45.0, "deg"),

@@ -798,6 +798,169 @@ def drop_green(region: np.ndarray, green: np.ndarray | None) -> np.ndarray:
     return cv2.bitwise_and(region, cv2.bitwise_not(green))
 
 
+# the hue codes of OpenCV's full range (256 per turn) rotated by 43 (~60 deg): the rotated codes
+# run monotonically from magenta-red (~300 deg, code 0) through golds and greens, so medians
+# and percentiles of crop hues (~20-50 deg) never meet the wrap-around
+_HUE_ROT = 43
+_CODES_PER_DEG = 256.0 / 360.0
+# the brightest channel of a column-averaged colour at or above this (8-bit) was clipped
+_CLIPPED = 250
+
+
+@lru_cache(maxsize=4)
+def _hue_rot_lut() -> np.ndarray:
+    lut = ((np.arange(256) + _HUE_ROT) & 255).astype(np.uint8)
+    lut.setflags(write=False)
+    return lut
+
+
+def _hist_quantile(hist: np.ndarray, q: float) -> int:
+    # smallest code whose cumulative count reaches q of the total (exact, integer counts)
+    c = np.cumsum(hist)
+    return int(np.searchsorted(c, q * c[-1], side="left"))
+
+
+def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourParams) -> np.ndarray | None:
+    """Green plants standing among the ripe crop: pixels of ``region`` whose colour, averaged
+    down the column, is greener than the ripe crop of their band allows; None when
+    ``crop_green_margin_deg`` is 0 (off), the region is empty or no hue lies above a cut.
+
+    Where an unripe patch thins out among the ripe crop, and where weeds stand in it, single
+    green plants stand between the ripe ones. At the working resolution their colour blends
+    with the ripe stalks beside them in the colour stage's blur, the greener-population split
+    sees no second population, and the stand's closings fill them in. Three physical facts
+    separate them without touching the ripe crop:
+
+    - plants stand upright, so their colour is averaged along the column
+      (``crop_green_rows_px`` working rows): sensor noise drops by the square root of it while
+      a plant keeps its hue (the shadow test averages along columns for the same reason);
+    - ripe wheat is never greener than the ripe crop around it: lighting, haze and noise
+      scatter the crop's hues to both sides of the band's median, green plants only to the
+      upper side, so a pixel is green only when its hue lies above the band's median by at
+      least ``crop_green_margin_deg`` and by ``crop_green_spread`` times the crop's own spread
+      on the lower side (median minus 16th percentile, about one standard deviation);
+    - a hue is only as sure as the colour's distance from grey: the shift of the middle
+      channel that the hue difference means, ``dh / 60 deg * (max - min)`` (8-bit units),
+      must exceed ``crop_green_noise`` times the averaged colour's noise, estimated from the
+      frame (median absolute step of G between vertical neighbours in the region, which also
+      holds the stand's vertical texture: an upper bound). Dark and washed-out pixels, whose
+      hue noise is large, are therefore never taken for green.
+
+    The test is relative to the frame (per ``greener_bands`` horizontal band: far crop is
+    hazier), so a camera or renderer that draws every hue higher or lower shifts the crop's
+    median with the plants.
+
+    Parameters
+    ----------
+    work_bgr : ndarray, (rows, cols, 3) uint8
+        The working image (`bgr_to_work`), unblurred.
+    region : ndarray, (rows, cols) uint8 {0, 255}
+        The stand (`stand_region`).
+
+    Returns
+    -------
+    ndarray, (rows, cols) uint8 {0, 255} or None
+        The green pixels of ``region`` (`drop_green` removes them); None when there are none
+        by the histograms (`green_possible`).
+    """
+    _check_bgr(work_bgr, "work_bgr")
+    _check_mask(region, "region")
+    if work_bgr.shape[:2] != region.shape:
+        raise ValueError(f"work_bgr {work_bgr.shape[:2]} and region {region.shape} differ in shape")
+    if params.crop_green_margin_deg <= 0:
+        return None
+    k = max(1, int(params.crop_green_rows_px) | 1)
+    hue, sat, val = _column_hsv(work_bgr, k)
+    edges = _band_edges(region.shape[0], params.greener_bands)
+    on = region > 0
+    hists = np.stack([np.bincount(hue[edges[b]:edges[b + 1]][on[edges[b]:edges[b + 1]]], minlength=256)
+                      for b in range(len(edges) - 1)])
+    pair = on[1:] & on[:-1]
+    g = work_bgr[:, :, 1].astype(np.int16)
+    steps = np.bincount(np.abs(g[1:] - g[:-1])[pair], minlength=256)
+    cuts = green_cuts(hists, steps, k, params)
+    if cuts is None:
+        return None
+    med, step, shift_min = cuts
+    if not green_possible(hists, med, step):
+        return None
+    out = np.zeros_like(region)
+    for b in range(len(med)):
+        a, z = edges[b], edges[b + 1]
+        dh = hue[a:z].astype(np.int64) - int(med[b])
+        # dh / (60 deg) * (max - min), max - min = S * V / 255: the middle channel's shift
+        shift = dh * sat[a:z] * val[a:z]
+        green = (dh > step[b]) & (shift > shift_min) & (val[a:z] < _CLIPPED) & on[a:z]
+        out[a:z][green] = 255
+    return out
+
+
+def _column_hsv(work_bgr: np.ndarray, k: int):
+    """Rotated hue codes, S and V (uint8 planes) of the colour averaged over ``k`` rows down
+    each column (rounded integer means, rows replicated at the borders)."""
+    if k > 1:
+        sums = cv2.boxFilter(work_bgr, cv2.CV_16U, (1, k), normalize=False, borderType=cv2.BORDER_REPLICATE)
+        avg = ((sums.astype(np.uint32) + k // 2) // k).astype(np.uint8)
+    else:
+        avg = work_bgr
+    hsv = cv2.cvtColor(avg, cv2.COLOR_BGR2HSV_FULL)
+    hue = cv2.LUT(cv2.extractChannel(hsv, 0), _hue_rot_lut())
+    return hue, cv2.extractChannel(hsv, 1), cv2.extractChannel(hsv, 2)
+
+
+def green_possible(hists: np.ndarray, med: np.ndarray, step: np.ndarray) -> bool:
+    """Whether any band's histogram holds a code above its cut (``code - med > step``): if
+    none does, `green_among_crop` finds nothing (None)."""
+    for b, hist in enumerate(hists):
+        first = int(med[b]) + int(math.floor(step[b])) + 1
+        if first < 256 and hist[first:].any():
+            return True
+    return False
+
+
+def green_cuts(hists: np.ndarray, steps: np.ndarray, k: int, params: ColourParams):
+    """The per-band decisions of `green_among_crop` from its histograms.
+
+    Parameters
+    ----------
+    hists : ndarray, (bands, 256) int
+        Rotated hue codes of the region's column-averaged colour per band.
+    steps : ndarray, (256,) int
+        Absolute steps of G between vertical neighbours inside the region.
+    k : int
+        Rows averaged.
+
+    Returns
+    -------
+    (median, step, shift_min) or None when the region is empty
+        Per band the median code (int64) and the hue step above it (codes, float64), and the
+        shift bound: a pixel is green when ``hue - median > step`` and
+        ``(hue - median) * S * V > shift_min``.
+    """
+    total = hists.sum(axis=0)
+    n_all = int(total.sum())
+    if n_all == 0:
+        return None
+    sigma = 0.0
+    if steps.sum() > 0:
+        # the noise of one working pixel (median absolute step / sqrt(2), times 1.4826 for a
+        # Gaussian's standard deviation), then of the k-row mean
+        sigma = 1.4826 / math.sqrt(2.0) * _hist_quantile(steps, 0.5) / math.sqrt(k)
+    # hue codes * S * V: 60 deg of hue times 255 * 255 is a shift of 255 (8-bit units)
+    shift_min = params.crop_green_noise * sigma * (60.0 * _CODES_PER_DEG) * 255.0
+    min_px = max(50, n_all // 100)
+    med = np.zeros(len(hists), np.int64)
+    step = np.zeros(len(hists), np.float64)
+    for b, hist in enumerate(hists):
+        if int(hist.sum()) < min_px:
+            # too little crop in the band to judge it by: the frame's crop
+            hist = total
+        med[b] = _hist_quantile(hist, 0.5)
+        spread = med[b] - _hist_quantile(hist, 0.16)
+        step[b] = max(params.crop_green_margin_deg * _CODES_PER_DEG, params.crop_green_spread * float(spread))
+    return med, step, float(shift_min)
+
+
 @lru_cache(maxsize=16)
 def _second_params(params: ColourParams) -> ColourParams:
     a = math.radians(params.second_direction_deg)
