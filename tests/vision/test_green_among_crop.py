@@ -111,13 +111,40 @@ def test_dark_plants_need_a_colour_shift_above_the_noise_and_clipped_ones_are_ke
 
 
 def test_one_band_without_crop_is_judged_by_the_frames_crop():
-    img, region = _stand(rows=48, cols=40, seed=7)
-    img[:16, 5:8] = _bgr(72.0, 0.55, 0.7)
-    region[:16, 8:] = 0        # the top band holds only the plant (48 px < 50): a view into a patch
-    region[:16, :5] = 0
+    img, region = _stand(rows=24, cols=40, seed=7)
+    img[:8, 5:8] = _bgr(72.0, 0.55, 0.7)
+    # the top band (8 rows) holds only the plant and one ripe column on each side (40 px < 50):
+    # a view into a patch, judged by the frame's crop
+    region[:8, 9:] = 0
+    region[:8, :4] = 0
     green = _both(img, region)
     # (the 7-row means carry the plant's hue 3 rows past its foot)
-    assert green[:16, 5:8].all() and not green[19:].any() and not green[:, 8:].any() and not green[:, :5].any()
+    assert green[:8, 5:8].all() and not green[11:].any() and not green[:, 8:].any() and not green[:, :5].any()
+
+
+def test_a_green_plant_in_front_of_the_stand_is_left_alone():
+    # a weed at the foot of the stand's left face, soil left of it: it hides the face's foot,
+    # so it is left to the other stages (taking it out would move the seen edge, see
+    # stages.between_crop); a plant among the stalks is dropped
+    img, region = _stand(cols=80, seed=8)
+    region[:, :12] = 0
+    img[:, 12:15] = _bgr(75.0, 0.55, 0.6)             # in front of the face (leftmost)
+    img[:, 30:32] = _bgr(75.0, 0.55, 0.6)             # among the stalks
+    green = _both(img, region)
+    want = np.zeros_like(region)
+    want[:, 30:32] = 255
+    assert np.array_equal(green, want)
+    anywhere = _both(img, region, replace(P, crop_green_among_px=0))
+    assert anywhere[:, 12:15].all() and anywhere[:, 30:32].all()
+    # a pixel needs ripe crop within crop_green_among_px on both sides: of a 12-column green
+    # area only the middle columns (24..27) are within 8 px of crop on both sides
+    wide = img.copy()
+    wide[:, 20:32] = _bgr(75.0, 0.55, 0.6)
+    want = np.zeros_like(region)
+    want[:, 24:28] = 255
+    assert np.array_equal(_both(wide, region, replace(P, crop_green_among_px=8)), want)
+    assert _both(wide, region, replace(P, crop_green_among_px=4)) is None or \
+        not _both(wide, region, replace(P, crop_green_among_px=4)).any()
 
 
 def test_the_default_profile_keeps_a_green_plant_out_of_the_stand():

@@ -1245,19 +1245,18 @@ def green_histograms(hsv, region, bgr, band_of_row, rot, hists, steps):
 
 
 @njit(cache=True, nogil=True)
-def green_apply(hsv, region, band_of_row, rot, med, step, shift_min, clipped, out):
+def green_apply(hsv, region, band_of_row, rot, med, step, shift_min, sure, out):
     """`stages.green_among_crop`'s decision: 255 where the region's rotated hue code lies
     more than ``step[b]`` above ``med[b]`` (float comparison of the integer difference, as
-    numpy), ``(code - med) * S * V > shift_min`` (int64 against float64) and ``V < clipped``."""
+    numpy), ``(code - med) * S * V > shift_min`` (int64 against float64) and ``sure`` is set."""
     rows, cols = region.shape
     for y in range(rows):
         b = band_of_row[y]
         m, st = med[b], step[b]
-        hr, rr, o = hsv[y], region[y], out[y]
+        hr, rr, sr, o = hsv[y], region[y], sure[y], out[y]
         for x in range(cols):
             o[x] = 0
-            if rr[x] != 0:
+            if rr[x] != 0 and sr[x] != 0:
                 dh = ((np.int64(hr[x, 0]) + rot) & 255) - m
-                v = np.int64(hr[x, 2])
-                if dh > st and v < clipped and dh * np.int64(hr[x, 1]) * v > shift_min:
+                if dh > st and dh * np.int64(hr[x, 1]) * np.int64(hr[x, 2]) > shift_min:
                     o[x] = 255

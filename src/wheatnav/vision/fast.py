@@ -357,5 +357,5 @@ def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourPar
     if not stages.green_possible(hists, med, step):
         return None
     out = np.empty_like(reg)
-    _kernels.green_apply(hsv, reg, bands, stages._HUE_ROT, med, step, shift_min, stages._CLIPPED, out)
-    return out
+    _kernels.green_apply(hsv, reg, bands, stages._HUE_ROT, med, step, shift_min, stages.unclipped_columns(bgr, k), out)
+    return stages.between_crop(out, reg, params.crop_green_among_px)

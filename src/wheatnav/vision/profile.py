@@ -94,7 +94,9 @@ class ColourParams:
         hue, averaged over ``crop_green_rows_px`` working rows down its column, lies above its
         band's median crop hue by at least ``crop_green_margin_deg`` (degrees; 0 = off) and by
         ``crop_green_spread`` times the crop's lower-side hue spread, with a colour shift of more
-        than ``crop_green_noise`` times the frame's estimated noise, is dropped from the stand.
+        than ``crop_green_noise`` times the frame's estimated noise, is dropped from the stand
+        when it has ripe crop within ``crop_green_among_px`` working pixels on both sides in its
+        row (0 = anywhere): a plant among the crop, not one in front of the stand's foot.
     exposure_percentile, exposure_target : float
         Exposure normalisation: V is scaled so that this percentile of V over the frame
         lands on the target, [0, 1] (percentile 0 switches it off), so the thresholds hold
@@ -139,6 +141,7 @@ class ColourParams:
     crop_green_spread: float = 2.5
     crop_green_noise: float = 2.0
     crop_green_rows_px: int = 7
+    crop_green_among_px: int = 8
 
 
 @dataclass(frozen=True)
@@ -309,6 +312,7 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
         "crop_green_spread": (float, 0.0, 10.0, ""),
         "crop_green_noise": (float, 0.0, 10.0, ""),
         "crop_green_rows_px": (int, 1, 31, "px"),
+        "crop_green_among_px": (int, 0, 64, "px"),
     }),
     "lines": (LineParams, {
         "tilt_deg": (float, 0.0, 45.0, "deg"),

@@ -803,7 +803,7 @@ def drop_green(region: np.ndarray, green: np.ndarray | None) -> np.ndarray:
 # and percentiles of crop hues (~20-50 deg) never meet the wrap-around
 _HUE_ROT = 43
 _CODES_PER_DEG = 256.0 / 360.0
-# the brightest channel of a column-averaged colour at or above this (8-bit) was clipped
+# a working pixel with a channel at or above this (8-bit) is taken as clipped
 _CLIPPED = 250
 
 
@@ -871,6 +871,7 @@ def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourPar
         return None
     k = max(1, int(params.crop_green_rows_px) | 1)
     hue, sat, val = _column_hsv(work_bgr, k)
+    sure = unclipped_columns(work_bgr, k)
     edges = _band_edges(region.shape[0], params.greener_bands)
     on = region > 0
     hists = np.stack([np.bincount(hue[edges[b]:edges[b + 1]][on[edges[b]:edges[b + 1]]], minlength=256)
@@ -890,9 +891,40 @@ def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourPar
         dh = hue[a:z].astype(np.int64) - int(med[b])
         # dh / (60 deg) * (max - min), max - min = S * V / 255: the middle channel's shift
         shift = dh * sat[a:z] * val[a:z]
-        green = (dh > step[b]) & (shift > shift_min) & (val[a:z] < _CLIPPED) & on[a:z]
+        green = (dh > step[b]) & (shift > shift_min) & (sure[a:z] > 0) & on[a:z]
         out[a:z][green] = 255
-    return out
+    return between_crop(out, region, params.crop_green_among_px)
+
+
+def between_crop(green: np.ndarray, region: np.ndarray, reach_px: int) -> np.ndarray:
+    """The ``green`` pixels that have ripe crop (``region`` without ``green``) within
+    ``reach_px`` working pixels on both sides in their row; ``green`` itself when
+    ``reach_px`` is 0.
+
+    A plant among the crop stands between ripe stalks. A green plant at the stand's foot with
+    soil beside it (a weed in front of the face) is left to the other stages: it hides the
+    foot of the face behind it, so taking it out would not show the foot but move the
+    leftmost crop pixels of its rows up the face, i.e. the cut/uncut edge out.
+    """
+    if reach_px <= 0:
+        return green
+    ripe = cv2.bitwise_and(region, cv2.bitwise_not(green))
+    kern = np.ones((1, int(reach_px) + 1), np.uint8)
+    left = cv2.dilate(ripe, kern, anchor=(int(reach_px), 0))     # max of ripe[x - reach .. x]
+    right = cv2.dilate(ripe, kern, anchor=(0, 0))               # max of ripe[x .. x + reach]
+    return cv2.bitwise_and(green, cv2.bitwise_and(left, right))
+
+
+def unclipped_columns(work_bgr: np.ndarray, k: int) -> np.ndarray:
+    """255 where no pixel of the ``k`` rows averaged down the column (`_column_hsv`) has a
+    channel at or above `_CLIPPED`: a clipped channel has no sure hue (an overexposed golden
+    canopy whose red channel saturates while its green still rises turns "yellower" in the
+    picture only), and the mean of a clipped and an unclipped pixel is not clipped itself."""
+    top = cv2.max(cv2.max(cv2.extractChannel(work_bgr, 0), cv2.extractChannel(work_bgr, 1)),
+                  cv2.extractChannel(work_bgr, 2))
+    if k > 1:
+        top = cv2.dilate(top, cv2.getStructuringElement(cv2.MORPH_RECT, (1, k)), borderType=cv2.BORDER_REPLICATE)
+    return cv2.compare(top, _CLIPPED, cv2.CMP_LT)
 
 
 def _column_hsv(work_bgr: np.ndarray, k: int):
