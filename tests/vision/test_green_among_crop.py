@@ -122,7 +122,7 @@ def test_one_band_without_crop_is_judged_by_the_frames_crop():
     assert green[:8, 5:8].all() and not green[11:].any() and not green[:, 8:].any() and not green[:, :5].any()
 
 
-def test_a_green_plant_in_front_of_the_stand_is_left_alone():
+def test_crop_green_among_px_leaves_a_plant_in_front_of_the_stand_alone():
     # a weed at the foot of the stand's left face, soil left of it: it hides the face's foot,
     # so it is left to the other stages (taking it out would move the seen edge, see
     # stages.between_crop); a plant among the stalks is dropped
@@ -130,11 +130,14 @@ def test_a_green_plant_in_front_of_the_stand_is_left_alone():
     region[:, :12] = 0
     img[:, 12:15] = _bgr(75.0, 0.55, 0.6)             # in front of the face (leftmost)
     img[:, 30:32] = _bgr(75.0, 0.55, 0.6)             # among the stalks
-    green = _both(img, region)
+    among = replace(P, crop_green_among_px=8)
+    green = _both(img, region, among)
     want = np.zeros_like(region)
     want[:, 30:32] = 255
     assert np.array_equal(green, want)
-    anywhere = _both(img, region, replace(P, crop_green_among_px=0))
+    # the default (0) drops both
+    assert P.crop_green_among_px == 0
+    anywhere = _both(img, region)
     assert anywhere[:, 12:15].all() and anywhere[:, 30:32].all()
     # a pixel needs ripe crop within crop_green_among_px on both sides: of a 12-column green
     # area only the middle columns (24..27) are within 8 px of crop on both sides

@@ -317,6 +317,12 @@ def sparse_stalks_cut(region: np.ndarray, stalks: np.ndarray, params: RegionPara
     return out
 
 
+def _hist_quantiles(hists: np.ndarray, qs: np.ndarray) -> np.ndarray:
+    out = np.empty((hists.shape[0], qs.size), np.int64)
+    _kernels.hist_quantiles(hists, qs, out)
+    return out
+
+
 @lru_cache(maxsize=8)
 def _mean_lut(k: int) -> np.ndarray:
     # column sum of k uint8 values -> its rounded mean, (s + k // 2) // k
@@ -336,12 +342,11 @@ def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourPar
         return None
     k = max(1, int(params.crop_green_rows_px) | 1)
     bgr = np.ascontiguousarray(work_bgr)
-    if k > 1:
-        avg = np.empty_like(bgr)
-        rows, cols = bgr.shape[:2]
-        _kernels.column_means(bgr.reshape(rows, cols * 3), k, _mean_lut(k), avg.reshape(rows, cols * 3))
-    else:
-        avg = bgr
+    rows, cols = bgr.shape[:2]
+    avg = np.empty_like(bgr)
+    sure = np.empty((rows, cols), np.uint8)
+    _kernels.column_means(bgr.reshape(rows, cols * 3), k, _mean_lut(k), stages._CLIPPED,
+                          avg.reshape(rows, cols * 3), sure)
     hsv = cv2.cvtColor(avg, cv2.COLOR_BGR2HSV_FULL)
     rows = region.shape[0]
     edges = stages._band_edges(rows, params.greener_bands)
@@ -350,12 +355,12 @@ def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourPar
     hists = np.zeros((len(edges) - 1, 256), np.int64)
     steps = np.zeros(256, np.int64)
     _kernels.green_histograms(hsv, reg, bgr, bands, stages._HUE_ROT, hists, steps)
-    cuts = stages.green_cuts(hists, steps, k, params)
+    cuts = stages.green_cuts(hists, steps, k, params, _hist_quantiles)
     if cuts is None:
         return None
     med, step, shift_min = cuts
     if not stages.green_possible(hists, med, step):
         return None
     out = np.empty_like(reg)
-    _kernels.green_apply(hsv, reg, bands, stages._HUE_ROT, med, step, shift_min, stages.unclipped_columns(bgr, k), out)
+    _kernels.green_apply(hsv, reg, bands, stages._HUE_ROT, med, step, shift_min, sure, out)
     return stages.between_crop(out, reg, params.crop_green_among_px)

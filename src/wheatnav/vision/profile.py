@@ -95,8 +95,9 @@ class ColourParams:
         band's median crop hue by at least ``crop_green_margin_deg`` (degrees; 0 = off) and by
         ``crop_green_spread`` times the crop's lower-side hue spread, with a colour shift of more
         than ``crop_green_noise`` times the frame's estimated noise, is dropped from the stand
-        when it has ripe crop within ``crop_green_among_px`` working pixels on both sides in its
-        row (0 = anywhere): a plant among the crop, not one in front of the stand's foot.
+        (with ``crop_green_among_px`` > 0 only where ripe crop lies within that many working
+        pixels on both sides in its row, so that a weed in front of the stand's foot is kept;
+        0 = anywhere, the default).
     exposure_percentile, exposure_target : float
         Exposure normalisation: V is scaled so that this percentile of V over the frame
         lands on the target, [0, 1] (percentile 0 switches it off), so the thresholds hold
@@ -141,7 +142,7 @@ class ColourParams:
     crop_green_spread: float = 2.5
     crop_green_noise: float = 2.0
     crop_green_rows_px: int = 7
-    crop_green_among_px: int = 8
+    crop_green_among_px: int = 0
 
 
 @dataclass(frozen=True)

@@ -950,7 +950,7 @@ def green_possible(hists: np.ndarray, med: np.ndarray, step: np.ndarray) -> bool
     return False
 
 
-def green_cuts(hists: np.ndarray, steps: np.ndarray, k: int, params: ColourParams):
+def green_cuts(hists: np.ndarray, steps: np.ndarray, k: int, params: ColourParams, quantiles=None):
     """The per-band decisions of `green_among_crop` from its histograms.
 
     Parameters
@@ -961,6 +961,8 @@ def green_cuts(hists: np.ndarray, steps: np.ndarray, k: int, params: ColourParam
         Absolute steps of G between vertical neighbours inside the region.
     k : int
         Rows averaged.
+    quantiles : callable(hists (n, 256) int64, qs (m,) float) -> (n, m) int64, optional
+        `_hist_quantile` of every row at every q (the fast path passes a compiled one).
 
     Returns
     -------
@@ -973,24 +975,32 @@ def green_cuts(hists: np.ndarray, steps: np.ndarray, k: int, params: ColourParam
     n_all = int(total.sum())
     if n_all == 0:
         return None
+    min_px = max(50, n_all // 100)
+    # a band with too little crop to judge it by is judged by the frame's crop
+    rows = [steps] + [h if int(h.sum()) >= min_px else total for h in hists]
+    q = (quantiles or _hist_quantiles)(np.stack(rows).astype(np.int64), _GREEN_QS)
     sigma = 0.0
     if steps.sum() > 0:
         # the noise of one working pixel (median absolute step / sqrt(2), times 1.4826 for a
         # Gaussian's standard deviation), then of the k-row mean
-        sigma = 1.4826 / math.sqrt(2.0) * _hist_quantile(steps, 0.5) / math.sqrt(k)
+        sigma = 1.4826 / math.sqrt(2.0) * int(q[0, 0]) / math.sqrt(k)
     # hue codes * S * V: 60 deg of hue times 255 * 255 is a shift of 255 (8-bit units)
     shift_min = params.crop_green_noise * sigma * (60.0 * _CODES_PER_DEG) * 255.0
-    min_px = max(50, n_all // 100)
-    med = np.zeros(len(hists), np.int64)
+    med = q[1:, 0].astype(np.int64)
     step = np.zeros(len(hists), np.float64)
-    for b, hist in enumerate(hists):
-        if int(hist.sum()) < min_px:
-            # too little crop in the band to judge it by: the frame's crop
-            hist = total
-        med[b] = _hist_quantile(hist, 0.5)
-        spread = med[b] - _hist_quantile(hist, 0.16)
+    for b in range(len(hists)):
+        spread = int(med[b]) - int(q[b + 1, 1])
         step[b] = max(params.crop_green_margin_deg * _CODES_PER_DEG, params.crop_green_spread * float(spread))
     return med, step, float(shift_min)
+
+
+# the median and the 16th percentile (median - 16th percentile: one standard deviation)
+_GREEN_QS = np.array([0.5, 0.16])
+_GREEN_QS.setflags(write=False)
+
+
+def _hist_quantiles(hists: np.ndarray, qs: np.ndarray) -> np.ndarray:
+    return np.array([[_hist_quantile(h, float(q)) for q in qs] for h in hists], np.int64)
 
 
 @lru_cache(maxsize=16)
