@@ -14,7 +14,7 @@ import pytest
 from vision_scenes import stand_image
 
 from wheatnav.camera import CameraModel
-from wheatnav.vision import fast, stages
+from wheatnav.vision import _kernels, fast, stages
 from wheatnav.vision.observe import observe
 from wheatnav.vision.profile import load_profile
 
@@ -584,3 +584,25 @@ def test_fast_green_among_crop_equals_the_reference(variant):
                     assert np.array_equal(got, ref), name
                     found += int(np.count_nonzero(ref) > 0)
     assert found >= 4
+
+
+@pytest.mark.parametrize("k", (1, 3, 7, 31))
+def test_fast_column_means_equal_the_reference_with_clipped_pixels(k):
+    rng = np.random.default_rng(k)
+    img = rng.integers(0, 256, (37, 29, 3), dtype=np.uint8)
+    img[rng.random(img.shape[:2]) < 0.02] = (120, 255, 250)    # a few clipped pixels
+    rows, cols = img.shape[:2]
+    avg = np.empty_like(img)
+    sure = np.empty((rows, cols), np.uint8)
+    m, s = fast._mean_mul(k)
+    _kernels.column_means_mul(img.reshape(rows, cols * 3), k, m, s, stages._CLIPPED,
+                              avg.reshape(rows, cols * 3), sure)
+    ref_sure = stages.unclipped_columns(img, k)
+    assert np.array_equal(sure, ref_sure)
+    assert 0 < np.count_nonzero(ref_sure == 0) < ref_sure.size
+    if k > 1:
+        sums = cv2.boxFilter(img, cv2.CV_16U, (1, k), normalize=False, borderType=cv2.BORDER_REPLICATE)
+        ref = ((sums.astype(np.uint32) + k // 2) // k).astype(np.uint8)
+    else:
+        ref = img
+    assert np.array_equal(avg, ref)

@@ -1298,3 +1298,33 @@ def green_apply(hsv, region, band_of_row, rot, med, step, shift_min, sure, out):
                 dh = ((np.int64(hr[x, 0]) + rot) & 255) - m
                 if dh > st and dh * np.int64(hr[x, 1]) * np.int64(hr[x, 2]) > shift_min:
                     o[x] = 255
+
+
+@njit(cache=True, nogil=True)
+def column_means_mul(flat, k, mul, shift, clipped, dst, sure):
+    """`column_means` with the rounded mean as ``((s + k // 2) * mul) >> shift`` (a
+    multiply-shift that `fast._mean_mul` has checked equal to ``(s + k // 2) // k`` for every
+    column sum, in int32) and the clipped count kept per channel (a pixel of the k rows is
+    clipped when one of its channels is): both loops run over the flat rows and vectorise."""
+    rows, n = flat.shape
+    cols = n // 3
+    h = k // 2
+    acc = np.zeros(n, np.int32)
+    cnt = np.zeros(n, np.int32)
+    for j in range(-h, h + 1):
+        src = flat[min(max(j, 0), rows - 1)]
+        for x in range(n):
+            v = np.int32(src[x])
+            acc[x] += v
+            cnt[x] += np.int32(v >= clipped)
+    for y in range(rows):
+        d, su = dst[y], sure[y]
+        for x in range(n):
+            d[x] = np.uint8(((acc[x] + h) * mul) >> shift)
+        for x in range(cols):
+            su[x] = np.uint8(255) * np.uint8((cnt[3 * x] + cnt[3 * x + 1] + cnt[3 * x + 2]) == 0)
+        add, sub = flat[min(y + h + 1, rows - 1)], flat[max(y - h, 0)]
+        for x in range(n):
+            a, s = np.int32(add[x]), np.int32(sub[x])
+            acc[x] += a - s
+            cnt[x] += np.int32(a >= clipped) - np.int32(s >= clipped)

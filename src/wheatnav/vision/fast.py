@@ -331,6 +331,21 @@ def _mean_lut(k: int) -> np.ndarray:
     return lut
 
 
+@lru_cache(maxsize=8)
+def _mean_mul(k: int) -> tuple[int, int] | None:
+    # (s + k // 2) // k as ((s + k // 2) * m) >> shift in int32, checked for every column sum
+    # of k uint8 values; None when no such pair exists (the table is used instead)
+    h, top = k // 2, k * 255 + k // 2
+    v = np.arange(h, top + 1, dtype=np.int64)
+    for shift in range(8, 31):
+        m = -(-(1 << shift) // k)
+        if top * m >= 2**31:
+            break
+        if np.array_equal((v * m) >> shift, v // k):
+            return m, shift
+    return None
+
+
 def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourParams) -> np.ndarray | None:
     """`stages.green_among_crop` (the same output bit for bit): the column means and both
     histograms compiled, the per-band decisions by the reference's `stages.green_cuts`."""
@@ -345,8 +360,13 @@ def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourPar
     rows, cols = bgr.shape[:2]
     avg = np.empty_like(bgr)
     sure = np.empty((rows, cols), np.uint8)
-    _kernels.column_means(bgr.reshape(rows, cols * 3), k, _mean_lut(k), stages._CLIPPED,
-                          avg.reshape(rows, cols * 3), sure)
+    mul = _mean_mul(k)
+    if mul is not None:
+        _kernels.column_means_mul(bgr.reshape(rows, cols * 3), k, mul[0], mul[1], stages._CLIPPED,
+                                  avg.reshape(rows, cols * 3), sure)
+    else:
+        _kernels.column_means(bgr.reshape(rows, cols * 3), k, _mean_lut(k), stages._CLIPPED,
+                              avg.reshape(rows, cols * 3), sure)
     hsv = cv2.cvtColor(avg, cv2.COLOR_BGR2HSV_FULL)
     rows = region.shape[0]
     edges = stages._band_edges(rows, params.greener_bands)
