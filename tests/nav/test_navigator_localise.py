@@ -100,7 +100,7 @@ def test_cue_ended_run_moves_the_frame_along_by_the_part_beyond_the_cue_scatter(
     # same as odometry 0.8 m short): the frame moves along by along_gain * (0.8 - deadband).
     b = Bench(12.0, 8.0).to_follow()
     nav = b.nav
-    b.drive_to_end(extra_m=nav.config.eof.fire_offset_m - 0.8)
+    b.drive_to_end(extra_m=-0.8)  # the field ends (the cue begins) 0.8 m early by odometry
     h = nav.run.heading_rad
     before = nav.pose.x_m * math.cos(h) + nav.pose.y_m * math.sin(h)
     tr0 = nav.travelled_m
@@ -108,15 +108,15 @@ def test_cue_ended_run_moves_the_frame_along_by_the_part_beyond_the_cue_scatter(
     after = nav.pose.x_m * math.cos(h) + nav.pose.y_m * math.sin(h)
     lc = nav.config.localise
     d = nav._loc_along[-1]
-    # the bar is short of where the cue says it is (less the cue's 3 confirm frames' travel)
-    assert d == pytest.approx(-0.8 + 3 * 0.05 * nav.config.drive.speed_mps, abs=0.05)
+    # the end line the cue measured (eof.predict_line) is 0.8 m short of the planned one
+    assert d == pytest.approx(-0.8, abs=0.05)
     assert nav.odo_scale == pytest.approx(1.0)
     moved = after - before - (nav.travelled_m - tr0)  # less what was driven meanwhile
     assert moved == pytest.approx(-lc.along_gain * (d + lc.along_deadband_m), abs=1e-6)
     assert moved > 0.25
     # a cue within the cue's own scatter moves nothing
     c = Bench(12.0, 8.0).to_follow()
-    c.drive_to_end(extra_m=c.nav.config.eof.fire_offset_m)
+    c.drive_to_end()
     assert c.until(NavState.END_OF_FIELD, FIELD_END, max_steps=40)
     assert abs(c.nav._loc_along[-1]) < c.nav.config.localise.along_deadband_m
 

@@ -87,6 +87,11 @@ class EofConfig:
     slip_deadband: float = 1.0
     scale_without_latency: bool = True
     ahead_needs_bar: bool = True
+    predict_line: bool = True
+    predict_frames: int = 2
+    far_agree_m: float = 0.2
+    far_tol_m: float = 0.5
+    vision_flag: bool = True
 
 
 @dataclass(frozen=True)
@@ -201,6 +206,11 @@ class NavConfig:
                 raise NavConfigError(f"{sec}.{name} = {v!r}: must be in (0, 1]")
         if self.eof.confirm_frames < 1 or self.eof.baseline_frames < 2:
             raise NavConfigError("eof.confirm_frames must be >= 1 and eof.baseline_frames >= 2")
+        if self.eof.predict_frames < 1:
+            raise NavConfigError(f"eof.predict_frames = {self.eof.predict_frames!r}: must be >= 1")
+        for name in ("far_agree_m", "far_tol_m"):
+            if getattr(self.eof, name) < 0:
+                raise NavConfigError(f"eof.{name} = {getattr(self.eof, name)!r}: must be >= 0 m")
         sf = self.safety
         if sf.frozen_frames == 1 or sf.frozen_frames < 0:
             raise NavConfigError(f"safety.frozen_frames = {sf.frozen_frames!r}: must be 0 (off) or >= 2 frames")

@@ -20,6 +20,32 @@ from wheatnav.camera.model import CameraModel
 from wheatnav.nav.config import EofConfig
 
 
+def _band_front(obs, camera: CameraModel, lat_from_m: float, lat_to_m: float, ahead_m: float,
+                min_share: float):
+    """The band's crop front as (row, column, height px, camera at the mask's size); "none" when the
+    band holds no crop, None when the observation has no per-column extents."""
+    bottom = getattr(obs, "bottom_rows", None)
+    top = getattr(obs, "top_rows", None)
+    if bottom is None or top is None:
+        return None
+    bottom = np.asarray(bottom)
+    top = np.asarray(top)
+    cam = camera if camera.width == bottom.size else camera.scaled(bottom.size, camera.height)
+    lats = np.linspace(lat_from_m, lat_to_m, 9)
+    _, cols = cam.ground_to_pixel(np.full(lats.shape, cam.forward_m + ahead_m), lats)
+    cols = cols[np.isfinite(cols)]
+    if cols.size == 0:
+        return None
+    c0 = int(np.clip(np.floor(cols.min()), 0, bottom.size - 1))
+    c1 = int(np.clip(np.ceil(cols.max()), 0, bottom.size - 1))
+    b = bottom[c0 : c1 + 1].astype(float)
+    t = top[c0 : c1 + 1].astype(float)
+    have = b >= 0
+    if have.mean() < min_share:
+        return "none"
+    return float(np.median(b[have])), float((c0 + c1) / 2.0), float(np.median(b[have] - t[have] + 1.0)), cam
+
+
 def bar_front_signal(obs, camera: CameraModel, lat_from_m: float, lat_to_m: float,
                      ahead_m: float = 1.5, min_share: float = 0.3) -> tuple[float | None, float | None]:
     """The paper's cue measured straight ahead of the cutter bar from the crop mask's columns.
@@ -44,31 +70,86 @@ def bar_front_signal(obs, camera: CameraModel, lat_from_m: float, lat_to_m: floa
         Ground distance camera -> foot of the nearest crop in the band (the image bottom's
         distance when the crop reaches it); median crop height in the band, pixels.
     """
-    bottom = getattr(obs, "bottom_rows", None)
-    top = getattr(obs, "top_rows", None)
-    if bottom is None or top is None:
+    f = _band_front(obs, camera, lat_from_m, lat_to_m, ahead_m, min_share)
+    if f is None:
         return getattr(obs, "crop_distance_m", None), getattr(obs, "apparent_height_px", None)
-    bottom = np.asarray(bottom)
-    top = np.asarray(top)
-    cam = camera if camera.width == bottom.size else camera.scaled(bottom.size, camera.height)
-    lats = np.linspace(lat_from_m, lat_to_m, 9)
-    _, cols = cam.ground_to_pixel(np.full(lats.shape, cam.forward_m + ahead_m), lats)
-    cols = cols[np.isfinite(cols)]
-    if cols.size == 0:
-        return getattr(obs, "crop_distance_m", None), getattr(obs, "apparent_height_px", None)
-    c0 = int(np.clip(np.floor(cols.min()), 0, bottom.size - 1))
-    c1 = int(np.clip(np.ceil(cols.max()), 0, bottom.size - 1))
-    b = bottom[c0 : c1 + 1].astype(float)
-    t = top[c0 : c1 + 1].astype(float)
-    have = b >= 0
-    if have.mean() < min_share:
+    if f == "none":
         return None, None
-    r = float(np.median(b[have]))
-    c = float((c0 + c1) / 2.0)
+    r, c, h, cam = f
     gx, gy = cam.pixel_to_ground(np.array([r]), np.array([c]))
     d = float(np.hypot(gx[0] - cam.forward_m, gy[0] - cam.left_m))
-    h = float(np.median(b[have] - t[have] + 1.0))
     return (d if np.isfinite(d) else None), h
+
+
+def bar_front_forward_m(obs, camera: CameraModel, lat_from_m: float, lat_to_m: float,
+                        ahead_m: float = 1.5, min_share: float = 0.3) -> float | None:
+    """Where the crop front of `bar_front_signal` lies along the vehicle, metres ahead of the
+    vehicle's reference point (the camera's frame: ``camera.forward_m`` is the camera); None
+    without per-column extents, without crop in the band or above the horizon."""
+    f = _band_front(obs, camera, lat_from_m, lat_to_m, ahead_m, min_share)
+    if f is None or f == "none":
+        return None
+    r, c, _, cam = f
+    gx, _ = cam.pixel_to_ground(np.array([r]), np.array([c]))
+    return float(gx[0]) if np.isfinite(gx[0]) else None
+
+
+class CueTrack:
+    """One cue's run of consecutive frames along a run, read as a measurement of the end line.
+
+    The cue appears on the first frame taken after the bar's corridor has left the last crop
+    (the crop front at the bar is gone): the end line lies between the last frame without the
+    cue and the first with it (`onset_line_m`). A distance jump also shows where the crop
+    beyond is; given how far beyond the end line the plan puts it (gap, strips already cut),
+    that places the end line again (`far_line_m`): the same place for the field's real end, a
+    place still ahead when the corridor lost its crop early (a bare patch, crop vision missed),
+    a place that moves from frame to frame when the "crop beyond" is not a fixed thing.
+
+    All positions are distances driven in the run (odometry metres).
+    """
+
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self.frames = 0
+        self.reason = ""
+        self.clear_m: float | None = None  # last frame without the cue
+        self.onset_m: float | None = None  # first frame of the current run of cue frames
+        self.far: list[float] = []  # far-front end-line estimates of this run of frames
+
+    def note(self, reason: str, travelled_m: float, far_line_m: float | None = None) -> None:
+        """Feed one frame: its cue reason ("" for none), where it was taken and, for a distance
+        jump, the end line the crop beyond puts (None: not known)."""
+        if not reason:
+            self.frames = 0
+            self.reason = ""
+            self.onset_m = None
+            self.far = []
+            self.clear_m = float(travelled_m)
+            return
+        if self.frames == 0:
+            self.onset_m = float(travelled_m)
+            self.reason = reason
+        self.frames += 1
+        if far_line_m is not None and np.isfinite(far_line_m):
+            self.far = [*self.far[-3:], float(far_line_m)]
+
+    def onset_line_m(self) -> float | None:
+        """Where the cue says the end line is from its onset: halfway between the last frame
+        without it and the first with it (the first alone after a long blind stretch)."""
+        if self.onset_m is None:
+            return None
+        if self.clear_m is None or not (0.0 <= self.onset_m - self.clear_m <= 0.5):
+            return self.onset_m
+        return 0.5 * (self.clear_m + self.onset_m)
+
+    def far_line_m(self, agree_m: float) -> float | None:
+        """The end line by the crop beyond, once the last two frames' estimates agree within
+        ``agree_m`` (their mean); None before."""
+        if len(self.far) < 2 or abs(self.far[-1] - self.far[-2]) > agree_m:
+            return None
+        return 0.5 * (self.far[-1] + self.far[-2])
 
 
 @dataclass(frozen=True)
@@ -83,11 +164,15 @@ class EofEvent:
         "distance_jump", "height_drop" or "no_crop_ahead".
     baseline_distance_m : float or None
         Baseline crop-front distance before the change, metres.
+    line_m : float or None
+        Where the cue puts the end line, as distance driven in the run (`CueTrack`), metres:
+        the bar is ``travelled_m - line_m`` past it (the confirmation's latency).
     """
 
     travelled_m: float
     reason: str
     baseline_distance_m: float | None
+    line_m: float | None = None
 
 
 class EndOfFieldDetector:
@@ -110,6 +195,7 @@ class EndOfFieldDetector:
         self._count = 0
         self._reason = ""
         self.fired: EofEvent | None = None
+        self.track = CueTrack()
         if self.expected_distance_m is not None:
             # The camera geometry says where the crop in front of the bar is: seed the baseline.
             self._d.extend([float(self.expected_distance_m)] * 3)
@@ -141,7 +227,7 @@ class EndOfFieldDetector:
         return ""
 
     def update(self, crop_distance_m: float | None, apparent_height_px: float | None,
-               travelled_m: float) -> EofEvent | None:
+               travelled_m: float, far_line_m: float | None = None) -> EofEvent | None:
         """Feed one observation; returns the event on the frame it fires (once per run).
 
         Parameters
@@ -152,10 +238,14 @@ class EndOfFieldDetector:
             Apparent height of that crop in the image, pixels.
         travelled_m : float
             Distance driven since the run started (odometry), metres.
+        far_line_m : float, optional
+            Where the crop front seen on this frame puts the end line if it is the crop beyond
+            the field's end (distance driven, metres; see `CueTrack`); used on distance jumps.
         """
         if self.fired is not None:
             return None
         reason = self.cue(crop_distance_m, apparent_height_px)
+        self.track.note(reason, travelled_m, far_line_m if reason == "distance_jump" else None)
         if travelled_m < self.config.min_run_m:
             # Settling after a turn: learn the baseline, never fire.
             if not reason and crop_distance_m is not None:
@@ -167,13 +257,51 @@ class EndOfFieldDetector:
             self._reason = self._reason or reason
             if self._count >= self.config.confirm_frames:
                 base = float(np.median(self._d)) if self._d else None
-                self.fired = EofEvent(travelled_m, self._reason, base)
+                self.fired = EofEvent(travelled_m, self._reason, base, self.line_m())
                 return self.fired
         else:
             self._count = 0
             self._reason = ""
             self._push(crop_distance_m, apparent_height_px)
         return None
+
+    def line_m(self) -> float | None:
+        """Where the current run of cue frames puts the end line (distance driven, metres):
+        the crop beyond's line when it agrees over two frames and lies more than
+        ``far_tol_m`` ahead of the onset's (the corridor lost its crop before the end), else
+        the onset's; None without a cue."""
+        tr = self.track
+        on = tr.onset_line_m()
+        if on is None:
+            return None
+        far = tr.far_line_m(self.config.far_agree_m)
+        return far if far is not None and far > on + self.config.far_tol_m else on
+
+    def predicted_line_m(self) -> float | None:
+        """The end line once the cue has said enough to act on it (the bar is to end the run when
+        it gets there), else None.
+
+        A distance jump whose crop beyond stands where the field plan puts the neighbouring crop
+        for an end line at the onset (within ``far_tol_m``) is the end on its first frame:
+        waiting for more frames would only put the bar farther past the line. Crop beyond
+        farther than that: the end line is still ahead (`line_m`), once two frames agree on
+        it. Any other cue (no crop ahead -- no neighbouring field --, a height drop, a jump
+        without a usable crop beyond) needs ``predict_frames`` frames in a row."""
+        tr = self.track
+        on = tr.onset_line_m()
+        if on is None or tr.frames == 0:
+            return None
+        c = self.config
+        far = tr.far_line_m(c.far_agree_m)
+        if far is not None and far > on + c.far_tol_m:
+            return far
+        if tr.far:
+            last = tr.far[-1]
+            if abs(last - on) <= c.far_tol_m:
+                return on
+            if last > on + c.far_tol_m:
+                return None  # the crop beyond says "farther": wait for a second frame to agree
+        return on if tr.frames >= c.predict_frames else None
 
     def _push(self, d: float | None, h: float | None) -> None:
         if d is not None:

@@ -35,7 +35,7 @@ from wheatnav.nav.control import (
     line_in_vehicle,
 )
 from wheatnav.nav.cutmap import CutMap
-from wheatnav.nav.eof import EndOfFieldDetector, bar_front_signal
+from wheatnav.nav.eof import CueTrack, EndOfFieldDetector, bar_front_forward_m, bar_front_signal
 from wheatnav.nav.planner import Manoeuvre, RectSpiralPlanner, Segment
 from wheatnav.sim.vehicle import VehicleParams, arc_step, cutter_segment
 
@@ -144,6 +144,8 @@ class Navigator:
         self.eof.reset()
         # Second opinion: vision's own straight-ahead cue (crop_distance_m, camera's centre line).
         self.eof_ahead = EndOfFieldDetector(config.eof, self._expected_front_m(camera.left_m))
+        # Third opinion: vision's own single-frame end cue (the cut/uncut edge ends right ahead).
+        self.eof_flag = CueTrack()
         self.centroid = CentroidController(config.centroid)
         h = min(config.edge.crop_height_m, 0.9 * camera.height_m)
         self._top_view_factor = camera.height_m / (camera.height_m - h) if h > 0 else 1.0
@@ -163,6 +165,7 @@ class Navigator:
         self._same_frames = 0
         self._left_start = False
         self._eof_odo_m = 0.0
+        self._eof_offset_m = config.eof.fire_offset_m  # how far the bar was past the end line at the event
         self._turn: _TurnExec | None = None
         self._last_cmd = DriveCommand(0.0, 0.0, cutter_on=False)
         self.steer_deg = 0.0
@@ -415,7 +418,7 @@ class Navigator:
         self._loc_lat.append(d)
 
     def _localise_along(self) -> None:
-        """A run ended by the cue: the bar is ``fire_offset_m`` past the planned end line (the
+        """A run ended by the cue: the bar is ``_eof_offset_m`` past the planned end line (the
         field's border, or the strip a lap earlier): move the frame along the run by a share of
         the difference (wheel slip makes the wheels over-read)."""
         lc = self.config.localise
@@ -425,7 +428,7 @@ class Navigator:
         ux, uy = math.cos(h), math.sin(h)
         bar = cutter_segment(self.vehicle, self.pose).mean(axis=0)
         ex, ey = self.run.end_xy
-        d = (bar[0] - ex) * ux + (bar[1] - ey) * uy - self.config.eof.fire_offset_m
+        d = (bar[0] - ex) * ux + (bar[1] - ey) * uy - self._eof_offset_m
         if abs(d) > lc.along_max_m:
             return
         # The cue's own scatter (+-0.3 m) is not odometry's error: only the part beyond it moves
@@ -521,9 +524,10 @@ class Navigator:
         if planned < 3.0:
             return
         e = self.config.eof
-        # The cue fires with the bar ~fire_offset_m past the end line: not part of the run
+        # The cue fires with the bar past the end line (by ~fire_offset_m after confirmation,
+        # by what the cue measured with eof.predict_line): not part of the run
         # (eof.scale_without_latency; without it the scale reads 1.3-2.5 % high with no slip).
-        ratio = (travelled - (e.fire_offset_m if e.scale_without_latency else 0.0)) / planned
+        ratio = (travelled - (self._eof_offset_m if e.scale_without_latency else 0.0)) / planned
         if 0.9 < ratio < 1.2:
             # Wheel slip only ever makes the wheels over-read: a ratio below 1 is the cue's
             # noise (or an early cue), and taking it would shrink the next runs' expected ends
@@ -718,6 +722,7 @@ class Navigator:
         self._last_crop_t = None
         self.eof.reset()
         self.eof_ahead.reset()
+        self.eof_flag.reset()
         self.edge.reset()
         self.centroid.reset()
         self._map_end_m = None
@@ -797,13 +802,20 @@ class Navigator:
         travelled = self.travelled_m
         expected = self.expected_run_m()
         early_w, late_w = self._end_windows(expected)
+        predict = cfg.eof.predict_line
         if obs is not None:
             d, h = bar_front_signal(obs, self.camera, *self._cue_band)
             self.last_cue = (d, h)
+            # where the frame was taken (the cue measures the end line there)
+            lag = 0.0 if frame_t_s is None else max(0.0, t_s - frame_t_s) * abs(self._last_cmd.speed_mps)
+            at = travelled - lag * self.odo_scale
+            far = self._far_line_m(obs, at) if predict else None
             bar_cue = self.eof.cue(d, h)
-            ev_bar = self.eof.update(d, h, travelled)
+            ev_bar = self.eof.update(d, h, at, far_line_m=far)
             ev2 = self.eof_ahead.update(getattr(obs, "crop_distance_m", None),
-                                        getattr(obs, "apparent_height_px", None), travelled)
+                                        getattr(obs, "apparent_height_px", None), at)
+            if predict and cfg.eof.vision_flag:
+                self.eof_flag.note("vision_end" if getattr(obs, "end_of_field", False) else "", at)
             if (ev2 is not None and ev_bar is None and cfg.eof.ahead_needs_bar and not bar_cue
                     and expected - early_w <= travelled < expected):
                 # Straight ahead of the camera lies the cut/uncut edge, with the stubble and the
@@ -819,6 +831,10 @@ class Navigator:
                 self.log.deferred_eof.append({"t_s": round(t_s, 3), "run": self.run_index,
                                               "travelled_m": round(travelled, 3)})
             ev = ev_bar or ev2
+            if ev is not None and predict and self._line_ahead(expected, early_w, late_w):
+                # The crop beyond says the end line is still ahead (the corridor lost its crop
+                # before it): the run goes on to the line (below), neither ended nor rejected.
+                ev = None
             if ev is not None:
                 early = cfg.eof.plan_window_m > 0 and travelled < expected - early_w
                 if early:
@@ -832,7 +848,16 @@ class Navigator:
                         # field boundary). Fall back on the planned edge for a while.
                         self.edge.distrust(self.fallback_edge(), t_s)
                 else:
-                    return self._end_detected(t_s, travelled, ev.reason, "vision")
+                    return self._end_detected(t_s, travelled, ev.reason, "vision", line_m=ev.line_m)
+        if predict and travelled >= cfg.eof.min_run_m:
+            line, reason = self._predicted_line()
+            if (line is not None and travelled >= line
+                    and (cfg.eof.plan_window_m <= 0 or expected - early_w <= line <= expected + late_w)):
+                # The bar has reached the end line the cue measured, and the line is where the
+                # plan / the cut map expect it: the run ends here, without the confirmation's
+                # latency (a line outside the windows waits for the confirmed cue, and is then
+                # judged as before).
+                return self._end_detected(t_s, travelled, reason, "vision", line_m=line, predicted=True)
         if cfg.eof.plan_window_m > 0 and travelled > expected + late_w:
             return self._end_detected(t_s, travelled, "planned_length", "odometry")
         # No crop: the field is finished, or something is wrong.
@@ -855,21 +880,75 @@ class Navigator:
         left = self.planner.remaining_area_m2(self.run_index - 1)
         return left <= 2.0 * swath * max(self.run.length_m, 1.0)
 
-    def _end_detected(self, t_s: float, travelled: float, reason: str, source: str) -> DriveCommand:
+    def _far_line_m(self, obs, travelled_m: float) -> float | None:
+        """Where the crop front in the bar's corridor puts the end line if it is the crop beyond
+        the field's end (distance driven, odometry metres): the plan knows how far beyond the
+        run's end line that is (the strips already cut between it and the field's border, then
+        the gap). None without the mask's column extents or crop in the corridor."""
+        fwd = bar_front_forward_m(obs, self.camera, *self._cue_band)
+        if fwd is None:
+            return None
+        ahead = fwd - self.vehicle.cutter_forward_m - self._beyond_end_m()
+        return travelled_m + ahead * self.odo_scale
+
+    def _beyond_end_m(self) -> float:
+        """Ground distance from the run's planned end line to the nearest crop beyond it that is
+        not this field's: to the field's border along the run, plus the gap, metres."""
+        r = self.run
+        ux, uy = math.cos(r.heading_rad), math.sin(r.heading_rad)
+        ex, ey = r.end_xy
+        dist = []
+        if ux > 1e-6:
+            dist.append((self.planner.length_m - ex) / ux)
+        if ux < -1e-6:
+            dist.append(-ex / ux)
+        if uy > 1e-6:
+            dist.append((self.planner.width_m - ey) / uy)
+        if uy < -1e-6:
+            dist.append(-ey / uy)
+        return max(0.0, min(dist) if dist else 0.0) + self.planner.gap_m
+
+    def _line_ahead(self, expected: float, early_w: float, late_w: float) -> bool:
+        """Whether the bar's corridor cue puts the end line still ahead of the bar, inside the
+        windows about the expected one."""
+        line = self.eof.predicted_line_m()
+        return (line is not None and line > self.travelled_m
+                and (self.config.eof.plan_window_m <= 0 or expected - early_w <= line <= expected + late_w))
+
+    def _predicted_line(self) -> tuple[float | None, str]:
+        """(end line, reason) the cues place, or (None, ""): the bar's corridor first; vision's
+        own end flag (``predict_frames`` frames) while the corridor shows no cue (false crop --
+        the vehicle's shadow on the stubble -- can hold the corridor's front after the end)."""
+        line = self.eof.predicted_line_m()
+        if line is not None:
+            return line, self.eof.track.reason
+        if self.eof.track.frames == 0 and self.eof_flag.frames >= self.config.eof.predict_frames:
+            return self.eof_flag.onset_line_m(), "vision_end"
+        return None, ""
+
+    def _end_detected(self, t_s: float, travelled: float, reason: str, source: str,
+                      line_m: float | None = None, predicted: bool = False) -> DriveCommand:
         self._eof_odo_m = self.odo_m
         self._eof_source = source
         self._eof_expected_m = self.expected_run_m()
+        e = self.config.eof
+        # How far the bar is past the end line: what the cue measured (eof.predict_line), else the
+        # confirmation's typical latency.
+        self._eof_offset_m = (travelled - line_m if e.predict_line and line_m is not None
+                              else e.fire_offset_m)
         if source == "vision" and self.config.eof.learn_slip:
             self._learn_odo_scale(travelled)
         map_end = self._map_end_m
         if source == "vision" and map_end is not None:
-            self._map_resid.append(travelled - self.config.eof.fire_offset_m - map_end)
+            self._map_resid.append(travelled - self._eof_offset_m - map_end)
         if source == "vision":
             self._localise_along()
         self.log.eof_events.append({"t_s": round(t_s, 3), "run": self.run_index, "lap": self.run.lap,
                                     "travelled_m": round(travelled, 3),
                                     "expected_m": round(self.expected_run_m(), 3),
                                     "reason": reason, "source": source,
+                                    "line_m": None if line_m is None else round(line_m, 3),
+                                    "predicted": predicted,
                                     "map_agreement_m": (None if self.map_agreement() is None
                                                         else [round(v, 3) for v in self.map_agreement()]),
                                     "pose": [round(self.pose.x_m, 3), round(self.pose.y_m, 3)]})
@@ -890,9 +969,9 @@ class Navigator:
         if self.run_index + 1 >= len(self.runs):
             self.fire(Event.FIELD_FINISHED, t_s, reason="last run finished")
             return STOP
-        # When the cue fired the bar had cleared the end line by about fire_offset_m; the map
+        # When the cue fired the bar had cleared the end line by _eof_offset_m; the map
         # says where the line is too: the two are weighed by their uncertainties.
-        end_ahead = self.vehicle.cutter_forward_m - cfg.eof.fire_offset_m - done_m
+        end_ahead = self.vehicle.cutter_forward_m - self._eof_offset_m - done_m
         if self._eof_source != "vision":
             # No cue: the end line is where odometry expected it, not fire_offset behind the bar.
             end_ahead = self.vehicle.cutter_forward_m + (self._eof_expected_m - self.travelled_m) / self.odo_scale
