@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from wheatnav.nav.config import EofConfig
-from wheatnav.nav.eof import EndOfFieldDetector
+from wheatnav.nav.eof import CueTrack, EndOfFieldDetector
 
 TWO = EofConfig(confirm_frames=2)
 
@@ -84,3 +84,78 @@ def test_fires_once_per_run_and_rearms():
     assert det.update(3.0, None, 5.1) is None
     det.rearm()
     assert det.update(3.0, None, 5.2) is not None  # baseline kept
+
+
+# ---------------------------------------------------------------- the cue as a measurement of the end line
+def feed(det, frames, step_m=0.12, start_m=10.0):
+    """frames: (distance, far_line) pairs; returns the detector after them."""
+    for k, (d, far) in enumerate(frames):
+        det.update(d, None, start_m + k * step_m, far_line_m=far)
+    return det
+
+
+def test_cue_track_onset_line_is_halfway_between_the_last_clear_frame_and_the_first_cue():
+    tr = CueTrack()
+    tr.note("", 10.0)
+    tr.note("", 10.12)
+    assert tr.onset_line_m() is None
+    tr.note("distance_jump", 10.24)
+    tr.note("distance_jump", 10.36)
+    assert tr.frames == 2 and tr.onset_m == pytest.approx(10.24)
+    assert tr.onset_line_m() == pytest.approx(10.18)
+    tr.note("", 10.48)  # a clear frame ends the run of cue frames
+    assert tr.frames == 0 and tr.onset_line_m() is None
+
+
+def test_cue_track_far_line_needs_two_agreeing_frames():
+    tr = CueTrack()
+    tr.note("distance_jump", 5.0, 6.0)
+    assert tr.far_line_m(0.2) is None
+    tr.note("distance_jump", 5.1, 6.5)  # a "crop beyond" that moves is no fixed end line
+    assert tr.far_line_m(0.2) is None
+    tr.note("distance_jump", 5.2, 6.6)
+    assert tr.far_line_m(0.2) == pytest.approx(6.55)
+
+
+def test_jump_to_crop_where_the_plan_puts_the_neighbour_is_the_end_on_its_first_frame():
+    det = feed(EndOfFieldDetector(EofConfig()), [(0.98, None)] * 20 + [(2.9, 12.35)])
+    # onset at 12.40, last clear frame 12.28: the line at 12.34; the crop beyond agrees (12.35)
+    assert det.fired is None  # the confirmation (3 frames) has not come
+    assert det.predicted_line_m() == pytest.approx(12.34)
+
+
+def test_crop_beyond_farther_than_the_plan_puts_it_moves_the_line_ahead():
+    # The corridor lost its crop 0.9 m before the end (a bare patch, crop vision missed): the
+    # crop beyond stands 0.9 m farther than a line at the onset would put it.
+    det = feed(EndOfFieldDetector(EofConfig()), [(0.98, None)] * 20 + [(5.0, 13.3)])
+    assert det.predicted_line_m() is None  # one frame says "farther": wait for a second
+    feed(det, [(4.88, 13.32)], start_m=12.52)
+    assert det.predicted_line_m() == pytest.approx(13.31)
+    assert det.line_m() == pytest.approx(13.31)
+
+
+def test_a_cue_without_crop_beyond_needs_predict_frames():
+    # no neighbouring field: nothing beyond the end, "no crop ahead"
+    det = feed(EndOfFieldDetector(EofConfig(predict_frames=2)), [(0.98, None)] * 20 + [(None, None)])
+    assert det.predicted_line_m() is None
+    feed(det, [(None, None)], start_m=12.52)
+    assert det.predicted_line_m() == pytest.approx(12.34)
+
+
+def test_crop_beyond_nearer_than_the_gap_is_no_predicted_end():
+    # crop 1 m beyond a hole in the stand: far nearer than the neighbouring field would be
+    det = feed(EndOfFieldDetector(EofConfig(predict_frames=2)), [(0.98, None)] * 20 + [(2.0, 11.3)] * 4,
+               start_m=10.0)
+    assert det.track.frames == 4 and det.predicted_line_m() is None
+    assert det.fired is not None  # confirmed as ever: the navigator's windows judge it
+
+
+def test_confirmed_event_carries_the_measured_line():
+    det = EndOfFieldDetector(EofConfig(confirm_frames=3))
+    ev = None
+    for k in range(30):
+        d = 0.98 if k < 25 else 3.0
+        ev = ev or det.update(d, None, 2.0 + 0.1 * k)
+    assert ev is not None and ev.travelled_m == pytest.approx(4.7)
+    assert ev.line_m == pytest.approx(4.45)  # halfway between 4.4 (clear) and 4.5 (onset)
+    assert ev.travelled_m - ev.line_m == pytest.approx(0.25)  # the confirmation's latency

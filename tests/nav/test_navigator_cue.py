@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pytest
 from navhelpers import Bench, Obs
 
 from wheatnav.nav.navigator import NavState
@@ -94,3 +95,105 @@ def test_before_the_window_a_straight_ahead_cue_is_rejected_as_any_early_cue():
         b.step(AHEAD_JUMPS)
     assert b.nav.state is NavState.FOLLOW
     assert len(b.nav.log.rejected_eof) >= 1 and b.nav.log.deferred_eof == []
+
+
+# ---------------------------------------------------------------- the cue measures the end line (eof.predict_line)
+FPS_EVERY = 4  # a frame every 4th 20 Hz step: 5 frames/s, 0.12 m between frames at 0.6 m/s
+
+
+def _front_at(b: Bench, ahead_of_bar_m: float) -> ColObs:
+    """The corridor's nearest crop ``ahead_of_bar_m`` in front of the bar (every column)."""
+    cam = b.nav.camera
+    row, _ = cam.ground_to_pixel(np.array([b.vp.cutter_forward_m + ahead_of_bar_m]), np.array([-0.5]))
+    r = int(round(float(row[0])))
+    assert 0 <= r < H - 5
+    return ColObs(crop_distance_m=3.2, apparent_height_px=90.0,
+                  bottom_rows=np.full(W, r, np.int32), top_rows=np.full(W, max(0, r - 60), np.int32))
+
+
+def _to_line(b: Bench, line_m: float) -> None:
+    """Follow in the stand until the bar is at ``line_m`` (distance driven) on a frame step."""
+    while b.nav.travelled_m < line_m - 1e-9:
+        b.step(IN_CROP, frames_every=FPS_EVERY)
+    while b.frame % FPS_EVERY:
+        b.step(IN_CROP, frames_every=FPS_EVERY)
+
+
+def _end_after(b: Bench, frame_for, max_steps=200) -> dict:
+    for _ in range(max_steps):
+        if b.nav.state is NavState.END_OF_FIELD:
+            return b.nav.log.eof_events[-1]
+        b.step(frame_for(b), frames_every=FPS_EVERY)
+    raise AssertionError("no end of field")
+
+
+def test_no_neighbouring_field_the_run_ends_at_the_cue_onset_not_after_confirmation():
+    # the field ends at the planned line; nothing beyond it ("no crop ahead" in the corridor)
+    ends = {}
+    for predict in (True, False):
+        b = Bench(**{"eof.predict_line": predict}).to_follow()
+        line = b.nav.expected_run_m()
+        _to_line(b, line)
+        ev = _end_after(b, lambda _: FIELD_END)
+        ends[predict] = ev["travelled_m"] - line
+        if predict:
+            assert ev["predicted"] and ev["source"] == "vision"
+            assert ev["line_m"] == pytest.approx(line, abs=0.07)  # between the last stand frame and the cue
+    # eof.predict_frames = 2 frames (0.12 m apart) instead of confirm_frames = 3
+    assert ends[True] < 0.25 and ends[False] > ends[True] + 0.1
+
+
+def test_crop_beyond_where_the_plan_puts_the_neighbour_ends_the_run_on_the_first_frame():
+    b = Bench().to_follow()
+    line = b.nav.expected_run_m()
+    beyond = b.nav._beyond_end_m()
+    assert beyond == pytest.approx(b.planner.gap_m)  # first run: the field's border, then the gap
+    _to_line(b, line)
+    at = b.nav.travelled_m
+    ev = _end_after(b, lambda bb: _front_at(bb, line - bb.nav.travelled_m + beyond))
+    assert ev["predicted"] and ev["reason"] == "distance_jump"
+    assert ev["travelled_m"] < at + 0.04  # the first cue frame (one 20 Hz step on)
+    assert b.nav._eof_offset_m == pytest.approx(ev["travelled_m"] - ev["line_m"])
+    assert b.nav._eof_offset_m < 0.1  # not the confirmation's ~0.27 m
+
+
+def test_corridor_empty_before_the_end_the_run_goes_on_to_the_line_the_crop_beyond_puts():
+    # vision misses the stand's last 0.9 m (a bare patch at the end, crop it does not see): the
+    # corridor's front jumps 0.9 m early, to the neighbouring field, which stays put
+    ends = {}
+    for predict in (True, False):
+        b = Bench(12.0, 8.0, **{"eof.predict_line": predict}).to_follow()
+        line = b.nav.expected_run_m()
+        beyond = b.nav._beyond_end_m()
+        _to_line(b, line - 0.9)
+        ev = _end_after(b, lambda bb, line=line, beyond=beyond: _front_at(
+            bb, (line - bb.nav.travelled_m) / bb.nav.odo_scale + beyond))
+        ends[predict] = ev["travelled_m"] - line
+    assert abs(ends[True]) < 0.1
+    assert ends[False] < -0.2  # the confirmed cue, once inside the plan's window: early
+
+
+def test_vision_end_flag_ends_the_run_when_false_crop_holds_the_corridor():
+    # the vehicle's shadow on the stubble keeps the corridor's front at the bar after the end;
+    # vision's own cue (the cut/uncut edge ends right ahead) says the end
+    flagged = ColObs(end_of_field=True, **_cols(True))
+    ends = {}
+    for flag in (True, False):
+        b = Bench(**{"eof.vision_flag": flag}).to_follow()
+        line = b.nav.expected_run_m()
+        _to_line(b, line)
+        ev = _end_after(b, lambda _: flagged, max_steps=2000)
+        ends[flag] = (ev["travelled_m"] - line, ev["source"], ev["reason"])
+    assert ends[True][0] < 0.25 and ends[True][1:] == ("vision", "vision_end")
+    assert ends[False][1] == "odometry"  # the plan's overrun, much later
+    assert ends[False][0] > 0.5
+
+
+def test_vision_end_flag_before_the_window_is_ignored():
+    flagged = ColObs(end_of_field=True, **_cols(True))
+    b = Bench(12.0, 8.0).to_follow()
+    while b.nav.travelled_m < 4.0:
+        b.step(IN_CROP, frames_every=FPS_EVERY)
+    for _ in range(40):
+        b.step(flagged, frames_every=FPS_EVERY)
+    assert b.nav.state is NavState.FOLLOW and b.nav.log.eof_events == []

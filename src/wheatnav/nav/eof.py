@@ -242,10 +242,11 @@ class EndOfFieldDetector:
             Where the crop front seen on this frame puts the end line if it is the crop beyond
             the field's end (distance driven, metres; see `CueTrack`); used on distance jumps.
         """
+        reason = self.cue(crop_distance_m, apparent_height_px)
+        # the track follows every frame, fired or not (the line it measures may still be ahead)
+        self.track.note(reason, travelled_m, far_line_m if reason == "distance_jump" else None)
         if self.fired is not None:
             return None
-        reason = self.cue(crop_distance_m, apparent_height_px)
-        self.track.note(reason, travelled_m, far_line_m if reason == "distance_jump" else None)
         if travelled_m < self.config.min_run_m:
             # Settling after a turn: learn the baseline, never fire.
             if not reason and crop_distance_m is not None:
@@ -285,8 +286,9 @@ class EndOfFieldDetector:
         for an end line at the onset (within ``far_tol_m``) is the end on its first frame:
         waiting for more frames would only put the bar farther past the line. Crop beyond
         farther than that: the end line is still ahead (`line_m`), once two frames agree on
-        it. Any other cue (no crop ahead -- no neighbouring field --, a height drop, a jump
-        without a usable crop beyond) needs ``predict_frames`` frames in a row."""
+        it; nearer than that (a hole in the stand), never (the confirmed cue is judged as
+        before). A cue with no crop beyond (no crop ahead -- no neighbouring field --, a height
+        drop, a front above the horizon) needs ``predict_frames`` frames in a row."""
         tr = self.track
         on = tr.onset_line_m()
         if on is None or tr.frames == 0:
@@ -299,8 +301,10 @@ class EndOfFieldDetector:
             last = tr.far[-1]
             if abs(last - on) <= c.far_tol_m:
                 return on
-            if last > on + c.far_tol_m:
-                return None  # the crop beyond says "farther": wait for a second frame to agree
+            # Farther: wait for a second frame to agree on the line ahead. Nearer than the
+            # plan's neighbouring crop (a hole in the stand, crop beyond it): no end by the plan,
+            # left to the confirmed cue and its windows.
+            return None
         return on if tr.frames >= c.predict_frames else None
 
     def _push(self, d: float | None, h: float | None) -> None:

@@ -849,7 +849,8 @@ class Navigator:
                         self.edge.distrust(self.fallback_edge(), t_s)
                 else:
                     return self._end_detected(t_s, travelled, ev.reason, "vision", line_m=ev.line_m)
-        if predict and travelled >= cfg.eof.min_run_m:
+        if predict and travelled >= min(cfg.eof.min_run_m, expected - early_w):
+            # (a run shorter than the settling distance ends at its line too: the windows judge it)
             line, reason = self._predicted_line()
             if (line is not None and travelled >= line
                     and (cfg.eof.plan_window_m <= 0 or expected - early_w <= line <= expected + late_w)):
