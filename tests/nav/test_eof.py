@@ -107,14 +107,22 @@ def test_cue_track_onset_line_is_halfway_between_the_last_clear_frame_and_the_fi
     assert tr.frames == 0 and tr.onset_line_m() is None
 
 
-def test_cue_track_far_line_needs_two_agreeing_frames():
+def test_cue_track_far_line_needs_three_frames_that_stay_put():
     tr = CueTrack()
     tr.note("distance_jump", 5.0, 6.0)
+    tr.note("distance_jump", 5.12, 6.5)  # a "crop beyond" that jumps about is no fixed end line
+    tr.note("distance_jump", 5.24, 6.55)
     assert tr.far_line_m(0.2) is None
-    tr.note("distance_jump", 5.1, 6.5)  # a "crop beyond" that moves is no fixed end line
-    assert tr.far_line_m(0.2) is None
-    tr.note("distance_jump", 5.2, 6.6)
-    assert tr.far_line_m(0.2) == pytest.approx(6.55)
+    tr.note("distance_jump", 5.36, 6.47)
+    assert tr.far_line_m(0.2) == pytest.approx(6.5)
+
+
+def test_cue_track_crop_beyond_moving_with_the_vehicle_places_no_line():
+    # the edge of the vehicle's own shadow: the same distance ahead on every frame
+    tr = CueTrack()
+    for k in range(6):
+        tr.note("distance_jump", 5.0 + 0.12 * k, 7.0 + 0.12 * k)
+    assert tr.frames == 6 and tr.far_line_m(0.3) is None
 
 
 def test_jump_to_crop_where_the_plan_puts_the_neighbour_is_the_end_on_its_first_frame():
@@ -128,10 +136,10 @@ def test_crop_beyond_farther_than_the_plan_puts_it_moves_the_line_ahead():
     # The corridor lost its crop 0.9 m before the end (a bare patch, crop vision missed): the
     # crop beyond stands 0.9 m farther than a line at the onset would put it.
     det = feed(EndOfFieldDetector(EofConfig()), [(0.98, None)] * 20 + [(5.0, 13.3)])
-    assert det.predicted_line_m() is None  # one frame says "farther": wait for a second
-    feed(det, [(4.88, 13.32)], start_m=12.52)
-    assert det.predicted_line_m() == pytest.approx(13.31)
-    assert det.line_m() == pytest.approx(13.31)
+    assert det.predicted_line_m() is None  # one frame says "farther": wait for three
+    feed(det, [(4.88, 13.32), (4.76, 13.27)], start_m=12.52)
+    assert det.predicted_line_m() == pytest.approx(13.3)
+    assert det.line_m() == pytest.approx(13.3)
 
 
 def test_a_cue_without_crop_beyond_needs_predict_frames():

@@ -197,3 +197,15 @@ def test_vision_end_flag_before_the_window_is_ignored():
     for _ in range(40):
         b.step(flagged, frames_every=FPS_EVERY)
     assert b.nav.state is NavState.FOLLOW and b.nav.log.eof_events == []
+
+
+def test_crop_beyond_that_moves_with_the_vehicle_does_not_hold_the_run_on():
+    # the far end of the vehicle's own shadow: "crop beyond" always 0.8 m farther than the
+    # neighbouring field would be; never a fixed end line, so the confirmed cue ends the run
+    b = Bench(12.0, 8.0).to_follow()
+    line = b.nav.expected_run_m()
+    beyond = b.nav._beyond_end_m()
+    _to_line(b, line - 0.2)
+    ev = _end_after(b, lambda bb: _front_at(bb, beyond + 0.8))
+    assert ev["source"] == "vision" and not ev["predicted"]
+    assert -0.2 <= ev["travelled_m"] - line < 0.2

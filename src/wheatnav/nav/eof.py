@@ -116,7 +116,7 @@ class CueTrack:
         self.reason = ""
         self.clear_m: float | None = None  # last frame without the cue
         self.onset_m: float | None = None  # first frame of the current run of cue frames
-        self.far: list[float] = []  # far-front end-line estimates of this run of frames
+        self.far: list[tuple[float, float]] = []  # (where taken, far-front end line) this run of frames
 
     def note(self, reason: str, travelled_m: float, far_line_m: float | None = None) -> None:
         """Feed one frame: its cue reason ("" for none), where it was taken and, for a distance
@@ -133,7 +133,7 @@ class CueTrack:
             self.reason = reason
         self.frames += 1
         if far_line_m is not None and np.isfinite(far_line_m):
-            self.far = [*self.far[-3:], float(far_line_m)]
+            self.far = [*self.far[-3:], (float(travelled_m), float(far_line_m))]
 
     def onset_line_m(self) -> float | None:
         """Where the cue says the end line is from its onset: halfway between the last frame
@@ -145,11 +145,17 @@ class CueTrack:
         return 0.5 * (self.clear_m + self.onset_m)
 
     def far_line_m(self, agree_m: float) -> float | None:
-        """The end line by the crop beyond, once the last two frames' estimates agree within
-        ``agree_m`` (their mean); None before."""
-        if len(self.far) < 2 or abs(self.far[-1] - self.far[-2]) > agree_m:
+        """The end line by the crop beyond, once the last three frames' estimates agree within
+        ``agree_m`` and stay put while the vehicle moves (they drift by less than half the
+        distance driven between the first and the last: the vehicle's own shadow, or anything
+        else that moves with it, drifts by all of it); their median, else None."""
+        if len(self.far) < 3:
             return None
-        return 0.5 * (self.far[-1] + self.far[-2])
+        (t0, f0), _, (t1, f1) = self.far[-3:]
+        lines = [f for _, f in self.far[-3:]]
+        if max(lines) - min(lines) > agree_m or abs(f1 - f0) > 0.5 * abs(t1 - t0):
+            return None
+        return float(np.median(lines))
 
 
 @dataclass(frozen=True)
@@ -268,7 +274,7 @@ class EndOfFieldDetector:
 
     def line_m(self) -> float | None:
         """Where the current run of cue frames puts the end line (distance driven, metres):
-        the crop beyond's line when it agrees over two frames and lies more than
+        the crop beyond's line when it holds over three frames and lies more than
         ``far_tol_m`` ahead of the onset's (the corridor lost its crop before the end), else
         the onset's; None without a cue."""
         tr = self.track
@@ -285,7 +291,7 @@ class EndOfFieldDetector:
         A distance jump whose crop beyond stands where the field plan puts the neighbouring crop
         for an end line at the onset (within ``far_tol_m``) is the end on its first frame:
         waiting for more frames would only put the bar farther past the line. Crop beyond
-        farther than that: the end line is still ahead (`line_m`), once two frames agree on
+        farther than that: the end line is still ahead (`line_m`), once three frames agree on
         it; nearer than that (a hole in the stand), never (the confirmed cue is judged as
         before). A cue with no crop beyond (no crop ahead -- no neighbouring field --, a height
         drop, a front above the horizon) needs ``predict_frames`` frames in a row."""
@@ -298,10 +304,10 @@ class EndOfFieldDetector:
         if far is not None and far > on + c.far_tol_m:
             return far
         if tr.far:
-            last = tr.far[-1]
+            last = tr.far[-1][1]
             if abs(last - on) <= c.far_tol_m:
                 return on
-            # Farther: wait for a second frame to agree on the line ahead. Nearer than the
+            # Farther: wait for three frames to agree on the line ahead. Nearer than the
             # plan's neighbouring crop (a hole in the stand, crop beyond it): no end by the plan,
             # left to the confirmed cue and its windows.
             return None

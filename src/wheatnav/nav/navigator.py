@@ -833,7 +833,9 @@ class Navigator:
             ev = ev_bar or ev2
             if ev is not None and predict and self._line_ahead(expected, early_w, late_w):
                 # The crop beyond says the end line is still ahead (the corridor lost its crop
-                # before it): the run goes on to the line (below), neither ended nor rejected.
+                # before it): the run goes on to the line (below), neither ended nor rejected;
+                # the confirmation is kept (should the line stop holding, the cue fires at once).
+                (self.eof if ev is ev_bar else self.eof_ahead).defer()
                 ev = None
             if ev is not None:
                 early = cfg.eof.plan_window_m > 0 and travelled < expected - early_w
