@@ -167,3 +167,13 @@ def test_confirmed_event_carries_the_measured_line():
     assert ev is not None and ev.travelled_m == pytest.approx(4.7)
     assert ev.line_m == pytest.approx(4.45)  # halfway between 4.4 (clear) and 4.5 (onset)
     assert ev.travelled_m - ev.line_m == pytest.approx(0.25)  # the confirmation's latency
+
+
+def test_crop_beyond_past_where_an_end_line_can_be_counts_as_none():
+    # the corridor's front jumps to a tree line 12 m off: an end line there is past the late
+    # window (max_line_m), so the cue is one "without crop beyond": predict_frames frames
+    det = feed(EndOfFieldDetector(EofConfig(predict_frames=2)), [(0.98, None)] * 20 + [(12.0, 20.0)])
+    assert det.predicted_line_m(max_line_m=13.0) is None
+    feed(det, [(12.0, 20.1)], start_m=12.52)
+    assert det.predicted_line_m(max_line_m=13.0) == pytest.approx(12.34)
+    assert det.predicted_line_m() is None  # without the bound: "farther", waiting for it

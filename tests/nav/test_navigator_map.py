@@ -61,8 +61,11 @@ def test_trusted_map_ends_a_run_whose_cue_never_comes_near_the_map_end():
     ev = b.nav.log.eof_events[-1]
     assert ev["source"] == "odometry"
     w = max(b.cfg.map.min_window_m, b.cfg.map.sigma_k * b.nav.map_sigma_m())
-    # bar about fire_offset + w past the end line: far earlier than the plan's 12 % + 1 m
-    assert ev["travelled_m"] - ev["expected_m"] == pytest.approx(b.cfg.eof.fire_offset_m + w, abs=0.05)
+    # bar about the cue's latency + w past the end line: far earlier than the plan's 12 % + 1 m
+    # (the latency: fire_offset_m after confirmation; predict_frames frames with eof.predict_line)
+    lag = b.nav._cue_latency_m()
+    assert lag < b.cfg.eof.fire_offset_m
+    assert ev["travelled_m"] - ev["expected_m"] == pytest.approx(lag + w, abs=0.05)
 
 
 def test_trusted_map_rejects_a_cue_before_its_window():

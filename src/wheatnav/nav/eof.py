@@ -11,6 +11,7 @@ noisy frame neither fires it nor spoils the baseline.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -284,7 +285,7 @@ class EndOfFieldDetector:
         far = tr.far_line_m(self.config.far_agree_m)
         return far if far is not None and far > on + self.config.far_tol_m else on
 
-    def predicted_line_m(self) -> float | None:
+    def predicted_line_m(self, max_line_m: float = math.inf) -> float | None:
         """The end line once the cue has said enough to act on it (the bar is to end the run when
         it gets there), else None.
 
@@ -294,16 +295,17 @@ class EndOfFieldDetector:
         farther than that: the end line is still ahead (`line_m`), once three frames agree on
         it; nearer than that (a hole in the stand), never (the confirmed cue is judged as
         before). A cue with no crop beyond (no crop ahead -- no neighbouring field --, a height
-        drop, a front above the horizon) needs ``predict_frames`` frames in a row."""
+        drop, a front above the horizon, crop beyond so far that it would put the end line
+        past ``max_line_m``, where it cannot be) needs ``predict_frames`` frames in a row."""
         tr = self.track
         on = tr.onset_line_m()
         if on is None or tr.frames == 0:
             return None
         c = self.config
         far = tr.far_line_m(c.far_agree_m)
-        if far is not None and far > on + c.far_tol_m:
+        if far is not None and on + c.far_tol_m < far <= max_line_m:
             return far
-        if tr.far:
+        if tr.far and tr.far[-1][1] <= max_line_m:
             last = tr.far[-1][1]
             if abs(last - on) <= c.far_tol_m:
                 return on

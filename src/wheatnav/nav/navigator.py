@@ -166,6 +166,8 @@ class Navigator:
         self._left_start = False
         self._eof_odo_m = 0.0
         self._eof_offset_m = config.eof.fire_offset_m  # how far the bar was past the end line at the event
+        self._frame_step_m: float | None = None  # distance driven between frames while following
+        self._frame_odo_m: float | None = None
         self._turn: _TurnExec | None = None
         self._last_cmd = DriveCommand(0.0, 0.0, cutter_on=False)
         self.steer_deg = 0.0
@@ -487,14 +489,24 @@ class Navigator:
         e = self.config.eof
         early, late = e.plan_window_m, expected * e.plan_overrun_frac + e.plan_overrun_m
         sig = self.map_sigma_m()
+        lag = self._cue_latency_m()
         if sig is not None and self._map_end_m is not None and self.map_trusted():
             w = max(self.config.map.min_window_m, self.config.map.sigma_k * sig)
             early = min(early, w)
-            late = min(late, e.fire_offset_m + w)
+            late = min(late, lag + w)
         # Never drive on past the end line farther than field + gap leaves room for the turn
         # (a missed cue at the field's border would otherwise take the vehicle out of the gap).
-        late = min(late, max(e.fire_offset_m + self.config.map.min_window_m, self._room_past_end_m(expected)))
+        late = min(late, max(lag + self.config.map.min_window_m, self._room_past_end_m(expected)))
         return early, late
+
+    def _cue_latency_m(self) -> float:
+        """How far past the end line the bar is when the cue ends a run, metres: the
+        confirmation's ``fire_offset_m``; with ``eof.predict_line`` the frames a cue needs
+        (``predict_frames``, the first of them half a frame step past the line on average)."""
+        e = self.config.eof
+        if not e.predict_line or self._frame_step_m is None:
+            return e.fire_offset_m
+        return min(e.fire_offset_m, (e.predict_frames - 0.5) * self._frame_step_m)
 
     def _room_past_end_m(self, expected: float) -> float:
         """How far the bar may travel past the expected end line and still leave the turn its
@@ -804,6 +816,10 @@ class Navigator:
         early_w, late_w = self._end_windows(expected)
         predict = cfg.eof.predict_line
         if obs is not None:
+            if self._frame_odo_m is not None and 0.0 < self.odo_m - self._frame_odo_m < 1.0:
+                step = self.odo_m - self._frame_odo_m
+                self._frame_step_m = step if self._frame_step_m is None else 0.8 * self._frame_step_m + 0.2 * step
+            self._frame_odo_m = self.odo_m
             d, h = bar_front_signal(obs, self.camera, *self._cue_band)
             self.last_cue = (d, h)
             # where the frame was taken (the cue measures the end line there)
@@ -853,7 +869,7 @@ class Navigator:
                     return self._end_detected(t_s, travelled, ev.reason, "vision", line_m=ev.line_m)
         if predict and travelled >= min(cfg.eof.min_run_m, expected - early_w):
             # (a run shorter than the settling distance ends at its line too: the windows judge it)
-            line, reason = self._predicted_line()
+            line, reason = self._predicted_line(expected, late_w)
             if (line is not None and travelled >= line
                     and (cfg.eof.plan_window_m <= 0 or expected - early_w <= line <= expected + late_w)):
                 # The bar has reached the end line the cue measured, and the line is where the
@@ -914,15 +930,20 @@ class Navigator:
     def _line_ahead(self, expected: float, early_w: float, late_w: float) -> bool:
         """Whether the bar's corridor cue puts the end line still ahead of the bar, inside the
         windows about the expected one."""
-        line = self.eof.predicted_line_m()
+        line = self.eof.predicted_line_m(self._max_line_m(expected, late_w))
         return (line is not None and line > self.travelled_m
                 and (self.config.eof.plan_window_m <= 0 or expected - early_w <= line <= expected + late_w))
 
-    def _predicted_line(self) -> tuple[float | None, str]:
+    def _max_line_m(self, expected: float, late_w: float) -> float:
+        """The farthest an end line can be (distance driven): the late window's end, or never
+        past it without a plan window."""
+        return expected + late_w if self.config.eof.plan_window_m > 0 else math.inf
+
+    def _predicted_line(self, expected: float, late_w: float) -> tuple[float | None, str]:
         """(end line, reason) the cues place, or (None, ""): the bar's corridor first; vision's
         own end flag (``predict_frames`` frames) while the corridor shows no cue (false crop --
         the vehicle's shadow on the stubble -- can hold the corridor's front after the end)."""
-        line = self.eof.predicted_line_m()
+        line = self.eof.predicted_line_m(self._max_line_m(expected, late_w))
         if line is not None:
             return line, self.eof.track.reason
         if self.eof.track.frames == 0 and self.eof_flag.frames >= self.config.eof.predict_frames:
