@@ -823,7 +823,7 @@ class Navigator:
             d, h = bar_front_signal(obs, self.camera, *self._cue_band)
             self.last_cue = (d, h)
             # where the frame was taken (the cue measures the end line there)
-            lag = 0.0 if frame_t_s is None else max(0.0, t_s - frame_t_s) * abs(self._last_cmd.speed_mps)
+            lag = 0.0 if frame_t_s is None or not predict else max(0.0, t_s - frame_t_s) * abs(self._last_cmd.speed_mps)
             at = travelled - lag * self.odo_scale
             far = self._far_line_m(obs, at) if predict else None
             bar_cue = self.eof.cue(d, h)
