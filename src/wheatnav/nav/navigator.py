@@ -501,12 +501,14 @@ class Navigator:
 
     def _cue_latency_m(self) -> float:
         """How far past the end line the bar is when the cue ends a run, metres: the
-        confirmation's ``fire_offset_m``; with ``eof.predict_line`` the frames a cue needs
-        (``predict_frames``, the first of them half a frame step past the line on average)."""
+        confirmation's ``fire_offset_m``; with ``eof.predict_line`` the first cue frame's, half a
+        frame step on average (a run the cue has not ended by then, and the window, ends by
+        odometry: the cue is missing -- false crop holds the corridor --, and the expected line
+        is the better guess than a later cue)."""
         e = self.config.eof
         if not e.predict_line or self._frame_step_m is None:
             return e.fire_offset_m
-        return min(e.fire_offset_m, (e.predict_frames - 0.5) * self._frame_step_m)
+        return min(e.fire_offset_m, 0.5 * self._frame_step_m)
 
     def _room_past_end_m(self, expected: float) -> float:
         """How far the bar may travel past the expected end line and still leave the turn its
