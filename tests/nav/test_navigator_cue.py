@@ -191,7 +191,7 @@ def test_vision_end_flag_ends_the_run_when_false_crop_holds_the_corridor():
 
 def test_vision_end_flag_before_the_window_is_ignored():
     flagged = ColObs(end_of_field=True, **_cols(True))
-    b = Bench(12.0, 8.0).to_follow()
+    b = Bench(12.0, 8.0, **{"eof.vision_flag": True}).to_follow()
     while b.nav.travelled_m < 4.0:
         b.step(IN_CROP, frames_every=FPS_EVERY)
     for _ in range(40):

@@ -91,7 +91,7 @@ class EofConfig:
     predict_frames: int = 2
     far_agree_m: float = 0.2
     far_tol_m: float = 0.5
-    vision_flag: bool = True
+    vision_flag: bool = False
 
 
 @dataclass(frozen=True)
