@@ -247,3 +247,48 @@ def test_crab_angle_is_learnt_from_the_edge_creep_under_side_slip():
     assert g.crab_rad == 0.0
     h, _, _, _ = _dead_reckoned_loop(0.0, seed=3, crab_gain=0.05)
     assert abs(math.degrees(h.crab_rad)) < 0.3
+
+
+def test_stale_line_far_from_the_plan_relocks_on_a_steady_line_only():
+    # The held line went stale (no fused edge for hold_s); the frame is 0.7 m off after a turn,
+    # so the real edge lies 0.7 m from the planned one (beyond plan_gate_m): a line seen
+    # steadily on 2 * relock_frames frames is taken, a jumping one never.
+    pose = Pose2D()
+    plan = EdgeLine(0.0, 0.5, 0.0)  # the planned edge, on the target
+    f = follower(hold_s=1.5, relock_frames=5, relock_spread_m=0.1)
+    assert f.measure(pose, 0.5, 0.0, 0.0, plan=plan)
+    got = [f.measure(pose, 1.2 + 0.01 * (k % 2), 0.0, 2.0 + 0.2 * k, plan=plan) for k in range(10)]
+    assert got == [False] * 9 + [True]
+    assert f.lateral_error_m(pose) == pytest.approx(0.7, abs=0.02)
+    g = follower(hold_s=1.5, relock_frames=5, relock_spread_m=0.1)
+    assert g.measure(pose, 0.5, 0.0, 0.0, plan=plan)
+    assert not any(g.measure(pose, 1.2 + (0.4 if k % 2 else 0.0), 0.0, 2.0 + 0.2 * k, plan=plan)
+                   for k in range(20))
+    assert g.lateral_error_m(pose) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_pursuit_approaches_a_far_line_at_a_limited_angle():
+    # 0.7 m off: the offset part is capped at lookahead * tan(max_approach_deg), so the steering
+    # is the one for that offset; small offsets are unchanged (the 10 cm value above).
+    f = follower(lookahead_m=1.6, max_approach_deg=12.0)
+    f.line = EdgeLine(0.0, 1.2, 0.0)  # the edge 0.7 m left of its target (+0.5)
+    cap = 1.6 * math.tan(math.radians(12.0))
+    curv = 2 * cap / (1.6**2 + cap**2)
+    assert f.steer(Pose2D(), 0.0, 0.0) == pytest.approx(math.degrees(math.atan(VP.wheelbase_m * curv)), abs=1e-6)
+    off = follower(lookahead_m=1.6, max_approach_deg=0.0)
+    off.line = EdgeLine(0.0, 1.2, 0.0)
+    assert off.steer(Pose2D(), 0.0, 0.0) > f.steer(Pose2D(), 0.0, 0.0) + 8.0
+    # closed loop from 0.7 m: the heading never turns more than ~the limit onto the line
+    # (uncapped: 17 deg here, 25-30 deg after a turn in the loop), and the bar still converges
+    for cfg, lo, hi in ((EdgeConfig(max_approach_deg=12.0), 10.0, 14.0), (EdgeConfig(max_approach_deg=0.0), 15.0, 90.0)):
+        v = Vehicle(VP, Pose2D(0.0, -1.2, 0.0))
+        g = EdgeFollower(VP, cfg, 0.10, camera_forward_m=0.5)
+        g.line = EdgeLine(0.0, 0.0, 0.0)  # the edge y = 0, known exactly (bar 0.7 m right of it)
+        head = []
+        for _ in range(400):
+            v.command(DriveCommand(max(-40, min(40, g.steer(v.pose, 0.05, 0.0))), 0.6))
+            v.step(0.05)
+            head.append(math.degrees(v.pose.heading_rad))
+        assert lo <= max(head) <= hi
+        bar_y = v.pose.y_m + 0.6 * math.cos(v.pose.heading_rad) + VP.cutter_forward_m * math.sin(v.pose.heading_rad)
+        assert bar_y - 0.10 == pytest.approx(0.0, abs=0.01)

@@ -61,6 +61,7 @@ class EdgeConfig:
     crab_detect_deg: float = 1.0
     crop_height_m: float = 0.7
     top_view_band_m: float = 0.1
+    max_approach_deg: float = 12.0
 
 
 @dataclass(frozen=True)
@@ -223,6 +224,8 @@ class NavConfig:
             raise NavConfigError(f"edge.crop_height_m = {self.edge.crop_height_m!r}: must be in [0, 3] m")
         if self.edge.top_view_band_m < 0.0:
             raise NavConfigError(f"edge.top_view_band_m = {self.edge.top_view_band_m!r}: must be >= 0 m")
+        if not (0.0 <= self.edge.max_approach_deg < 80.0):
+            raise NavConfigError(f"edge.max_approach_deg = {self.edge.max_approach_deg!r}: must be in [0, 80) deg (0 = off)")
 
     def with_values(self, values: dict[str, Any]) -> NavConfig:
         """A copy with dotted keys replaced, e.g. ``{"drive.speed_mps": 0.5}``."""

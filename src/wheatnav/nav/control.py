@@ -226,10 +226,17 @@ class EdgeFollower:
                     self._tracked_m = 0.0
                     return True
             return False
-        self._outliers.clear()
         if stale and not self._near(meas, pose, plan, plan_gate_m):
-            self.rejected += 1
-            return False
+            # The held line is old and this one lies far from the plan: straw or a far field's
+            # edge jumps about, but a line seen steadily is the edge (the frame is off after a
+            # turn under slip), as for a first lock; without this the follower stayed on the
+            # wrong planned edge for the rest of the run (10 % slip, seed 1: 0.7 m beside it).
+            self._outliers.append(meas)
+            if not self._persistent(pose):
+                self.rejected += 1
+                return False
+            self.relocks += 1
+        self._outliers.clear()
         if stale:
             # The held line is old: start again from this measurement.
             self.line = meas
@@ -284,7 +291,12 @@ class EdgeFollower:
         ld = self.c.lookahead_m
         b = self.crab_rad if self.c.crab_pursuit and self.crab_active else 0.0
         path = (self.target_offset_m - self.v.cutter_forward_m * math.tan(b)) / max(math.cos(a), 0.3)
-        y_l = y + ld * math.tan(a - b) - path
+        # The offset part is limited so that the vehicle approaches a far line at no more than
+        # ``max_approach_deg`` to it: a 0.7 m offset (a re-acquired edge after a turn under slip)
+        # otherwise swung the heading 25-30 deg onto the line, past vision's angle gates, and
+        # the edge was lost in the overshoot. Offsets below ld * tan(max_approach) are unchanged.
+        lim = ld * math.tan(math.radians(self.c.max_approach_deg)) if self.c.max_approach_deg > 0 else math.inf
+        y_l = max(-lim, min(lim, y - path)) + ld * math.tan(a - b)
         curv = 2.0 * y_l / (ld * ld + y_l * y_l)
         return math.degrees(math.atan(self.v.wheelbase_m * curv))
 
