@@ -200,3 +200,40 @@ def test_vision_edge_outside_the_field_is_ignored():
     for _ in range(20):
         b.step(Obs(edge_offset_m=on_target + 2.0))
     assert abs(_bar_offset(nav, nav.edge.line) - y0) < 0.1
+
+
+def test_persistent_line_far_from_the_plan_moves_the_frame_by_as_much():
+    # A line 0.8 m from the planned edge locked because it was seen steadily (edge.off_plan: the
+    # frame is off after a turn under slip) corrects the frame, up to persistent_offset_m; the
+    # same line locked as an ordinary one does not (max_offset_m), nor one beyond the limit.
+    b = Bench(12.0, 8.0).to_follow()
+    nav = b.nav
+    for _ in range(40):
+        b.step()
+    lc = nav.config.localise
+    assert lc.max_offset_m < 0.8 < lc.persistent_offset_m
+    _seed_line(nav, 0.8)
+    nav.edge.off_plan = True
+    for _ in range(30):
+        nav._localise_lateral()
+    gap = _bar_offset(nav, nav.edge.line) - _bar_offset(nav, nav.planned_edge())
+    assert gap == pytest.approx(lc.lateral_deadband_m, abs=0.003)
+    _seed_line(nav, lc.persistent_offset_m + 0.1)
+    p0 = nav.pose
+    nav._localise_lateral()
+    assert nav.pose == p0
+
+
+def test_steady_line_after_the_held_one_went_stale_is_marked_off_plan():
+    f = _follower()
+    pose = Pose2D(0.0, 0.0, 0.0)
+    plan = EdgeLine(0.0, f.target_offset_m, 0.0)
+    assert f.measure(pose, f.target_offset_m, 0.0, 0.0, plan=plan)
+    assert not f.off_plan
+    # nothing fused for longer than hold_s, then a steady line 0.9 m off the plan: re-locked
+    # on 2 * relock_frames frames, as the frame's error
+    n = 2 * f.c.relock_frames
+    got = [f.measure(pose, f.target_offset_m + 0.9, 0.0, 3.0 + 0.1 * k, plan=plan) for k in range(n)]
+    assert got == [False] * (n - 1) + [True]
+    assert f.off_plan
+    assert line_in_vehicle(f.line, pose)[0] == pytest.approx(f.target_offset_m + 0.9, abs=0.01)

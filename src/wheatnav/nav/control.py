@@ -116,6 +116,9 @@ class EdgeFollower:
         self._last_pose: Pose2D | None = None
         self._crab_pose: Pose2D | None = None
         self._tracked_m = 0.0  # distance followed on the current line since it was (re)locked
+        # The current line was locked although it lies farther than the plan gate from the
+        # planned edge, because it was seen steadily: then the frame is off, not the line.
+        self.off_plan = False
 
     def distrust(self, line: EdgeLine, t_s: float) -> None:
         """Replace the edge by ``line`` (e.g. the planned one) and refuse re-locking for
@@ -197,6 +200,7 @@ class EdgeFollower:
                     return False
                 self.relocks += 1
             self._outliers.clear()
+            self.off_plan = not near_target and not self._near(meas, pose, plan, plan_gate_m)
             self.line = meas
             self.last_seen_t = t_s
             self._tracked_m = 0.0
@@ -217,8 +221,9 @@ class EdgeFollower:
             self._outliers.append(meas)
             if len(self._outliers) >= self.c.relock_frames and t_s >= self.distrust_until_t:
                 lat = [line_in_vehicle(m, pose)[0] for m in self._outliers[-self.c.relock_frames:]]
-                if max(lat) - min(lat) < self.c.relock_spread_m and (
-                        self._near(meas, pose, plan, plan_gate_m) or self._persistent(pose)):
+                near = self._near(meas, pose, plan, plan_gate_m)
+                if max(lat) - min(lat) < self.c.relock_spread_m and (near or self._persistent(pose)):
+                    self.off_plan = not near
                     self.line = self._outliers[-1]
                     self._outliers.clear()
                     self.last_seen_t = t_s
@@ -226,7 +231,8 @@ class EdgeFollower:
                     self._tracked_m = 0.0
                     return True
             return False
-        if stale and not self._near(meas, pose, plan, plan_gate_m):
+        far = stale and not self._near(meas, pose, plan, plan_gate_m)
+        if far:
             # The held line is old and this one lies far from the plan: straw or a far field's
             # edge jumps about, but a line seen steadily is the edge (the frame is off after a
             # turn under slip), as for a first lock; without this the follower stayed on the
@@ -239,6 +245,7 @@ class EdgeFollower:
         self._outliers.clear()
         if stale:
             # The held line is old: start again from this measurement.
+            self.off_plan = far
             self.line = meas
             self.last_seen_t = t_s
             self._tracked_m = 0.0

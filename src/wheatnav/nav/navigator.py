@@ -408,7 +408,11 @@ class Navigator:
         (ym, am), (yp, ap) = (line_in_vehicle(ln, self.pose) for ln in (e.line, planned))
         d = (ym + xb * math.tan(am)) - (yp + xb * math.tan(ap))
         da = (e.line.angle_rad - planned.angle_rad + math.pi) % (2 * math.pi) - math.pi
-        if abs(d) > lc.max_offset_m or abs(math.degrees(da)) > lc.max_angle_deg:
+        # A line locked far from the plan because it was seen steadily says the frame is off
+        # (a turn placed by odometry that slip made wrong): it corrects the frame by as much,
+        # else the frame, the cut map and the next turns stay that far off the ground.
+        lim = lc.persistent_offset_m if e.off_plan else lc.max_offset_m
+        if abs(d) > lim or abs(math.degrees(da)) > lc.max_angle_deg:
             return
         h = self.run.heading_rad
         # Only what vision's own noise does not explain moves the frame (without slip the
