@@ -144,3 +144,33 @@ def test_map_whose_edges_miss_vision_is_not_trusted():
     b.nav._lat_stat = [0.02, 0.01]
     b.nav._lat_diffs = [0.2] * 12  # ... or drift in this run
     assert not b.nav.map_trusted()
+
+
+def test_untrusted_map_end_before_the_plan_also_opens_the_cue_window():
+    # An earlier run was cut 0.8 m before its planned line (a turn placed off under slip): the
+    # untrusted map's end line lies that much before the plan's; a cue near it is not early.
+    b = Bench(12.0, 8.0).to_follow()
+    b.step(Obs())
+    nav = b.nav
+    assert not nav.map_trusted()
+    exp, w = nav.expected_run_m(), b.cfg.eof.plan_window_m
+    nav._map_end_m = exp - 0.8
+    assert not nav._cue_early(exp - 0.8 - 0.3 * w, exp, w)  # within the window of the map's line
+    assert nav._cue_early(exp - 0.8 - 1.5 * w, exp, w)  # before both windows
+    assert not nav._cue_early(exp - 0.5 * w, exp, w)  # the plan's window as before
+    off = Bench(12.0, 8.0, **{"map.end_window_untrusted": False}).to_follow()
+    off.step(Obs())
+    off.nav._map_end_m = exp - 0.8
+    assert off.nav._cue_early(exp - 0.8 - 0.3 * w, exp, w)
+    # a map line beyond the plan's moves nothing (the late side is the odometry's overrun)
+    nav._map_end_m = exp + 0.8
+    assert nav._cue_early(exp - 1.5 * w, exp, w)
+    # in the loop: the cue 0.9 m before the plan's end line ends the run (the map's line is
+    # frozen in the last metre before it, so the value set here stays)
+    while nav.travelled_m < exp - 0.95:
+        b.step(Obs())
+    nav._map_end_m = exp - 0.8
+    for _ in range(6):
+        b.step(FIELD_END)
+    assert nav.state is NavState.END_OF_FIELD and not nav.log.rejected_eof
+    assert nav.log.eof_events[-1]["travelled_m"] < exp - 0.8

@@ -23,3 +23,26 @@ def test_odometry_scale_is_learnt_without_the_cue_latency_and_detects_slip():
     assert s.until(NavState.END_OF_FIELD, FIELD_END, max_steps=40)
     assert s.nav.odo_scale == pytest.approx(1.05, abs=0.01)
     assert s.nav.slip_detected()
+
+
+def test_slip_scale_is_learnt_only_from_ends_that_are_sure():
+    # Wheels over-reading by 5 %: the cue comes 5 % of the run later on the odometer.
+    def learnt(run_index, over=0.05, map_end=None, **kw):
+        b = Bench(12.0, 8.0, **{"map.enabled": False, **kw})
+        nav = b.nav
+        nav.run_index = run_index
+        nav._map_end_m = map_end(nav) if map_end else None
+        nav._learn_odo_scale((1.0 + over) * nav.plan_run_m() + b.cfg.eof.fire_offset_m)
+        return nav.odo_scale
+
+    # run 0 ends on the field's border (nothing cut can move that line): learnt
+    assert learnt(0) == pytest.approx(1.05, abs=1e-6)
+    # run 3 ends on run 0's strip: a turn placed off moves that line by decimetres (an early cue
+    # at a bare or unripe patch), so without the map to confirm it the run teaches nothing ...
+    assert learnt(3) == pytest.approx(1.0, abs=1e-9)
+    # ... (the old rule learnt it) ...
+    assert learnt(3, **{"eof.slip_from_confirmed_ends": False}) == pytest.approx(1.05, abs=1e-6)
+    # ... while a map end line that agrees with the plan and the cue confirms it
+    assert learnt(3, over=0.02, map_end=lambda n: n.plan_run_m() + 0.1) == pytest.approx(1.02, abs=1e-6)
+    # a map end line 0.6 m short of the plan (the earlier strip was cut elsewhere): not learnt
+    assert learnt(3, over=0.02, map_end=lambda n: n.plan_run_m() - 0.6) == pytest.approx(1.0, abs=1e-9)

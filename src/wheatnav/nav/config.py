@@ -87,6 +87,7 @@ class EofConfig:
     learn_slip: bool = True
     slip_deadband: float = 1.0
     scale_without_latency: bool = True
+    slip_from_confirmed_ends: bool = True
     ahead_needs_bar: bool = True
     predict_line: bool = True
     predict_frames: int = 2
@@ -132,6 +133,7 @@ class MapConfig:
     max_edge_diff_m: float = 0.06
     cutter_by_map: bool = True
     cutter_lead_m: float = 0.1
+    end_window_untrusted: bool = True
 
 
 @dataclass(frozen=True)

@@ -546,12 +546,33 @@ class Navigator:
         # by what the cue measured with eof.predict_line): not part of the run
         # (eof.scale_without_latency; without it the scale reads 1.3-2.5 % high with no slip).
         ratio = (travelled - (self._eof_offset_m if e.scale_without_latency else 0.0)) / planned
+        if e.slip_from_confirmed_ends and not self._end_confirmed(travelled):
+            return
         if 0.9 < ratio < 1.2:
             # Wheel slip only ever makes the wheels over-read: a ratio below 1 is the cue's
             # noise (or an early cue), and taking it would shrink the next runs' expected ends
             # until earlier and earlier cues are accepted.
             self._odo_ratios.append(max(ratio, 1.0) if e.scale_without_latency else ratio)
             self.odo_scale = float(np.median(self._odo_ratios[-5:]))
+
+    def _end_confirmed(self, travelled: float) -> bool:
+        """Whether the run's planned length is where this cue-ended run really ended, so that
+        travelled / planned measures wheel slip: the run ends on the field's border (nothing cut
+        can move that line), or the cut map's end line (where the earlier run really cut) agrees
+        with the plan's and with the cue, each within ``localise.along_deadband_m``. A turn
+        placed off by an early cue moves the next lap's ends by 0.7-0.9 m: taken as slip, those
+        runs pulled the learnt scale from 1.04 to 1.00 at 5-8 % true slip (10 % slip, seed 1),
+        and every later turn over-rotated the dead-reckoned heading by 3-7 deg."""
+        ex, ey = self.run.end_xy
+        L, W = self.planner.length_m, self.planner.width_m
+        if min(abs(ex), abs(ex - L), abs(ey), abs(ey - W)) < 0.02:
+            return True
+        m = self._map_end_m
+        if m is None:
+            return False
+        tol = self.config.localise.along_deadband_m
+        return (abs(travelled - self._eof_offset_m - m) <= tol
+                and abs(m - self.plan_run_m()) <= tol)
 
     # ------------------------------------------------------------------ odometry
     def _integrate(self, t_s: float, odo: Odometry | None) -> None:
@@ -860,8 +881,7 @@ class Navigator:
                 (self.eof if ev is ev_bar else self.eof_ahead).defer()
                 ev = None
             if ev is not None:
-                early = cfg.eof.plan_window_m > 0 and travelled < expected - early_w
-                if early:
+                if self._cue_early(travelled, expected, early_w):
                     self.log.rejected_eof.append({"t_s": round(t_s, 3), "run": self.run_index,
                                                   "travelled_m": round(travelled, 3), "reason": ev.reason})
                     self.eof.rearm()
@@ -897,6 +917,19 @@ class Navigator:
         # starts just before the crop.
         cutter = self.run.index == 0 or travelled >= cfg.turn.margin_m - cfg.turn.cutter_lead_m
         return DriveCommand(steer, cfg.drive.speed_mps, cutter_on=self._cutter(cutter))
+
+    def _cue_early(self, travelled: float, expected: float, early_w: float) -> bool:
+        """Whether a cue at ``travelled`` comes too early to end the run: before the expected end
+        line less the early window -- and, with ``map.end_window_untrusted``, before the cut
+        map's end line less that window too while the map is not trusted. The map's line is
+        where the earlier run really cut: a turn placed off by an early cue (a bare or unripe
+        patch at a corner, under slip) moves the next lap's end 0.6-1 m before the plan's, and
+        the real cue there was rejected and the run ended 2 m late."""
+        if self.config.eof.plan_window_m <= 0 or travelled >= expected - early_w:
+            return False
+        m = self._map_end_m
+        return not (self.config.map.end_window_untrusted and m is not None and m < expected
+                    and travelled >= m - early_w)
 
     def _plan_nearly_done(self) -> bool:
         if self.run_index == 0:
