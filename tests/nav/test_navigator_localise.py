@@ -129,8 +129,13 @@ def test_pose_is_dead_reckoned_in_ground_metres_by_the_learnt_scale():
     t = nav._t
     nav.step(t + 1.0, None, None, Odometry(t + 1.0, 0.6, 0.0))
     moved = math.hypot(nav.pose.x_m - p0.x_m, nav.pose.y_m - p0.y_m)
-    # less the scale's dead band (the cue's confirm frames read ~0.5 % high without slip)
-    assert moved == pytest.approx(0.6 / (1.05 - nav.config.localise.scale_deadband), abs=1e-3)
+    # the learnt scale itself, well beyond the dead band (the cue's confirm frames read ~0.5 %
+    # high without slip) ...
+    db = nav.config.localise.scale_deadband
+    assert moved == pytest.approx(0.6 / 1.05, abs=1e-4)
+    # ... a ramp from 1 at the dead band to the scale at twice it
+    nav.odo_scale = 1.0 + 1.5 * db
+    assert nav._ground_scale() == pytest.approx(1.0 + db, abs=1e-12)
     nav.odo_scale = 1.007  # no slip: the pose is not shrunk
     p1, t1 = nav.pose, nav._t
     nav.step(t1 + 1.0, None, None, Odometry(t1 + 1.0, 0.6, 0.0))

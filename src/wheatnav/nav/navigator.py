@@ -368,10 +368,15 @@ class Navigator:
         self._map_edge = line(self._map_edge)
 
     def _ground_scale(self) -> float:
-        """Wheel metres per ground metre for the pose: the learnt odometry scale less
-        ``localise.scale_deadband`` (without slip the cue's confirm frames make it read ~0.5 %
-        high, and a pose shrunk by that would be 10 cm short after a 20 m run)."""
-        return 1.0 + max(0.0, self.odo_scale - 1.0 - self.config.localise.scale_deadband)
+        """Wheel metres per ground metre for the pose: 1 within ``localise.scale_deadband`` of it
+        (without slip the cue's confirm frames make the scale read ~0.5 % high, and a pose shrunk
+        by that would be 10 cm short after a 20 m run), the learnt odometry scale itself beyond
+        twice the dead band, a linear ramp between. (Less the dead band throughout, a scale of
+        1.043 dead-reckoned every 90 deg turn ~1 deg too far at 10 % slip.)"""
+        x, db = self.odo_scale - 1.0, self.config.localise.scale_deadband
+        if x <= db:
+            return 1.0
+        return 1.0 + (x if x >= 2.0 * db else 2.0 * (x - db))
 
     def _edge_in_field(self, pose: Pose2D, offset_m, angle_deg) -> bool:
         """Whether a vision edge abreast of the bar lies inside the field (grown by
