@@ -162,9 +162,13 @@ def test_untrusted_map_end_before_the_plan_also_opens_the_cue_window():
     off.step(Obs())
     off.nav._map_end_m = exp - 0.8
     assert off.nav._cue_early(exp - 0.8 - 0.3 * w, exp, w)
-    # a map line beyond the plan's moves nothing (the late side is the odometry's overrun)
+    # a map line beyond the plan's moves nothing (the late side is the odometry's overrun), nor
+    # one farther before it than localise.along_max_m (the untrusted map is wrong there)
     nav._map_end_m = exp + 0.8
     assert nav._cue_early(exp - 1.5 * w, exp, w)
+    far = exp - b.cfg.localise.along_max_m - 1.0
+    nav._map_end_m = far
+    assert nav._cue_early(far, exp, w)
     # in the loop: the cue 0.9 m before the plan's end line ends the run (the map's line is
     # frozen in the last metre before it, so the value set here stays)
     while nav.travelled_m < exp - 0.95:

@@ -929,11 +929,14 @@ class Navigator:
         map's end line less that window too while the map is not trusted. The map's line is
         where the earlier run really cut: a turn placed off by an early cue (a bare or unripe
         patch at a corner, under slip) moves the next lap's end 0.6-1 m before the plan's, and
-        the real cue there was rejected and the run ended 2 m late."""
+        the real cue there was rejected and the run ended 2 m late. Only a map line within
+        ``localise.along_max_m`` of the plan's counts: farther, the untrusted map is wrong (a
+        turn's own sweep or an overrun cut ahead; taken, a cue 1.8 m into a 9.5 m run ended it)."""
         if self.config.eof.plan_window_m <= 0 or travelled >= expected - early_w:
             return False
         m = self._map_end_m
-        return not (self.config.map.end_window_untrusted and m is not None and m < expected
+        return not (self.config.map.end_window_untrusted and m is not None
+                    and expected - self.config.localise.along_max_m <= m < expected
                     and travelled >= m - early_w)
 
     def _plan_nearly_done(self) -> bool:
