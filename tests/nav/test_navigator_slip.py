@@ -46,3 +46,23 @@ def test_slip_scale_is_learnt_only_from_ends_that_are_sure():
     assert learnt(3, over=0.02, map_end=lambda n: n.plan_run_m() + 0.1) == pytest.approx(1.02, abs=1e-6)
     # a map end line 0.6 m short of the plan (the earlier strip was cut elsewhere): not learnt
     assert learnt(3, over=0.02, map_end=lambda n: n.plan_run_m() - 0.6) == pytest.approx(1.0, abs=1e-9)
+
+
+def test_run_shorter_than_the_cue_settling_distance_ends_by_odometry_at_its_line():
+    # the cue cannot fire before eof.min_run_m: a 0.8 m run ends by odometry with the bar
+    # fire_offset past its planned end line (where the cue would have), not at the first cue
+    from wheatnav.nav.navigator import NavState
+
+    b = Bench(12.0, 8.0, **{"map.enabled": False})
+    nav = b.nav
+    b.to_follow()
+    nav.runs = list(nav.runs)
+    r = nav.runs[0]
+    from dataclasses import replace
+
+    nav.runs[0] = replace(r, length_m=0.8)
+    assert nav.plan_run_m() + b.cfg.eof.fire_offset_m < b.cfg.eof.min_run_m
+    assert b.until(NavState.END_OF_FIELD, max_steps=400)
+    ev = nav.log.eof_events[-1]
+    assert ev["source"] == "odometry"
+    assert ev["travelled_m"] == pytest.approx(0.8 + b.cfg.eof.fire_offset_m, abs=0.04)

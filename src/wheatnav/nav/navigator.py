@@ -910,6 +910,13 @@ class Navigator:
                 return self._end_detected(t_s, travelled, reason, "vision", line_m=line, predicted=True)
         if cfg.eof.plan_window_m > 0 and travelled > expected + late_w:
             return self._end_detected(t_s, travelled, "planned_length", "odometry")
+        if (cfg.eof.plan_window_m > 0 and expected + cfg.eof.fire_offset_m < cfg.eof.min_run_m
+                and travelled > expected + cfg.eof.fire_offset_m):
+            # A run shorter than the cue's settling distance (eof.min_run_m): the cue cannot fire
+            # before the bar is past the end line, so odometry ends it where the cue would have
+            # (a 0.8 m last-lap run otherwise ran on 1 m to the first cue allowed: 10 % slip,
+            # small field).
+            return self._end_detected(t_s, travelled, "planned_length", "odometry")
         # No crop: the field is finished, or something is wrong.
         since = self._last_crop_t if self._last_crop_t is not None else self._run_t0
         if t_s - since >= cfg.safety.done_no_crop_s and self._plan_nearly_done():
