@@ -216,7 +216,8 @@ def test_localisation_keeps_dead_reckoning_on_the_field_under_10_percent_slip():
     e_on, e_off = float(np.median(pose_errors_m(on))), float(np.median(pose_errors_m(off)))
     assert e_on < 0.4
     assert e_off > 2.5 * e_on
-    # (measured: 96.6 % against 95.4 %)
-    assert on.metrics["harvested_fraction"] > 0.96
-    assert on.metrics["harvested_fraction"] > off.metrics["harvested_fraction"] + 0.005
+    # (measured at 8f7c381: 97.4 % localised against 97.6 % dead reckoning alone; the edge
+    # follower's re-acquisition after a turn now recovers a frame that is off by a metre, so on
+    # this one seed the harvest no longer tells the two apart: the pose errors above do)
+    assert on.metrics["harvested_fraction"] > 0.97
     assert on.metrics["boundary_violations"] == 0
