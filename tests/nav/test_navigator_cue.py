@@ -209,3 +209,15 @@ def test_crop_beyond_that_moves_with_the_vehicle_does_not_hold_the_run_on():
     ev = _end_after(b, lambda bb: _front_at(bb, beyond + 0.8))
     assert ev["source"] == "vision" and not ev["predicted"]
     assert -0.2 <= ev["travelled_m"] - line < 0.2
+
+
+def test_a_cue_onset_far_behind_the_bar_is_no_end_line_for_the_turn():
+    # the corridor shows no crop from 2 m before the expected end on (rejected as early, then
+    # accepted in the window): its onset is no end line; the turn takes the bar to be the
+    # confirmation's latency past it, as without the measurement
+    b = Bench(12.0, 8.0).to_follow()
+    line = b.nav.expected_run_m()
+    _to_line(b, line - 2.0)
+    ev = _end_after(b, lambda _: FIELD_END, max_steps=400)
+    assert ev["line_m"] < ev["travelled_m"] - 1.0  # the onset, long behind
+    assert b.nav._eof_offset_m == pytest.approx(b.cfg.eof.fire_offset_m)

@@ -1011,8 +1011,11 @@ class Navigator:
         self._eof_expected_m = self.expected_run_m()
         e = self.config.eof
         # How far the bar is past the end line: what the cue measured (eof.predict_line), else the
-        # confirmation's typical latency.
-        self._eof_offset_m = (travelled - line_m if e.predict_line and line_m is not None
+        # confirmation's typical latency. A measured line farther back than that latency plus the
+        # early window is no end line: the cue held through rejections from a bare stretch or a
+        # lost vehicle (under slip a turn planned from such an onset went 7 m back).
+        off = None if not e.predict_line or line_m is None else max(travelled - line_m, 0.0)
+        self._eof_offset_m = (off if off is not None and off <= e.fire_offset_m + e.plan_window_m
                               else e.fire_offset_m)
         if source == "vision" and self.config.eof.learn_slip:
             self._learn_odo_scale(travelled)
