@@ -20,7 +20,9 @@ from wheatnav.nav.config import load_nav_config
 from wheatnav.sim.harness import (
     SimCamera,
     SimVehicleActuator,
+    TruthObservation,
     simulate,
+    truth_frame_digest,
     vehicle_params_from_scenario,
 )
 from wheatnav.sim.scenario import load_scenario
@@ -157,3 +159,16 @@ def test_noise_free_rendered_camera_standing_still_is_not_frozen():
     cfg = load_nav_config(None, {"safety.frozen_frames": 3})
     res = simulate(scn, observer="vision", stop_after_runs=1, nav_config=cfg)
     assert res.metrics["stop_reason"] is None and res.metrics["turns"] == 1
+
+
+def test_truth_frames_with_nothing_in_view_are_not_frozen():
+    """The ground-truth observer has no image: with nothing in view its observations are all
+    equal, and digesting them alone stopped truth runs with a false frozen-camera fault (under
+    slip, when the vehicle looks off the crop for 6 frames). The frame's number makes each
+    frame's digest its own; the same frame repeated keeps its digest."""
+    empty = TruthObservation(False, 0.0, 0.0, None, None, None, None, None, False)
+    digests = {truth_frame_digest(empty, n) for n in range(100)}
+    assert len(digests) == 100
+    assert truth_frame_digest(empty, 7) == truth_frame_digest(empty, 7)
+    cfg = load_nav_config(None)
+    assert cfg.safety.frozen_frames == 6      # the check the repeats would have tripped

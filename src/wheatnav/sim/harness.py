@@ -353,6 +353,29 @@ def _run_end_truth(raster: _Raster, planner_run: Run, pose: Pose2D, vp: VehicleP
     return float(bar[0] * ux + bar[1] * uy + d)
 
 
+def truth_frame_digest(obs, frame_no: int) -> int:
+    """The frozen-camera check's digest of a ground-truth "frame" (there is no image).
+
+    A live sensor's bytes change on every frame; the observation alone repeats whenever nothing
+    is in view (no crop, no edge: all None), which the check took for a hung camera and stopped
+    the run. So the frame's number stands for its content; the injected frozen fault repeats
+    the last digest instead.
+
+    Parameters
+    ----------
+    obs : TruthObservation
+        The truth observer's observation (hashable).
+    frame_no : int
+        The frame's running number.
+
+    Returns
+    -------
+    int
+        A 64-bit digest.
+    """
+    return hash((obs, int(frame_no))) & 0xFFFFFFFFFFFFFFFF
+
+
 def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "vision",
              profile=None, progress: Callable[[float, str], None] | None = None,
              max_sim_s: float | None = None, fps: float | None = None, stop_after_runs: int | None = None,
@@ -516,9 +539,7 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
             else:
                 obs = truth_obs.observe(vehicle.pose)
                 frame_t = t
-                # No image: the observation's own values stand for the frame's content (they
-                # carry the observer's noise, so they change on every frame).
-                digest = hash(obs) & 0xFFFFFFFFFFFFFFFF
+                digest = truth_frame_digest(obs, frames)
             if obs is not None:
                 last_obs, last_digest = obs, digest
             if st is NavState.FOLLOW:
