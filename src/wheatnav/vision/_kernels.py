@@ -263,6 +263,18 @@ def colour_threshold(hsv, hue_lut, plane_lut, score_luts, band_of_row, threshold
 
 
 @njit(cache=True, nogil=True)
+def _halves(joined, stalks, small, seeds_small):
+    """`region_halves`' two half-resolution images of ``joined`` and ``stalks`` (no OR)."""
+    h2, w2 = small.shape
+    for i in range(h2):
+        j0, s0, s1 = joined[2 * i], stalks[2 * i], stalks[2 * i + 1]
+        out, seeds = small[i], seeds_small[i]
+        for j in range(w2):
+            out[j] = j0[2 * j]
+            seeds[j] = (np.int32(s0[2 * j]) + s0[2 * j + 1] + s1[2 * j] + s1[2 * j + 1] + 2) >> 2
+
+
+@njit(cache=True, nogil=True)
 def region_halves(joined, stalks, small, seeds_small):
     """``joined |= stalks`` (in place), then both at half resolution as the reference makes
     them: ``small`` the nearest neighbour (pixel ``2i, 2j``, `cv2.resize` INTER_NEAREST at an
@@ -273,12 +285,7 @@ def region_halves(joined, stalks, small, seeds_small):
         jr, sr = joined[i], stalks[i]
         for x in range(joined.shape[1]):
             jr[x] |= sr[x]
-    for i in range(h2):
-        j0, s0, s1 = joined[2 * i], stalks[2 * i], stalks[2 * i + 1]
-        out, seeds = small[i], seeds_small[i]
-        for j in range(w2):
-            out[j] = j0[2 * j]
-            seeds[j] = (np.int32(s0[2 * j]) + s0[2 * j + 1] + s1[2 * j] + s1[2 * j + 1] + 2) >> 2
+    _halves(joined, stalks, small, seeds_small)
 
 
 @njit(cache=True, nogil=True)
@@ -316,13 +323,7 @@ def close3_halves(colour, stalks, joined, small, seeds_small):
         jr, sr = joined[y], stalks[y]
         for x in range(cols):
             jr[x] = min(left[x], min(vmid[x], right[x])) | sr[x]
-    h2, w2 = small.shape
-    for i in range(h2):
-        j0, s0, s1 = joined[2 * i], stalks[2 * i], stalks[2 * i + 1]
-        out, seeds = small[i], seeds_small[i]
-        for j in range(w2):
-            out[j] = j0[2 * j]
-            seeds[j] = (np.int32(s0[2 * j]) + s0[2 * j + 1] + s1[2 * j] + s1[2 * j + 1] + 2) >> 2
+    _halves(joined, stalks, small, seeds_small)
 
 
 @njit(cache=True, nogil=True)

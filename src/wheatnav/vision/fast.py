@@ -25,8 +25,7 @@ def bgr_to_work(image_bgr: np.ndarray, work_width_px: int) -> np.ndarray:
     rows, cols = image_bgr.shape[:2]
     if cols <= work_width_px:
         return image_bgr.copy()
-    w = int(work_width_px)
-    h = max(2, int(round(rows * w / cols)))
+    w, h = stages.work_size(rows, cols, work_width_px)
     img = image_bgr
     while img.shape[1] >= 2 * w and img.shape[0] >= 2 * h and img.shape[1] % 2 == 0 and img.shape[0] % 2 == 0:
         half = np.empty((img.shape[0] // 2, img.shape[1] // 2, 3), np.uint8)

@@ -46,6 +46,13 @@ def _check_mask(mask: np.ndarray, name: str = "mask") -> None:
 
 
 # ----------------------------------------------------------------------------- resampling
+def work_size(rows: int, cols: int, work_width_px: int) -> tuple[int, int]:
+    """The working image's (width, height) in pixels for a ``rows`` x ``cols`` frame wider
+    than ``work_width_px``: the aspect ratio kept, at least 2 rows."""
+    w = int(work_width_px)
+    return w, max(2, int(round(rows * w / cols)))
+
+
 def bgr_to_work(image_bgr: np.ndarray, work_width_px: int) -> np.ndarray:
     """Box-average a BGR image down to the working width (aspect kept); never upsamples.
 
@@ -62,8 +69,7 @@ def bgr_to_work(image_bgr: np.ndarray, work_width_px: int) -> np.ndarray:
     rows, cols = image_bgr.shape[:2]
     if cols <= work_width_px:
         return image_bgr.copy()
-    w = int(work_width_px)
-    h = max(2, int(round(rows * w / cols)))
+    w, h = work_size(rows, cols, work_width_px)
     img = image_bgr
     while img.shape[1] >= 2 * w and img.shape[0] >= 2 * h and img.shape[1] % 2 == 0 and img.shape[0] % 2 == 0:
         # INTER_AREA at an exact factor 2 is the 2x2 mean, on OpenCV's fast integer path
