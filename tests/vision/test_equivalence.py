@@ -595,7 +595,7 @@ def test_fast_column_means_equal_the_reference_with_clipped_pixels(k):
     avg = np.empty_like(img)
     sure = np.empty((rows, cols), np.uint8)
     m, s = fast._mean_mul(k)
-    _kernels.column_means_mul(img.reshape(rows, cols * 3), k, m, s, stages._CLIPPED,
+    _kernels.column_means(img.reshape(rows, cols * 3), k, m, s, stages._CLIPPED,
                               avg.reshape(rows, cols * 3), sure)
     ref_sure = stages.unclipped_columns(img, k)
     assert np.array_equal(sure, ref_sure)

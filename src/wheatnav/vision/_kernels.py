@@ -1201,48 +1201,6 @@ def colour_pass(hsv, hue_lut, plane_lut, score_luts, band_of_row, step, adaptive
 
 
 @njit(cache=True, nogil=True)
-def column_means(flat, k, mean_lut, clipped, dst, sure):
-    """Rounded means of ``k`` (odd) rows down each column, rows replicated at the borders:
-    ``(boxFilter(CV_16U, (1, k), normalize=False, BORDER_REPLICATE) + k // 2) // k``
-    (`stages._column_hsv`), by running column sums; and `stages.unclipped_columns`: 255 where
-    no pixel of the k rows has a channel >= ``clipped`` (running counts of clipped pixels).
-
-    ``flat`` and ``dst`` are (rows, cols * 3) uint8 views of the images, ``sure`` (rows, cols)
-    uint8; ``mean_lut`` (k * 255 + 1,) uint8 maps a column sum to its rounded mean.
-    """
-    rows, n = flat.shape
-    cols = n // 3
-    h = k // 2
-    acc = np.zeros(n, np.int32)
-    # 1 where a pixel has a clipped channel, per row (each row is read once)
-    clip = np.empty((rows, cols), np.int32)
-    for y in range(rows):
-        src, c = flat[y], clip[y]
-        for x in range(cols):
-            c[x] = np.int32(max(src[3 * x], src[3 * x + 1], src[3 * x + 2]) >= clipped)
-    nclip = np.zeros(cols, np.int32)
-    for j in range(-h, h + 1):
-        r = min(max(j, 0), rows - 1)
-        src, c = flat[r], clip[r]
-        for x in range(n):
-            acc[x] += np.int32(src[x])
-        for x in range(cols):
-            nclip[x] += c[x]
-    for y in range(rows):
-        d, su = dst[y], sure[y]
-        for x in range(n):
-            d[x] = mean_lut[acc[x]]
-        for x in range(cols):
-            su[x] = np.uint8(255) * np.uint8(nclip[x] == 0)
-        ya, ys = min(y + h + 1, rows - 1), max(y - h, 0)
-        add, sub, ca, cs = flat[ya], flat[ys], clip[ya], clip[ys]
-        for x in range(n):
-            acc[x] += np.int32(add[x]) - np.int32(sub[x])
-        for x in range(cols):
-            nclip[x] += ca[x] - cs[x]
-
-
-@njit(cache=True, nogil=True)
 def hist_quantiles(hists, qs, out):
     """`stages._hist_quantile` of every row of ``hists`` (int64) at every ``qs``: the first
     code whose cumulative count reaches ``q`` times the row's total (``searchsorted`` left of
@@ -1302,11 +1260,17 @@ def green_apply(hsv, region, band_of_row, rot, med, step, shift_min, sure, out):
 
 
 @njit(cache=True, nogil=True)
-def column_means_mul(flat, k, mul, shift, clipped, dst, sure):
-    """`column_means` with the rounded mean as ``((s + k // 2) * mul) >> shift`` (a
-    multiply-shift that `fast._mean_mul` has checked equal to ``(s + k // 2) // k`` for every
-    column sum, in int32) and the clipped count kept per channel (a pixel of the k rows is
-    clipped when one of its channels is): both loops run over the flat rows and vectorise."""
+def column_means(flat, k, mul, shift, clipped, dst, sure):
+    """Rounded means of ``k`` (odd) rows down each column, rows replicated at the borders:
+    ``(boxFilter(CV_16U, (1, k), normalize=False, BORDER_REPLICATE) + k // 2) // k``
+    (`stages._column_hsv`), by running column sums, the division as ``(... * mul) >> shift``
+    (a multiply-shift `fast._mean_mul` has checked exact for every column sum, in int32); and
+    `stages.unclipped_columns`: 255 where no pixel of the k rows has a channel >= ``clipped``
+    (running counts kept per channel: a pixel is clipped when one of its channels is). Both
+    loops run over the flat rows and vectorise.
+
+    ``flat`` and ``dst`` are (rows, cols * 3) uint8 views of the images, ``sure`` (rows, cols)
+    uint8."""
     rows, n = flat.shape
     cols = n // 3
     h = k // 2

@@ -323,17 +323,9 @@ def _hist_quantiles(hists: np.ndarray, qs: np.ndarray) -> np.ndarray:
 
 
 @lru_cache(maxsize=8)
-def _mean_lut(k: int) -> np.ndarray:
-    # column sum of k uint8 values -> its rounded mean, (s + k // 2) // k
-    lut = ((np.arange(k * 255 + 1) + k // 2) // k).astype(np.uint8)
-    lut.setflags(write=False)
-    return lut
-
-
-@lru_cache(maxsize=8)
-def _mean_mul(k: int) -> tuple[int, int] | None:
+def _mean_mul(k: int) -> tuple[int, int]:
     # (s + k // 2) // k as ((s + k // 2) * m) >> shift in int32, checked for every column sum
-    # of k uint8 values; None when no such pair exists (the table is used instead)
+    # of k uint8 values (one exists for every odd k the profile allows, 1-31)
     h, top = k // 2, k * 255 + k // 2
     v = np.arange(h, top + 1, dtype=np.int64)
     for shift in range(8, 31):
@@ -342,7 +334,7 @@ def _mean_mul(k: int) -> tuple[int, int] | None:
             break
         if np.array_equal((v * m) >> shift, v // k):
             return m, shift
-    return None
+    raise ValueError(f"crop_green_rows_px {k} has no exact int32 mean: use 1-31")
 
 
 def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourParams) -> np.ndarray | None:
@@ -359,13 +351,9 @@ def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourPar
     rows, cols = bgr.shape[:2]
     avg = np.empty_like(bgr)
     sure = np.empty((rows, cols), np.uint8)
-    mul = _mean_mul(k)
-    if mul is not None:
-        _kernels.column_means_mul(bgr.reshape(rows, cols * 3), k, mul[0], mul[1], stages._CLIPPED,
-                                  avg.reshape(rows, cols * 3), sure)
-    else:
-        _kernels.column_means(bgr.reshape(rows, cols * 3), k, _mean_lut(k), stages._CLIPPED,
-                              avg.reshape(rows, cols * 3), sure)
+    mul, shift = _mean_mul(k)
+    _kernels.column_means(bgr.reshape(rows, cols * 3), k, mul, shift, stages._CLIPPED,
+                          avg.reshape(rows, cols * 3), sure)
     hsv = cv2.cvtColor(avg, cv2.COLOR_BGR2HSV_FULL)
     rows = region.shape[0]
     edges = stages._band_edges(rows, params.greener_bands)
