@@ -901,8 +901,7 @@ class Navigator:
         if predict and travelled >= min(cfg.eof.min_run_m, expected - early_w):
             # (a run shorter than the settling distance ends at its line too: the windows judge it)
             line, reason = self._predicted_line(expected, late_w)
-            if (line is not None and travelled >= line
-                    and (cfg.eof.plan_window_m <= 0 or expected - early_w <= line <= expected + late_w)):
+            if line is not None and travelled >= line and self._line_in_windows(line, expected, early_w, late_w):
                 # The bar has reached the end line the cue measured, and the line is where the
                 # plan / the cut map expect it: the run ends here, without the confirmation's
                 # latency (a line outside the windows waits for the confirmed cue, and is then
@@ -986,7 +985,12 @@ class Navigator:
         windows about the expected one."""
         line = self.eof.predicted_line_m(self._max_line_m(expected, late_w))
         return (line is not None and line > self.travelled_m
-                and (self.config.eof.plan_window_m <= 0 or expected - early_w <= line <= expected + late_w))
+                and self._line_in_windows(line, expected, early_w, late_w))
+
+    def _line_in_windows(self, line: float, expected: float, early_w: float, late_w: float) -> bool:
+        """Whether a measured end line (distance driven) lies inside the windows about the
+        expected one (always, without a plan window)."""
+        return self.config.eof.plan_window_m <= 0 or expected - early_w <= line <= expected + late_w
 
     def _max_line_m(self, expected: float, late_w: float) -> float:
         """The farthest an end line can be (distance driven): the late window's end, or never
