@@ -1128,35 +1128,33 @@ def greener_candidate(gstats, lo, top, separability, min_share, hue_gap_deg, chr
 
 
 @njit(cache=True, nogil=True)
-def half_bgr(img, out, colsum, mean):
+def half_bgr(img, out):
     """The 2x2 mean of an interleaved 3-channel uint8 image, as OpenCV's INTER_AREA at an
     exact factor 2 forms it: ``(a + b + c + d + 2) >> 2`` per channel.
 
     Parameters
     ----------
     img : ndarray, (2 h, 2 w, 3) uint8, C-contiguous
-    out : ndarray, (h, w, 3) uint8
+    out : ndarray, (h, w, 3) uint8, C-contiguous
         Out.
-    colsum : ndarray, (6 w,) uint16; mean : ndarray, (6 w,) uint8
-        Scratch rows.
 
-    Each row pair is summed down the columns and then with the pixel 3 bytes to the right as
-    flat byte rows (vector loops), and every other pixel of the result is copied out.
+    Each output row is one loop over its flat bytes with unsigned indices (``3 j + c`` from
+    ``6 j + c`` and ``6 j + 3 + c`` of the two input rows): numba drops the negative-index
+    wraparound for unsigned indices, and LLVM vectorises the fixed-stride loads and stores
+    as byte shuffles (~1.5x faster than summing whole rows and copying every other pixel out).
     """
     h2, w2 = out.shape[0], out.shape[1]
-    n = 6 * w2
-    right = colsum[3:]
+    u3, u6 = np.uint64(3), np.uint64(6)
     for i in range(h2):
         a, b = img[2 * i].ravel(), img[2 * i + 1].ravel()
-        for x in range(n):
-            colsum[x] = np.uint16(a[x]) + b[x]
-        for x in range(n - 3):
-            mean[x] = np.uint8((colsum[x] + right[x] + np.uint16(2)) >> 2)
         o = out[i].ravel()
-        for j in range(w2):
-            o[3 * j] = mean[6 * j]
-            o[3 * j + 1] = mean[6 * j + 1]
-            o[3 * j + 2] = mean[6 * j + 2]
+        for jj in range(w2):
+            j = np.uint64(jj)
+            for cc in range(3):
+                c = np.uint64(cc)
+                p = u6 * j + c
+                o[u3 * j + c] = np.uint8((np.uint32(a[p]) + np.uint32(a[p + u3]) + np.uint32(b[p])
+                                          + np.uint32(b[p + u3]) + np.uint32(2)) >> 2)
 
 
 @njit(cache=True, nogil=True)

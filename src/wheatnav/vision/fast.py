@@ -19,7 +19,7 @@ from wheatnav.vision.profile import ColourParams, RegionParams
 
 def bgr_to_work(image_bgr: np.ndarray, work_width_px: int) -> np.ndarray:
     """`stages.bgr_to_work`: its exact 2x halvings (OpenCV's INTER_AREA at factor 2, the
-    rounded 2x2 mean) compiled, ~1.5x faster on a frame that is not in cache; the final
+    rounded 2x2 mean) compiled, ~2x faster on a frame that is not in cache; the final
     INTER_AREA resize, where one is left, is the reference's."""
     stages._check_bgr(image_bgr, min_px=2)
     rows, cols = image_bgr.shape[:2]
@@ -29,8 +29,7 @@ def bgr_to_work(image_bgr: np.ndarray, work_width_px: int) -> np.ndarray:
     img = image_bgr
     while img.shape[1] >= 2 * w and img.shape[0] >= 2 * h and img.shape[1] % 2 == 0 and img.shape[0] % 2 == 0:
         half = np.empty((img.shape[0] // 2, img.shape[1] // 2, 3), np.uint8)
-        _kernels.half_bgr(np.ascontiguousarray(img), half, np.empty(6 * half.shape[1], np.uint16),
-                          np.empty(6 * half.shape[1], np.uint8))
+        _kernels.half_bgr(np.ascontiguousarray(img), half)
         img = half
     if img.shape[:2] != (h, w):
         img = cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
