@@ -609,19 +609,20 @@ def textured_gate(stalks, hsv, k, ratio, out, hs, hd, lv_s, lv_c):
     ``hs``, ``hd`` (k + 1, cols): scratch rows of the horizontal box sums, int16 when
     ``255 k^2 <= 32767`` (k <= 11: twice the vector width), else int32; k <= 127 (the column
     sums are int16) and cols < 65536. ``lv_s``, ``lv_c`` (8, cols + 2 (k // 2)) of the same type: scratch rows
-    of the power-of-two column sums. Returns the number of stalk pixels removed.
+    of the power-of-two column sums. ``hsv`` (rows, cols, 3) uint8 C-contiguous. Returns
+    the number of stalk pixels removed.
     """
     rows, cols = stalks.shape
     r = k // 2
     w = cols + 2 * r
     # (every inner loop indexes a view with the bare loop variable: an offset index such as
     # a[x + j] keeps numba's negative-index wraparound check and LLVM from vectorising)
-    # the V plane, contiguous
+    # the V plane, contiguous: one flat loop over the C-contiguous ``hsv`` (LLVM turns the
+    # stride-3 read into byte shuffles: 2.5x faster than a loop per row of ``hsv[y][x, 2]``)
     val = np.empty((rows, cols), np.uint8)
-    for y in range(rows):
-        vy, sy = val[y], hsv[y]
-        for x in range(cols):
-            vy[x] = sy[x, 2]
+    hf, vf = hsv.ravel(), val.ravel()
+    for x in range(rows * cols):
+        vf[x] = hf[3 * x + 2]
     # reflected column of every padded position (r columns each side)
     xi = np.empty(w, np.int64)
     for j in range(w):
