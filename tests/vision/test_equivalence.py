@@ -520,6 +520,13 @@ def test_fast_bgr_to_work_equals_the_reference():
         got = fast.bgr_to_work(img, w)
         assert got.shape == ref.shape and np.array_equal(got, ref), (rows, cols, w)
         halved += cols >= 2 * w and rows % 2 == 0 and cols % 2 == 0
+        if rows % 2 == 0 and cols % 2 == 0:
+            # both compiled halvings (with the prefetch and the plain fallback) against OpenCV
+            half = cv2.resize(img, (cols // 2, rows // 2), interpolation=cv2.INTER_AREA)
+            for kernel in (_kernels.half_bgr, _kernels.half_bgr_plain):
+                out = np.empty_like(half)
+                kernel(np.ascontiguousarray(img), out)
+                assert np.array_equal(out, half), (rows, cols, kernel)
     assert halved > 20
 
 

@@ -9,7 +9,30 @@ Single-threaded by design (no ``parallel=True``): the benchmark and the robot ru
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+
+@intrinsic
+def _prefetch(typingctx, arr, idx):
+    # a software prefetch of arr[idx] (llvm.prefetch: read, keep in all cache levels, data) of
+    # a 1-D array: a hint only, it changes no value
+    if not (isinstance(arr, types.Array) and arr.ndim == 1 and isinstance(idx, types.Integer)):
+        return None
+
+    def codegen(context, builder, signature, args):
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        i8p = ir.IntType(8).as_pointer()
+        ptr = builder.bitcast(builder.gep(ary.data, [args[1]]), i8p)
+        i32 = ir.IntType(32)
+        fnty = ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.prefetch.p0i8")
+        builder.call(fn, [ptr, ir.Constant(i32, 0), ir.Constant(i32, 3), ir.Constant(i32, 1)])
+        return context.get_dummy_value()
+
+    return types.void(arr, idx), codegen
 
 
 @njit(cache=True, nogil=True)
@@ -1167,6 +1190,22 @@ def greener_candidate(gstats, lo, top, separability, min_share, hue_gap_deg, chr
     return False
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _half_rows(img, out, i):
+    # output row i of `half_bgr`
+    w2 = out.shape[1]
+    u3, u6 = np.uint64(3), np.uint64(6)
+    a, b = img[2 * i].ravel(), img[2 * i + 1].ravel()
+    o = out[i].ravel()
+    for jj in range(w2):
+        j = np.uint64(jj)
+        for cc in range(3):
+            c = np.uint64(cc)
+            p = u6 * j + c
+            o[u3 * j + c] = np.uint8((np.uint32(a[p]) + np.uint32(a[p + u3]) + np.uint32(b[p])
+                                      + np.uint32(b[p + u3]) + np.uint32(2)) >> 2)
+
+
 @njit(cache=True, nogil=True)
 def half_bgr(img, out):
     """The 2x2 mean of an interleaved 3-channel uint8 image, as OpenCV's INTER_AREA at an
@@ -1181,20 +1220,26 @@ def half_bgr(img, out):
     Each output row is one loop over its flat bytes with unsigned indices (``3 j + c`` from
     ``6 j + c`` and ``6 j + 3 + c`` of the two input rows): numba drops the negative-index
     wraparound for unsigned indices, and LLVM vectorises the fixed-stride loads and stores
-    as byte shuffles (~1.5x faster than summing whole rows and copying every other pixel out).
+    as byte shuffles. A camera frame is not in cache: each row pair is prefetched four pairs
+    ahead (a frame read from memory, 640x480: ~0.21 -> ~0.165 ms here; the frame is read at
+    close to the speed of OpenCV's own sum of it, ~0.12 ms).
     """
-    h2, w2 = out.shape[0], out.shape[1]
-    u3, u6 = np.uint64(3), np.uint64(6)
+    h2 = out.shape[0]
+    flat = img.ravel()
+    pair = 2 * img.shape[1] * 3
     for i in range(h2):
-        a, b = img[2 * i].ravel(), img[2 * i + 1].ravel()
-        o = out[i].ravel()
-        for jj in range(w2):
-            j = np.uint64(jj)
-            for cc in range(3):
-                c = np.uint64(cc)
-                p = u6 * j + c
-                o[u3 * j + c] = np.uint8((np.uint32(a[p]) + np.uint32(a[p + u3]) + np.uint32(b[p])
-                                          + np.uint32(b[p + u3]) + np.uint32(2)) >> 2)
+        ahead = (2 * i + 8) * (pair // 2)
+        if ahead + pair <= flat.size:
+            for q in range(0, pair, 64):
+                _prefetch(flat, ahead + q)
+        _half_rows(img, out, i)
+
+
+@njit(cache=True, nogil=True)
+def half_bgr_plain(img, out):
+    """`half_bgr` without the prefetch (where numba cannot compile the intrinsic)."""
+    for i in range(out.shape[0]):
+        _half_rows(img, out, i)
 
 
 @njit(cache=True, nogil=True)

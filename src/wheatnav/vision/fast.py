@@ -17,6 +17,17 @@ from wheatnav.vision import _kernels, shadow, stages
 from wheatnav.vision.profile import ColourParams, RegionParams
 
 
+@lru_cache(maxsize=1)
+def _half_kernel():
+    # `_kernels.half_bgr` (with its software prefetch), or the same loop without it where
+    # this numba / LLVM cannot compile the prefetch intrinsic (the same output either way)
+    try:
+        _kernels.half_bgr(np.zeros((2, 2, 3), np.uint8), np.empty((1, 1, 3), np.uint8))
+    except Exception:  # noqa: BLE001 -- any compile error: fall back to the plain loop
+        return _kernels.half_bgr_plain
+    return _kernels.half_bgr
+
+
 def bgr_to_work(image_bgr: np.ndarray, work_width_px: int) -> np.ndarray:
     """`stages.bgr_to_work`: its exact 2x halvings (OpenCV's INTER_AREA at factor 2, the
     rounded 2x2 mean) compiled, ~2x faster on a frame that is not in cache; the final
@@ -29,7 +40,7 @@ def bgr_to_work(image_bgr: np.ndarray, work_width_px: int) -> np.ndarray:
     img = image_bgr
     while img.shape[1] >= 2 * w and img.shape[0] >= 2 * h and img.shape[1] % 2 == 0 and img.shape[0] % 2 == 0:
         half = np.empty((img.shape[0] // 2, img.shape[1] // 2, 3), np.uint8)
-        _kernels.half_bgr(np.ascontiguousarray(img), half)
+        _half_kernel()(np.ascontiguousarray(img), half)
         img = half
     if img.shape[:2] != (h, w):
         img = cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
