@@ -36,7 +36,7 @@ def _prefetch(typingctx, arr, idx):
 
 
 @njit(cache=True, nogil=True)
-def line_openings(mpad, pad_r, pad_c, band_r0, band_r1, band_c, band_k, kern_s, segs, out):
+def line_openings(binary, pad_r, pad_c, band_r0, band_r1, band_c, band_k, kern_s, segs, out):
     """Union of openings with 1-px line kernels, per horizontal band, by vertical run lengths.
 
     The same as OpenCV's ``morphologyEx(MORPH_OPEN, k, borderType=BORDER_REPLICATE)`` of the
@@ -47,10 +47,11 @@ def line_openings(mpad, pad_r, pad_c, band_r0, band_r1, band_c, band_k, kern_s, 
 
     Parameters
     ----------
-    mpad : ndarray, (rows + 2 pad_r, cols + 2 pad_c) uint8
-        The mask with replicated borders (``cv2.copyMakeBorder(..., BORDER_REPLICATE)``),
-        ``pad_r`` >= every band's ``2 c`` rows and ``pad_c`` >= every ``|dx|`` columns. Run
-        lengths are counted in uint8, saturating at 255: every kernel must be <= 255 rows.
+    binary : ndarray, (rows, cols) uint8
+        The mask. It is read with replicated borders of ``pad_r`` rows and ``pad_c`` columns
+        (as ``cv2.copyMakeBorder(..., BORDER_REPLICATE)`` pads it, without making the padded
+        copy), ``pad_r`` >= every band's ``2 c`` rows and ``pad_c`` >= every ``|dx|`` columns.
+        Run lengths are counted in uint8, saturating at 255: every kernel must be <= 255 rows.
     band_r0, band_r1, band_c : ndarray, (nb,) int64
         Band rows ``[r0, r1)`` and the half height ``c`` of the band's kernels (``L = 2c + 1``).
     band_k : ndarray, (nb + 1,) int64
@@ -62,16 +63,22 @@ def line_openings(mpad, pad_r, pad_c, band_r0, band_r1, band_c, band_k, kern_s, 
     out : ndarray, (rows, cols) uint8
         Written on every band row: 255 on a kept pixel, else 0.
     """
-    R, W = mpad.shape
-    rows, cols = R - 2 * pad_r, W - 2 * pad_c
-    # downward run length of mask pixels in the padded image
-    # (uint8, saturating at 255: the callers' run lengths are below 255)
+    rows, cols = binary.shape
+    R, W = rows + 2 * pad_r, cols + 2 * pad_c
+    # downward run length of mask pixels in the padded image (rows and columns beyond the
+    # mask replicated; uint8, saturating at 255: the callers' run lengths are below 255)
     run = np.empty((R + 1, W), np.uint8)
     run[R, :] = 0
     for r in range(R - 1, -1, -1):
-        mr, nr, cr = mpad[r], run[r + 1], run[r]
-        for x in range(W):
-            cr[x] = (min(nr[x], np.uint8(254)) + np.uint8(1)) * np.uint8(mr[x] != 0)
+        mr, nr, cr = binary[min(max(r - pad_r, 0), rows - 1)], run[r + 1], run[r]
+        nm, cm = nr[pad_c : pad_c + cols], cr[pad_c : pad_c + cols]
+        for x in range(cols):
+            cm[x] = (min(nm[x], np.uint8(254)) + np.uint8(1)) * np.uint8(mr[x] != 0)
+        m0, m1 = np.uint8(mr[0] != 0), np.uint8(mr[cols - 1] != 0)
+        for q in range(pad_c):
+            cr[q] = (min(nr[q], np.uint8(254)) + np.uint8(1)) * m0
+            e = pad_c + cols + q
+            cr[e] = (min(nr[e], np.uint8(254)) + np.uint8(1)) * m1
     # The erosion and dilation of a segment run over all rows of a band as one flat loop over
     # padded rows (a constant offset between source and destination; the pad columns take
     # garbage that is overwritten or ignored): a loop per row and segment spends as much

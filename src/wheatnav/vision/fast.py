@@ -63,8 +63,11 @@ def work_to_input(mask_work: np.ndarray, rows: int, cols: int) -> np.ndarray:
 
 @lru_cache(maxsize=64)
 def _line_plan(limits_key: bytes, rows: int, tilt_deg: float):
-    # bands of equal minimum length and the vertical segments of each band's line kernels
+    # bands of equal minimum length and the vertical segments of each band's line kernels;
+    # None where the compiled pass does not apply (runs of 255 rows and more, a length < 1)
     limits = np.frombuffer(limits_key, np.int32)
+    if limits.size == 0 or limits.max() >= 255 or limits.min() < 1:
+        return None
     change = (np.flatnonzero(limits[1:] != limits[:-1]) + 1).tolist()
     starts, ends = [0, *change], [*change, rows]
     r0s, r1s, cs, band_k, kern_s, segs = [], [], [], [0], [0], []
@@ -108,13 +111,14 @@ def banded_vertical_lines(binary: np.ndarray, limits_px: np.ndarray, tilt_deg: f
     OpenCV opening per band and tilt (the reference itself where the kernel does not apply:
     bridged gaps, or runs of 255 rows and more)."""
     limits = np.ascontiguousarray(limits_px, dtype=np.int32)
-    if gap_px >= 1 or limits.shape != (binary.shape[0],) or limits.size == 0 or limits.max() >= 255 \
-            or limits.min() < 1 or binary.shape[1] < 1:
+    plan = None
+    if gap_px < 1 and limits.shape == (binary.shape[0],) and binary.shape[1] >= 1:
+        plan = _line_plan(limits.tobytes(), binary.shape[0], float(tilt_deg))
+    if plan is None:
         return stages.banded_vertical_lines(binary, limits_px, tilt_deg, gap_px)
-    pad_r, pad_c, r0, r1, c, band_k, kern_s, segs = _line_plan(limits.tobytes(), binary.shape[0], float(tilt_deg))
-    mpad = cv2.copyMakeBorder(binary, pad_r, pad_r, pad_c, pad_c, cv2.BORDER_REPLICATE)
+    pad_r, pad_c, r0, r1, c, band_k, kern_s, segs = plan
     out = np.empty_like(binary)
-    _kernels.line_openings(mpad, pad_r, pad_c, r0, r1, c, band_k, kern_s, segs, out)
+    _kernels.line_openings(np.ascontiguousarray(binary), pad_r, pad_c, r0, r1, c, band_k, kern_s, segs, out)
     return out
 
 
