@@ -138,7 +138,11 @@ def _band_of_row(edges, rows: int) -> np.ndarray:
 def _colour_plan(params: ColourParams, rows: int):
     # Lookup tables of the per-pixel tests indexed by S * 256 + V, made by the reference's own
     # OpenCV calls on every (S, V) pair (element-wise, so each entry is what the image gets),
-    # and every direction's threshold band of each row.
+    # and every direction's threshold band of each row; None where the compiled passes do not
+    # apply (exposure normalisation, the texture cue, directions with different bands).
+    if params.exposure_percentile > 0 or params.texture_ratio > 0 or \
+            (params.second_direction and _second_params(params).threshold_bands != params.threshold_bands):
+        return None
     s, v = _SV_GRID
     dirs = (params, _second_params(params)) if params.second_direction else (params,)
     plane = stages._plane(s, v, params, 1.0).ravel().copy()
@@ -154,8 +158,10 @@ def _colour_plan(params: ColourParams, rows: int):
     top = int((params.hue_max_deg - params.hue_min_deg) % 360.0 * 256.0 / 360.0)
     gpar = (lo, top, float(params.greener_separability), float(params.greener_min_share),
             float(params.greener_hue_gap_deg), float(params.greener_chroma_gap), float(stages._EDGE_SHARE))
+    blur_k = int(params.blur_px) | 1 if params.blur_px >= 3 else 0
     plan = (dirs, edges, len(edges) - 1, plane, scores, _band_of_row(edges, rows), adaptive,
-            gedges, _band_of_row(gedges, rows), dpar, gpar)
+            gedges, _band_of_row(gedges, rows), dpar, stages.hue_wedge_lut(params), blur_k,
+            params.greener_hue_gap_deg > 0, gpar)
     for a in (plane, scores, adaptive, dpar):
         a.setflags(write=False)
     return plan
@@ -168,20 +174,18 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None,
     reference itself for exposure normalisation, the texture cue, and directions with
     different bands)."""
     stages._check_bgr(hsv, "hsv")
-    if params.exposure_percentile > 0 or params.texture_ratio > 0 or \
-            (params.second_direction and _second_params(params).threshold_bands != params.threshold_bands):
+    rows, cols = hsv.shape[:2]
+    plan = _colour_plan(params, rows)
+    if plan is None:
         return stages.colour_mask(hsv, params, debug, bgr)
-    greener = params.greener_hue_gap_deg > 0 and bgr is not None
+    dirs, edges, nb, plane, scores, band_of_row, adaptive, gedges, gband, dpar, hue_lut, blur_k, gr, gpar = plan
+    greener = gr and bgr is not None
     if greener:
         stages._check_bgr(bgr, "bgr")
         if bgr.shape != hsv.shape:
             raise ValueError(f"bgr: expected shape {hsv.shape}, got {bgr.shape}")
-    if params.blur_px >= 3:
-        k = int(params.blur_px) | 1
-        hsv = cv2.blur(hsv, (k, k))
-    rows, cols = hsv.shape[:2]
-    dirs, edges, nb, plane, scores, band_of_row, adaptive, gedges, gband, dpar, gpar = _colour_plan(params, rows)
-    hue_lut = stages.hue_wedge_lut(params)
+    if blur_k:
+        hsv = cv2.blur(hsv, (blur_k, blur_k))
     ts0 = np.empty(nb, np.float64)
     out = np.empty((rows, cols), np.uint8)
     hue = np.empty((rows, cols), np.uint8)
