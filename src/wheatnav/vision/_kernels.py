@@ -1198,19 +1198,22 @@ def greener_candidate(gstats, lo, top, separability, min_share, hue_gap_deg, chr
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _half_rows(img, out, i):
-    # output row i of `half_bgr`
+def _half_row(img, out, i, colsum, mean):
+    # output row i of `half_bgr`: the row pair summed down the columns and then with the
+    # pixel 3 bytes to the right as flat byte rows (vector loops), every other pixel copied out
     w2 = out.shape[1]
-    u3, u6 = np.uint64(3), np.uint64(6)
+    n = 6 * w2
+    right = colsum[3:]
     a, b = img[2 * i].ravel(), img[2 * i + 1].ravel()
+    for x in range(n):
+        colsum[x] = np.uint16(a[x]) + b[x]
+    for x in range(n - 3):
+        mean[x] = np.uint8((colsum[x] + right[x] + np.uint16(2)) >> 2)
     o = out[i].ravel()
-    for jj in range(w2):
-        j = np.uint64(jj)
-        for cc in range(3):
-            c = np.uint64(cc)
-            p = u6 * j + c
-            o[u3 * j + c] = np.uint8((np.uint32(a[p]) + np.uint32(a[p + u3]) + np.uint32(b[p])
-                                      + np.uint32(b[p + u3]) + np.uint32(2)) >> 2)
+    for j in range(w2):
+        o[3 * j] = mean[6 * j]
+        o[3 * j + 1] = mean[6 * j + 1]
+        o[3 * j + 2] = mean[6 * j + 2]
 
 
 @njit(cache=True, nogil=True)
@@ -1224,29 +1227,41 @@ def half_bgr(img, out):
     out : ndarray, (h, w, 3) uint8, C-contiguous
         Out.
 
-    Each output row is one loop over its flat bytes with unsigned indices (``3 j + c`` from
-    ``6 j + c`` and ``6 j + 3 + c`` of the two input rows): numba drops the negative-index
-    wraparound for unsigned indices, and LLVM vectorises the fixed-stride loads and stores
-    as byte shuffles. A camera frame is not in cache: each row pair is prefetched four pairs
-    ahead (a frame read from memory, 640x480: ~0.21 -> ~0.165 ms here; the frame is read at
-    close to the speed of OpenCV's own sum of it, ~0.12 ms).
+    Each row pair is summed down the columns and then with the pixel 3 bytes to the right as
+    flat byte rows (vector loops), and every other pixel of the result is copied out. A
+    camera frame is not in cache: each row pair is prefetched four pairs ahead (640x480 read
+    from memory ~0.18 -> ~0.14 ms here, in cache ~0.08 -> ~0.07 ms).
     """
-    h2 = out.shape[0]
+    h2, w2 = out.shape[0], out.shape[1]
+    n = 6 * w2
+    colsum = np.empty(n, np.uint16)
+    mean = np.empty(n, np.uint8)
+    right = colsum[3:]
     flat = img.ravel()
-    pair = 2 * img.shape[1] * 3
     for i in range(h2):
-        ahead = (2 * i + 8) * (pair // 2)
-        if ahead + pair <= flat.size:
-            for q in range(0, pair, 64):
+        ahead = (2 * i + 8) * n
+        if ahead + 2 * n <= flat.size:
+            for q in range(0, 2 * n, 64):
                 _prefetch(flat, ahead + q)
-        _half_rows(img, out, i)
+        a, b = img[2 * i].ravel(), img[2 * i + 1].ravel()
+        for x in range(n):
+            colsum[x] = np.uint16(a[x]) + b[x]
+        for x in range(n - 3):
+            mean[x] = np.uint8((colsum[x] + right[x] + np.uint16(2)) >> 2)
+        o = out[i].ravel()
+        for j in range(w2):
+            o[3 * j] = mean[6 * j]
+            o[3 * j + 1] = mean[6 * j + 1]
+            o[3 * j + 2] = mean[6 * j + 2]
 
 
 @njit(cache=True, nogil=True)
 def half_bgr_plain(img, out):
     """`half_bgr` without the prefetch (where numba cannot compile the intrinsic)."""
+    colsum = np.empty(6 * out.shape[1], np.uint16)
+    mean = np.empty(6 * out.shape[1], np.uint8)
     for i in range(out.shape[0]):
-        _half_rows(img, out, i)
+        _half_row(img, out, i, colsum, mean)
 
 
 @njit(cache=True, nogil=True)

@@ -30,7 +30,7 @@ def _half_kernel():
 
 def bgr_to_work(image_bgr: np.ndarray, work_width_px: int) -> np.ndarray:
     """`stages.bgr_to_work`: its exact 2x halvings (OpenCV's INTER_AREA at factor 2, the
-    rounded 2x2 mean) compiled, ~2x faster on a frame that is not in cache; the final
+    rounded 2x2 mean) compiled and prefetched, ~2x faster on a frame that is not in cache; the final
     INTER_AREA resize, where one is left, is the reference's."""
     stages._check_bgr(image_bgr, min_px=2)
     rows, cols = image_bgr.shape[:2]
