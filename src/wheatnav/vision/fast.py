@@ -238,6 +238,21 @@ def _kernel_px(w: float, h: float, scale: float):
 _NO_LIMITS = np.zeros(1, np.int32)
 
 
+@lru_cache(maxsize=32)
+def _region_plan(params: RegionParams, scale: float, cols: int):
+    # what `stand_region` and `sparse_stalks_cut` derive from the parameters, the scale and the
+    # working width: the three rectangles (None for 1x1), the foot's half width, the
+    # decision's numbers and the stalk-density box with its least count
+    kh = max(1, int(round(params.foot_width_px * scale / 2)) | 1)
+    dk = max(1, int(round(params.density_window * cols)) | 1)
+    need = _density_need(dk, float(params.min_stalk_density)) if params.min_stalk_density > 0 else 0
+    return (_kernel_px(params.denoise_px, params.denoise_px, scale),
+            _kernel_px(params.join_width_px, params.join_height_px, scale),
+            _kernel_px(params.close_width_px, params.close_height_px, scale),
+            kh // 2, float(params.min_seed_fraction), float(params.stalk_seed_fraction),
+            params.foot_margin > 0, params.foot_margin / 2.0, params.min_stalk_density > 0, dk, need)
+
+
 def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, scale: float = 1.0,
                  debug=None, limits_px: np.ndarray | None = None) -> np.ndarray:
     """`stages.stand_region`: the decision after the labelling (stalk coverage per region, the
@@ -248,9 +263,9 @@ def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, s
     rows, cols = colour.shape
     if rows % 2 or cols % 2 or rows < 2 or cols < 2 or stalks.shape != colour.shape:
         return stages.stand_region(colour, stalks, params, scale, debug, limits_px)
-    kd = _kernel_px(params.denoise_px, params.denoise_px, scale)
+    kd, kj, kc, foot_half, min_seed, stalk_seed, foot_on, foot_scale, dens_on, dk, need = \
+        _region_plan(params, float(scale), cols)
     solid = colour if kd is None else cv2.morphologyEx(colour, cv2.MORPH_OPEN, kd)
-    kj = _kernel_px(params.join_width_px, params.join_height_px, scale)
     h2, w2 = rows // 2, cols // 2
     small = np.empty((h2, w2), np.uint8)
     seeds_small = np.empty((h2, w2), np.uint8)
@@ -266,22 +281,25 @@ def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, s
         _kernels.region_halves(joined, stalks, small, seeds_small)
     # the labels only (the areas are counted in region_keep: 3x faster than with the stats)
     n, lab = cv2.connectedComponents(small, connectivity=8, ltype=cv2.CV_32S)
-    kh = max(1, int(round(params.foot_width_px * scale / 2)) | 1)
-    if limits_px is not None and params.foot_margin > 0:
-        limits, foot_scale = np.ascontiguousarray(limits_px, dtype=np.int64), params.foot_margin / 2.0
+    if limits_px is not None and foot_on:
+        limits = np.ascontiguousarray(limits_px, dtype=np.int64)
     else:
         limits, foot_scale = _NO_LIMITS, 0.0
     region = np.empty_like(joined)
-    _kernels.region_keep(lab, n, seeds_small,
-                         float(params.min_seed_fraction), float(params.stalk_seed_fraction),
-                         params.min_area_fraction * small.size,
-                         kh // 2, limits, foot_scale, joined, region)
+    _kernels.region_keep(lab, n, seeds_small, min_seed, stalk_seed, params.min_area_fraction * small.size,
+                         foot_half, limits, foot_scale, joined, region)
     if debug is not None:
         debug("joined", joined)
-    kc = _kernel_px(params.close_width_px, params.close_height_px, scale)
     if kc is not None:
         region = cv2.morphologyEx(region, cv2.MORPH_CLOSE, kc, borderType=cv2.BORDER_REPLICATE)
-    return sparse_stalks_cut(region, stalks, params)
+    if not dens_on:
+        return region
+    if dk > 32767:
+        return stages.sparse_stalks_cut(region, stalks, params)
+    # `sparse_stalks_cut` (the masks are checked above, the box and its count planned)
+    out = np.empty_like(region)
+    _kernels.sparse_cut(region, stalks, dk, need, out)
+    return out
 
 
 def textured_stalks(stalks: np.ndarray, hsv: np.ndarray, min_contrast: float, window_px: int) -> np.ndarray:
