@@ -73,12 +73,12 @@ def line_openings(binary, pad_r, pad_c, band_r0, band_r1, band_c, band_k, kern_s
         mr, nr, cr = binary[min(max(r - pad_r, 0), rows - 1)], run[r + 1], run[r]
         nm, cm = nr[pad_c : pad_c + cols], cr[pad_c : pad_c + cols]
         for x in range(cols):
-            cm[x] = (min(nm[x], np.uint8(254)) + np.uint8(1)) * np.uint8(mr[x] != 0)
+            cm[x] = (min(nm[x], np.uint8(254)) + np.uint8(1)) & (np.uint8(0) - np.uint8(mr[x] != 0))
         m0, m1 = np.uint8(mr[0] != 0), np.uint8(mr[cols - 1] != 0)
         for q in range(pad_c):
-            cr[q] = (min(nr[q], np.uint8(254)) + np.uint8(1)) * m0
+            cr[q] = (min(nr[q], np.uint8(254)) + np.uint8(1)) & (np.uint8(0) - m0)
             e = pad_c + cols + q
-            cr[e] = (min(nr[e], np.uint8(254)) + np.uint8(1)) * m1
+            cr[e] = (min(nr[e], np.uint8(254)) + np.uint8(1)) & (np.uint8(0) - m1)
     # The erosion and dilation of a segment run over all rows of a band as one flat loop over
     # padded rows (a constant offset between source and destination; the pad columns take
     # garbage that is overwritten or ignored): a loop per row and segment spends as much
@@ -125,16 +125,34 @@ def line_openings(binary, pad_r, pad_c, band_r0, band_r1, band_c, band_k, kern_s
                     er[q] = v0
                     er[pad_c + cols + q] = v1
             # rows since the last eroded pixel at or above (rows beyond the image replicated)
-            for y in range(nu):
+            er = ebuf[min(max(r0 - c, 0), rows - 1) - e0]
+            ur = ubuf[1]
+            for x in range(W):
+                ur[x] = er[x] - np.uint8(1)
+            # (four rows in one loop, each row's count kept in a register for the next; the
+            # 0/1 factors as byte masks: x86 has no byte multiply, LLVM widens one to 16 bits)
+            y = 1
+            while y + 4 <= nu:
+                e1 = ebuf[min(max(r0 - c + y, 0), rows - 1) - e0]
+                e2 = ebuf[min(max(r0 - c + y + 1, 0), rows - 1) - e0]
+                e3 = ebuf[min(max(r0 - c + y + 2, 0), rows - 1) - e0]
+                e4 = ebuf[min(max(r0 - c + y + 3, 0), rows - 1) - e0]
+                pr, u1, u2, u3, u4 = ubuf[y], ubuf[y + 1], ubuf[y + 2], ubuf[y + 3], ubuf[y + 4]
+                for x in range(W):
+                    a = np.uint8((min(pr[x], np.uint8(254)) + np.uint8(1)) & (e1[x] - np.uint8(1)))
+                    u1[x] = a
+                    b = np.uint8((min(a, np.uint8(254)) + np.uint8(1)) & (e2[x] - np.uint8(1)))
+                    u2[x] = b
+                    d = np.uint8((min(b, np.uint8(254)) + np.uint8(1)) & (e3[x] - np.uint8(1)))
+                    u3[x] = d
+                    u4[x] = (min(d, np.uint8(254)) + np.uint8(1)) & (e4[x] - np.uint8(1))
+                y += 4
+            while y < nu:
                 er = ebuf[min(max(r0 - c + y, 0), rows - 1) - e0]
-                ur = ubuf[y + 1]
-                if y == 0:
-                    for x in range(W):
-                        ur[x] = np.uint8(255) - np.uint8(255) * er[x]
-                else:
-                    pr = ubuf[y]
-                    for x in range(W):
-                        ur[x] = (min(pr[x], np.uint8(254)) + np.uint8(1)) * (np.uint8(1) - er[x])
+                ur, pr = ubuf[y + 1], ubuf[y]
+                for x in range(W):
+                    ur[x] = (min(pr[x], np.uint8(254)) + np.uint8(1)) & (er[x] - np.uint8(1))
+                y += 1
             # dilation: some segment of the kernel placed on the pixel meets an eroded pixel
             for j in range(s0, s1):
                 dx, lo, hi = segs[j, 0], segs[j, 1], segs[j, 2]
@@ -142,7 +160,7 @@ def line_openings(binary, pad_r, pad_c, band_r0, band_r1, band_c, band_k, kern_s
                 off = (c + hi + 1) * W + dx
                 src = uf[off : off + nb * W]
                 for i in range(nb * W):
-                    of[i] |= np.uint8(255) * np.uint8(src[i] <= span)
+                    of[i] |= np.uint8(0) - np.uint8(src[i] <= span)
         for r in range(r0, r1):
             orow, ob = out[r], obuf[r - r0, pad_c : pad_c + cols]
             for x in range(cols):
