@@ -498,7 +498,7 @@ def region_keep(lab, n, seeds_small, min_seed_fraction, stalk_seed_fraction, min
     for i in range(h2):
         fr, kr = full[i], kept[i]
         for j in range(w2):
-            kr[j] = fr[j] * np.uint8(i <= low[j])
+            kr[j] = fr[j] & (np.uint8(0) - np.uint8(i <= low[j]))
     # nearest upscale by 2, 3x3 dilation (outside ignored), cut by joined; done on the half-
     # resolution rows: full-resolution column 2j sees working columns j-1, j, column 2j+1
     # sees j, j+1 (and the same for rows), so each half row is widened once to full width
@@ -759,7 +759,7 @@ def textured_gate(stalks, hsv, k, ratio, out, hs, hd, lv_s, lv_c):
         for x in range(cols):
             on = np.uint8(sr[x] != 0)
             ok = np.uint8(np.float32(num[x]) >= np.float32(den[x]) * ratio)
-            orow[x] = np.uint8(255) * (on & ok)
+            orow[x] = np.uint8(0) - (on & ok)
             rt += on
             rk += on & ok
         total += rt
@@ -1068,7 +1068,7 @@ def sparse_cut(region, stalks, k, need, out):
             vp[0], vp[cols + 1] = vp[1], vp[cols]
             for x in range(cols):
                 keep = np.uint8(hi[x] - lo[x] >= need) | np.uint8((va[x] | vb[x] | vc[x]) != 0)
-                orow[x] = rr[x] & (np.uint8(255) * keep)
+                orow[x] = rr[x] & (np.uint8(0) - keep)
         else:
             for x in range(cols):
                 orow[x] = 0
