@@ -106,17 +106,33 @@ def line_openings(binary, pad_r, pad_c, band_r0, band_r1, band_c, band_k, kern_s
             if s1 == s0:
                 for i in range(ne * W):
                     ef[i] = 1
-            for j in range(s0, s1):
+            # (two segments a loop: half the passes over the eroded image)
+            j = s0
+            while j < s1:
                 dx, lo, hi = segs[j, 0], segs[j, 1], segs[j, 2]
                 need = np.uint8(hi - lo + 1)
                 off = (e0 + lo + pad_r) * W + dx
                 src = rf[off : off + ne * W]
-                if j == s0:
-                    for i in range(ne * W):
-                        ef[i] = np.uint8(src[i] >= need)
+                if j + 1 < s1:
+                    dx2, lo2, hi2 = segs[j + 1, 0], segs[j + 1, 1], segs[j + 1, 2]
+                    need2 = np.uint8(hi2 - lo2 + 1)
+                    off2 = (e0 + lo2 + pad_r) * W + dx2
+                    src2 = rf[off2 : off2 + ne * W]
+                    if j == s0:
+                        for i in range(ne * W):
+                            ef[i] = np.uint8(src[i] >= need) & np.uint8(src2[i] >= need2)
+                    else:
+                        for i in range(ne * W):
+                            ef[i] &= np.uint8(src[i] >= need) & np.uint8(src2[i] >= need2)
+                    j += 2
                 else:
-                    for i in range(ne * W):
-                        ef[i] &= np.uint8(src[i] >= need)
+                    if j == s0:
+                        for i in range(ne * W):
+                            ef[i] = np.uint8(src[i] >= need)
+                    else:
+                        for i in range(ne * W):
+                            ef[i] &= np.uint8(src[i] >= need)
+                    j += 1
             # the eroded image's border replicated (as OpenCV's dilation reads it)
             for y in range(ne):
                 er = ebuf[y]
@@ -154,13 +170,24 @@ def line_openings(binary, pad_r, pad_c, band_r0, band_r1, band_c, band_k, kern_s
                     ur[x] = (min(pr[x], np.uint8(254)) + np.uint8(1)) & (er[x] - np.uint8(1))
                 y += 1
             # dilation: some segment of the kernel placed on the pixel meets an eroded pixel
-            for j in range(s0, s1):
+            j = s0
+            while j < s1:
                 dx, lo, hi = segs[j, 0], segs[j, 1], segs[j, 2]
                 span = np.uint8(hi - lo)
                 off = (c + hi + 1) * W + dx
                 src = uf[off : off + nb * W]
-                for i in range(nb * W):
-                    of[i] |= np.uint8(0) - np.uint8(src[i] <= span)
+                if j + 1 < s1:
+                    dx2, lo2, hi2 = segs[j + 1, 0], segs[j + 1, 1], segs[j + 1, 2]
+                    span2 = np.uint8(hi2 - lo2)
+                    off2 = (c + hi2 + 1) * W + dx2
+                    src2 = uf[off2 : off2 + nb * W]
+                    for i in range(nb * W):
+                        of[i] |= (np.uint8(0) - np.uint8(src[i] <= span)) | (np.uint8(0) - np.uint8(src2[i] <= span2))
+                    j += 2
+                else:
+                    for i in range(nb * W):
+                        of[i] |= np.uint8(0) - np.uint8(src[i] <= span)
+                    j += 1
         for r in range(r0, r1):
             orow, ob = out[r], obuf[r - r0, pad_c : pad_c + cols]
             for x in range(cols):
