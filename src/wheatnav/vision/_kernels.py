@@ -670,8 +670,33 @@ def _reflect(p, n):
     return p
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _tap_sums(p, k, n, o):
+    # o[x] = p[x] + p[x + 1] + ... + p[x + k - 1] for x < n, two taps a loop
+    if k == 1:
+        a = p[:n]
+        for x in range(n):
+            o[x] = a[x]
+        return
+    a, b = p[:n], p[1 : 1 + n]
+    for x in range(n):
+        o[x] = a[x] + b[x]
+    j = 2
+    while j < k:
+        a = p[j : j + n]
+        if j + 1 < k:
+            b = p[j + 1 : j + 1 + n]
+            for x in range(n):
+                o[x] += a[x] + b[x]
+            j += 2
+        else:
+            for x in range(n):
+                o[x] += a[x]
+            j += 1
+
+
 @njit(cache=True, nogil=True)
-def textured_gate(stalks, hsv, k, ratio, out, hs, hd, lv_s, lv_c):
+def textured_gate(stalks, hsv, k, ratio, out, hs, hd):
     """`wheatnav.vision.shadow.textured_stalks` of a {0, 255} stalk mask and the V plane of ``hsv``.
 
     The same integer box sums as the reference's ``cv2.boxFilter`` calls (BORDER_REFLECT):
@@ -683,8 +708,7 @@ def textured_gate(stalks, hsv, k, ratio, out, hs, hd, lv_s, lv_c):
     integers in any order. ``out`` (rows, cols) uint8 receives the kept stalks (255/0).
     ``hs``, ``hd`` (k + 1, cols): scratch rows of the horizontal box sums, int16 when
     ``255 k^2 <= 32767`` (k <= 11: twice the vector width), else int32; k <= 127 (the column
-    sums are int16) and cols < 65536. ``lv_s``, ``lv_c`` (8, cols + 2 (k // 2)) of the same type: scratch rows
-    of the power-of-two column sums. ``hsv`` (rows, cols, 3) uint8 C-contiguous. Returns
+    sums are int16) and cols < 65536. ``hsv`` (rows, cols, 3) uint8 C-contiguous. Returns
     the number of stalk pixels removed.
     """
     rows, cols = stalks.shape
@@ -735,34 +759,12 @@ def textured_gate(stalks, hsv, k, ratio, out, hs, hd, lv_s, lv_c):
                 spad[j] = spad[r + xi[j]]
                 cpad[r + cols + j] = cpad[r + xi[r + cols + j]]
                 spad[r + cols + j] = spad[r + xi[r + cols + j]]
-            # horizontal k-box sums: sums over 2^q consecutive columns (level q, each the
-            # previous level plus itself shifted), then k as a sum of levels (k = 7: 4 adds
-            # per column instead of 6); exact integers in any order
+            # horizontal k-box sums: two shifted views of the padded row added per loop (k = 7:
+            # four loops per row and sum, where sums over 2^q columns took seven); exact
+            # integers in any order
             hsy, hdy = hs[t % m], hd[t % m]
-            for x in range(w):
-                lv_s[0, x] = spad[x]
-                lv_c[0, x] = cpad[x]
-            q = 1
-            span = 1
-            while 2 * span <= k:
-                a_s, b_s, o_s = lv_s[q - 1, : w - span], lv_s[q - 1, span:w], lv_s[q, : w - span]
-                a_c, b_c, o_c = lv_c[q - 1, : w - span], lv_c[q - 1, span:w], lv_c[q, : w - span]
-                for x in range(w - span):
-                    o_s[x] = a_s[x] + b_s[x]
-                    o_c[x] = a_c[x] + b_c[x]
-                span *= 2
-                q += 1
-            for x in range(cols):
-                hsy[x] = 0
-                hdy[x] = 0
-            off = 0
-            for lev in range(q - 1, -1, -1):
-                if k & (1 << lev):
-                    ls, lc = lv_s[lev, off : off + cols], lv_c[lev, off : off + cols]
-                    for x in range(cols):
-                        hsy[x] += ls[x]
-                        hdy[x] += lc[x]
-                    off += 1 << lev
+            _tap_sums(spad, k, cols, hsy)
+            _tap_sums(cpad, k, cols, hdy)
         y = t - r
         if y < 0:
             continue

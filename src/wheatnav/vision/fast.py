@@ -322,8 +322,7 @@ def textured_stalks(stalks: np.ndarray, hsv: np.ndarray, min_contrast: float, wi
     # the horizontal box sums (<= 255 k^2) in int16 where they fit
     sums_t = np.int16 if 255 * k * k <= 32767 else np.int32
     hs, hd = np.empty((k + 1, stalks.shape[1]), sums_t), np.empty((k + 1, stalks.shape[1]), sums_t)
-    lv_s, lv_c = (np.empty((8, stalks.shape[1] + 2 * (k // 2)), sums_t) for _ in range(2))
-    removed = _kernels.textured_gate(stalks, np.ascontiguousarray(hsv), k, np.float32(min_contrast * k), out, hs, hd, lv_s, lv_c)
+    removed = _kernels.textured_gate(stalks, np.ascontiguousarray(hsv), k, np.float32(min_contrast * k), out, hs, hd)
     return out if removed else stalks
 
 
