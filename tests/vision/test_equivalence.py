@@ -22,7 +22,7 @@ from wheatnav.vision.profile import load_profile
 PINNED = {
     "edge": ("c8e6924ee9078f9e", 0.3369, True, False),
     "end": ("b462b071ba6a8726", 0.3407, True, False),
-    "greener": ("e13ae22decf6357b", 0.3363, False, True),  # green_among_crop: 4 px of the greener part
+    "greener": ("05830cf9fafa85b0", 0.3363, False, True),  # green_among_crop per row pair: 4 px more kept
     "noisy720": ("ac7ead9b3afe55fa", 0.3976, True, False),
 }
 
@@ -583,7 +583,11 @@ def test_fast_green_among_crop_equals_the_reference(variant):
             plants = work.copy()
             for c in rng.integers(0, work.shape[1], 4):
                 plants[:, c:c + 2] = (40, 170, 120)
-            for im in (work, plants):
+            # and overexposed ones (G clipped: no sure hue, kept) beside them
+            bright = plants.copy()
+            for c in rng.integers(0, work.shape[1], 4):
+                bright[rng.integers(0, work.shape[0]):, c:c + 2] = (60, 255, 150)
+            for im in (work, plants, bright):
                 ref = stages.green_among_crop(im, region, params)
                 got = fast.green_among_crop(im, region, params)
                 assert (ref is None) == (got is None), name
@@ -594,22 +598,30 @@ def test_fast_green_among_crop_equals_the_reference(variant):
 
 
 @pytest.mark.parametrize("k", (1, 3, 7, 31))
-def test_fast_column_means_equal_the_reference_with_clipped_pixels(k):
-    rng = np.random.default_rng(k)
-    img = rng.integers(0, 256, (37, 29, 3), dtype=np.uint8)
-    img[rng.random(img.shape[:2]) < 0.02] = (120, 255, 250)    # a few clipped pixels
-    rows, cols = img.shape[:2]
-    avg = np.empty_like(img)
-    sure = np.empty((rows, cols), np.uint8)
-    m, s = fast._mean_mul(k)
-    _kernels.column_means(img.reshape(rows, cols * 3), k, m, s, stages._CLIPPED,
-                              avg.reshape(rows, cols * 3), sure)
-    ref_sure = stages.unclipped_columns(img, k)
-    assert np.array_equal(sure, ref_sure)
-    assert 0 < np.count_nonzero(ref_sure == 0) < ref_sure.size
-    if k > 1:
-        sums = cv2.boxFilter(img, cv2.CV_16U, (1, k), normalize=False, borderType=cv2.BORDER_REPLICATE)
-        ref = ((sums.astype(np.uint32) + k // 2) // k).astype(np.uint8)
-    else:
-        ref = img
-    assert np.array_equal(avg, ref)
+@pytest.mark.parametrize("rows", (37, 40))
+def test_fast_green_groups_equal_the_reference(k, rows):
+    # _kernels.green_groups: the column means of each row group's window, its region groups
+    # and noise histogram, as stages.green_among_crop forms them with OpenCV and numpy
+    from dataclasses import replace
+    params = replace(load_profile(None).colour, crop_green_rows_px=k)
+    rng = np.random.default_rng(k + rows)
+    img = rng.integers(0, 256, (rows, 29, 3), dtype=np.uint8)
+    region = np.where(rng.random((rows, 29)) < 0.7, 255, 0).astype(np.uint8)
+    g, d = stages.GREEN_GROUP_ROWS, stages.green_rows(params)
+    ng, cols = rows // g, 29
+    avg = np.empty((ng, cols, 3), np.uint8)
+    on, touch = np.empty((ng, cols), np.uint8), np.empty((ng, cols), np.uint8)
+    steps = np.zeros(256, np.int64)
+    m, s = fast._mean_mul(d)
+    _kernels.green_groups(img.reshape(rows, cols * 3), region, g, d, m, s, stages.GREEN_STATS_EVERY,
+                          avg.reshape(ng, cols * 3), on, touch, steps)
+    box = cv2.boxFilter(img, cv2.CV_16U, (1, d), anchor=(0, (d - g) // 2), normalize=False,
+                        borderType=cv2.BORDER_REPLICATE)
+    assert np.array_equal(avg, ((box[0:g * ng:g].astype(np.uint32) + d // 2) // d).astype(np.uint8))
+    grp = region[:g * ng].reshape(ng, g, cols)
+    assert np.array_equal(on > 0, grp.min(axis=1) > 0) and np.array_equal(touch > 0, grp.max(axis=1) > 0)
+    stat = grp.min(axis=1) > 0
+    stat[np.arange(ng) % stages.GREEN_STATS_EVERY != 0] = False
+    gg = img[:, :, 1].astype(np.int16)
+    assert np.array_equal(steps, np.bincount(np.abs(gg[1:g * ng:g] - gg[0:g * ng:g])[stat], minlength=256))
+    assert steps.sum() > 0

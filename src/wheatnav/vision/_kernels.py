@@ -1375,73 +1375,147 @@ def hist_quantiles(hists, qs, out):
 
 
 @njit(cache=True, nogil=True)
-def green_histograms(hsv, region, bgr, band_of_row, rot, hists, steps):
-    """`stages.green_among_crop`'s histograms in one pass: per band the rotated hue codes
-    (``(h + rot) & 255``) of the region's pixels, and the absolute steps of G between
-    vertical neighbours that both lie in the region. ``hists`` (bands, 256) and ``steps``
-    (256,) int64 are added to (pass zeros)."""
-    rows, cols = region.shape
-    for y in range(rows):
-        hr, rr, hb = hsv[y], region[y], hists[band_of_row[y]]
-        for x in range(cols):
-            if rr[x] != 0:
-                hb[(np.int64(hr[x, 0]) + rot) & 255] += 1
-    for y in range(rows - 1):
-        r0, r1, g0, g1 = region[y], region[y + 1], bgr[y], bgr[y + 1]
-        for x in range(cols):
-            if r0[x] != 0 and r1[x] != 0:
-                steps[abs(np.int64(g1[x, 1]) - np.int64(g0[x, 1]))] += 1
+def green_groups(flat, region, g, d, mul, shift, ss, avg, on, touch, steps):
+    """`stages.green_among_crop`'s per-row-group inputs in one pass over the working image.
 
-
-@njit(cache=True, nogil=True)
-def green_apply(hsv, region, band_of_row, rot, med, step, shift_min, sure, out):
-    """`stages.green_among_crop`'s decision: 255 where the region's rotated hue code lies
-    more than ``step[b]`` above ``med[b]`` (float comparison of the integer difference, as
-    numpy), ``(code - med) * S * V > shift_min`` (int64 against float64) and ``sure`` is set."""
-    rows, cols = region.shape
-    for y in range(rows):
-        b = band_of_row[y]
-        m, st = med[b], step[b]
-        hr, rr, sr, o = hsv[y], region[y], sure[y], out[y]
-        for x in range(cols):
-            o[x] = 0
-            if rr[x] != 0 and sr[x] != 0:
-                dh = ((np.int64(hr[x, 0]) + rot) & 255) - m
-                if dh > st and dh * np.int64(hr[x, 1]) * np.int64(hr[x, 2]) > shift_min:
-                    o[x] = 255
-
-
-@njit(cache=True, nogil=True)
-def column_means(flat, k, mul, shift, clipped, dst, sure):
-    """Rounded means of ``k`` (odd) rows down each column, rows replicated at the borders:
-    ``(boxFilter(CV_16U, (1, k), normalize=False, BORDER_REPLICATE) + k // 2) // k``
-    (`stages._column_hsv`), by running column sums, the division as ``(... * mul) >> shift``
-    (a multiply-shift `fast._mean_mul` has checked exact for every column sum, in int32); and
-    `stages.unclipped_columns`: 255 where no pixel of the k rows has a channel >= ``clipped``
-    (running counts kept per channel: a pixel is clipped when one of its channels is). Both
-    loops run over the flat rows and vectorise.
-
-    ``flat`` and ``dst`` are (rows, cols * 3) uint8 views of the images, ``sure`` (rows, cols)
-    uint8."""
+    For each group of ``g`` rows ``g i .. g i + g - 1`` of ``flat`` (rows, cols * 3) uint8 (the
+    working image's flat rows): ``avg`` (ng, cols * 3), the rounded means of the ``d`` rows
+    centred on it (``g i - (d - g) / 2 ..``) down each column, rows replicated at the borders
+    (running uint16 column sums, ``d * 255`` < 65536; the division as ``(... * mul) >> shift``,
+    a multiply-shift `fast._mean_mul` has checked exact); ``on`` and ``touch`` the minimum and
+    maximum of the group's ``region`` pixels down each column; and ``steps`` (256,) int64
+    (added to): the absolute steps of G between the group's first two rows where it is ``on``
+    the region, on every ``ss``-th group (``i % ss == 0``). ng = rows // g (the rows of a remainder are read by the means only).
+    """
     rows, n = flat.shape
-    cols = n // 3
-    h = k // 2
-    acc = np.zeros(n, np.int32)
-    cnt = np.zeros(n, np.int32)
-    for j in range(-h, h + 1):
+    ng, cols = on.shape
+    up = (d - g) // 2
+    half = np.uint32(d // 2)
+    m32, sh = np.uint32(mul), np.uint32(shift)
+    acc = np.zeros(n, np.uint16)
+    for j in range(-up, d - up):
         src = flat[min(max(j, 0), rows - 1)]
         for x in range(n):
-            v = np.int32(src[x])
-            acc[x] += v
-            cnt[x] += np.int32(v >= clipped)
-    for y in range(rows):
-        d, su = dst[y], sure[y]
+            acc[x] += np.uint16(src[x])
+    for i in range(ng):
+        dst = avg[i]
         for x in range(n):
-            d[x] = np.uint8(((acc[x] + h) * mul) >> shift)
+            dst[x] = np.uint8(((np.uint32(acc[x]) + half) * m32) >> sh)
+        o, t, r0 = on[i], touch[i], region[g * i]
         for x in range(cols):
-            su[x] = np.uint8(255) * np.uint8((cnt[3 * x] + cnt[3 * x + 1] + cnt[3 * x + 2]) == 0)
-        add, sub = flat[min(y + h + 1, rows - 1)], flat[max(y - h, 0)]
-        for x in range(n):
-            a, s = np.int32(add[x]), np.int32(sub[x])
-            acc[x] += a - s
-            cnt[x] += np.int32(a >= clipped) - np.int32(s >= clipped)
+            o[x] = r0[x]
+            t[x] = r0[x]
+        for j in range(1, g):
+            rj = region[g * i + j]
+            for x in range(cols):
+                o[x] = min(o[x], rj[x])
+                t[x] = max(t[x], rj[x])
+        if i % ss == 0:
+            g0, g1 = flat[g * i], flat[g * i + 1]
+            for x in range(cols):
+                if o[x] != 0:
+                    steps[abs(np.int64(g1[3 * x + 1]) - np.int64(g0[3 * x + 1]))] += 1
+        # the window moves down by the group
+        lo = g * i - up
+        for j in range(g):
+            add, sub = flat[min(lo + d + j, rows - 1)], flat[max(lo + j, 0)]
+            for x in range(n):
+                acc[x] = acc[x] + np.uint16(add[x]) - np.uint16(sub[x])
+
+
+@njit(cache=True, nogil=True)
+def green_decide(hsv, on, touch, flat, clipped, band_of_row, nb, rot, steps, k, qs, margin_codes, spread, noise,
+                 c60, g, ss, region, out):
+    """`stages.green_among_crop` from `green_groups`' images, the HSV of ``avg`` and the
+    working image's flat rows ``flat`` (`stages.unclipped_columns` of the ``k`` rows averaged
+    at the pixels that pass the hue tests, ``clipped`` its bound): the
+    per-band histograms of the rotated hue codes (``(h + rot) & 255``) of the groups ``on``
+    the region (every ``ss``-th group), `stages.green_cuts` (the same float64 arithmetic; ``margin_codes`` is
+    ``crop_green_margin_deg * _CODES_PER_DEG`` and ``c60`` ``60 * _CODES_PER_DEG``, formed
+    by the caller as the reference forms them), `stages.green_possible`, the decision per
+    group that ``touch``-es the region, and its copy to the group's ``g`` rows (remainder rows:
+    the last group's) within ``region`` into ``out`` (rows, cols) uint8. Returns False (the
+    reference's None; ``out`` not written) when the region is empty or no hue lies above a
+    cut."""
+    h2, w2 = on.shape
+    hists = np.zeros((nb + 1, 256), np.int64)
+    for y in range(0, h2, ss):
+        hr, orow, hb = hsv[y], on[y], hists[band_of_row[y]]
+        for x in range(w2):
+            if orow[x] != 0:
+                hb[(np.int64(hr[x, 0]) + rot) & 255] += 1
+    total = hists[nb]
+    for b in range(nb):
+        for i in range(256):
+            total[i] += hists[b, i]
+    n_all = 0
+    for i in range(256):
+        n_all += total[i]
+    if n_all == 0:
+        return False
+    min_px = max(50, n_all // 100)
+    rows = np.empty((nb + 1, 256), np.int64)
+    rows[0] = steps
+    for b in range(nb):
+        nbp = 0
+        for i in range(256):
+            nbp += hists[b, i]
+        rows[b + 1] = hists[b] if nbp >= min_px else total
+    q = np.empty((nb + 1, qs.size), np.int64)
+    hist_quantiles(rows, qs, q)
+    sigma = 0.0
+    ns = 0
+    for i in range(256):
+        ns += steps[i]
+    if ns > 0:
+        sigma = 1.4826 / np.sqrt(2.0) * np.float64(q[0, 0]) / np.sqrt(np.float64(k))
+    shift_min = noise * sigma * c60 * 255.0
+    med = np.empty(nb, np.int64)
+    step = np.empty(nb, np.float64)
+    possible = False
+    for b in range(nb):
+        med[b] = q[b + 1, 0]
+        sp = spread * np.float64(med[b] - q[b + 1, 1])
+        step[b] = sp if sp > margin_codes else margin_codes
+        first = med[b] + np.int64(np.floor(step[b])) + 1
+        for i in range(first, 256):
+            if hists[b, i] != 0:
+                possible = True
+                break
+    if not possible:
+        return False
+    rows, cols = region.shape
+    up = (k - g) // 2
+    c8 = np.uint8(clipped)
+    dec = np.empty(w2, np.uint8)
+    for y in range(h2):
+        b = band_of_row[y]
+        m = med[b]
+        # dh > step[b] for an integer dh: dh >= floor(step[b]) + 1, i.e. the rotated code
+        # at least ``first`` (a vector loop marks the candidates, the rest only for them)
+        first = np.int32(m + np.int64(np.floor(step[b])) + 1)
+        hr, tr = hsv[y].ravel(), touch[y]
+        r32 = np.int32(rot)
+        for x in range(w2):
+            code = (np.int32(hr[3 * x]) + r32) & np.int32(255)
+            dec[x] = np.uint8(255) * np.uint8((code >= first) & (tr[x] != 0))
+        for x in range(w2):
+            if dec[x] == 0:
+                continue
+            dh = ((np.int64(hr[3 * x]) + rot) & 255) - m
+            if dh * np.int64(hr[3 * x + 1]) * np.int64(hr[3 * x + 2]) <= shift_min:
+                dec[x] = 0
+                continue
+            # sure: no channel of the k rows averaged is clipped (tested here, for the few
+            # pixels that get this far)
+            for j in range(g * y - up, g * y - up + k):
+                px = flat[min(max(j, 0), rows - 1)]
+                if px[3 * x] >= c8 or px[3 * x + 1] >= c8 or px[3 * x + 2] >= c8:
+                    dec[x] = 0
+                    break
+        last = rows if y == h2 - 1 else g * y + g
+        for r in range(g * y, last):
+            rr, o = region[r], out[r]
+            for x in range(cols):
+                o[x] = dec[x] & rr[x]
+    return True

@@ -351,16 +351,10 @@ def sparse_stalks_cut(region: np.ndarray, stalks: np.ndarray, params: RegionPara
     return out
 
 
-def _hist_quantiles(hists: np.ndarray, qs: np.ndarray) -> np.ndarray:
-    out = np.empty((hists.shape[0], qs.size), np.int64)
-    _kernels.hist_quantiles(hists, qs, out)
-    return out
-
-
 @lru_cache(maxsize=8)
 def _mean_mul(k: int) -> tuple[int, int]:
     # (s + k // 2) // k as ((s + k // 2) * m) >> shift in int32, checked for every column sum
-    # of k uint8 values (one exists for every odd k the profile allows, 1-31)
+    # of k uint8 values (one exists for every k 1-31; `stages.green_rows` gives even 2-30)
     h, top = k // 2, k * 255 + k // 2
     v = np.arange(h, top + 1, dtype=np.int64)
     for shift in range(8, 31):
@@ -373,36 +367,44 @@ def _mean_mul(k: int) -> tuple[int, int]:
 
 
 def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourParams) -> np.ndarray | None:
-    """`stages.green_among_crop` (the same output bit for bit): the column means and both
-    histograms compiled, the per-band decisions by the reference's `stages.green_cuts`."""
+    """`stages.green_among_crop` (the same output bit for bit) in two compiled passes and one
+    cvtColor: `_kernels.green_groups` (the row groups' column means, region groups and noise
+    histogram), OpenCV's HSV of the means, and `_kernels.green_decide` (histograms,
+    `stages.green_cuts`, the decision with the clipping test, its copy to the group's rows)."""
     stages._check_bgr(work_bgr, "work_bgr")
     stages._check_mask(region, "region")
     if work_bgr.shape[:2] != region.shape:
         raise ValueError(f"work_bgr {work_bgr.shape[:2]} and region {region.shape} differ in shape")
     if params.crop_green_margin_deg <= 0:
         return None
-    k = max(1, int(params.crop_green_rows_px) | 1)
-    bgr = np.ascontiguousarray(work_bgr)
-    rows, cols = bgr.shape[:2]
-    avg = np.empty_like(bgr)
-    sure = np.empty((rows, cols), np.uint8)
-    mul, shift = _mean_mul(k)
-    _kernels.column_means(bgr.reshape(rows, cols * 3), k, mul, shift, stages._CLIPPED,
-                          avg.reshape(rows, cols * 3), sure)
-    hsv = cv2.cvtColor(avg, cv2.COLOR_BGR2HSV_FULL)
-    rows = region.shape[0]
-    edges = stages._band_edges(rows, params.greener_bands)
-    bands = _band_of_row(edges, rows)
-    reg = np.ascontiguousarray(region)
-    hists = np.zeros((len(edges) - 1, 256), np.int64)
+    rows, cols = region.shape
+    g = stages.GREEN_GROUP_ROWS
+    ng = rows // g
+    if ng == 0:
+        return None
+    d = stages.green_rows(params)
+    mul, shift = _mean_mul(d)
+    avg = np.empty((ng, cols, 3), np.uint8)
+    on, touch = np.empty((ng, cols), np.uint8), np.empty((ng, cols), np.uint8)
     steps = np.zeros(256, np.int64)
-    _kernels.green_histograms(hsv, reg, bgr, bands, stages._HUE_ROT, hists, steps)
-    cuts = stages.green_cuts(hists, steps, k, params, _hist_quantiles)
-    if cuts is None:
-        return None
-    med, step, shift_min = cuts
-    if not stages.green_possible(hists, med, step):
-        return None
+    flat = np.ascontiguousarray(work_bgr).reshape(rows, cols * 3)
+    reg = np.ascontiguousarray(region)
+    _kernels.green_groups(flat, reg, g, d, mul, shift, stages.GREEN_STATS_EVERY, avg.reshape(ng, cols * 3), on,
+                          touch, steps)
+    hsv = cv2.cvtColor(avg, cv2.COLOR_BGR2HSV_FULL)
+    edges, bands = _green_bands(ng, int(params.greener_bands))
     out = np.empty_like(reg)
-    _kernels.green_apply(hsv, reg, bands, stages._HUE_ROT, med, step, shift_min, sure, out)
+    if not _kernels.green_decide(hsv, on, touch, flat, stages._CLIPPED, bands, len(edges) - 1, stages._HUE_ROT, steps, d,
+                                 stages._GREEN_QS, params.crop_green_margin_deg * stages._CODES_PER_DEG,
+                                 float(params.crop_green_spread), float(params.crop_green_noise),
+                                 60.0 * stages._CODES_PER_DEG, g, stages.GREEN_STATS_EVERY, reg, out):
+        return None
     return stages.between_crop(out, reg, params.crop_green_among_px)
+
+
+@lru_cache(maxsize=16)
+def _green_bands(rows: int, bands: int):
+    edges = stages._band_edges(rows, bands)
+    bor = _band_of_row(edges, rows)
+    bor.setflags(write=False)
+    return edges, bor

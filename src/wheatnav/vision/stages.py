@@ -826,10 +826,25 @@ def _hist_quantile(hist: np.ndarray, q: float) -> int:
     return int(np.searchsorted(c, q * c[-1], side="left"))
 
 
+# `green_among_crop` decides once per group of this many working rows, and takes its
+# statistics (hue histograms, noise) from every GREEN_STATS_EVERY-th group
+GREEN_GROUP_ROWS = 2
+GREEN_STATS_EVERY = 2
+
+
+def green_rows(params: ColourParams) -> int:
+    """Working rows averaged down the column by `green_among_crop`: ``crop_green_rows_px``
+    made odd, minus one, at least `GREEN_GROUP_ROWS` (7 -> 6 rows: ``2 i - 2 .. 2 i + 3``,
+    centred on the group ``2 i, 2 i + 1``)."""
+    k = max(1, int(params.crop_green_rows_px) | 1)
+    return max(GREEN_GROUP_ROWS, k - 1)
+
+
 def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourParams) -> np.ndarray | None:
     """Green plants standing among the ripe crop: pixels of ``region`` whose colour, averaged
     down the column, is greener than the ripe crop of their band allows; None when
-    ``crop_green_margin_deg`` is 0 (off), the region is empty or no hue lies above a cut.
+    ``crop_green_margin_deg`` is 0 (off), the region is empty, the image has fewer than
+    `GREEN_GROUP_ROWS` rows or no hue lies above a cut.
 
     Where an unripe patch thins out among the ripe crop, and where weeds stand in it, single
     green plants stand between the ripe ones. At the working resolution their colour blends
@@ -838,8 +853,9 @@ def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourPar
     separate them without touching the ripe crop:
 
     - plants stand upright, so their colour is averaged along the column
-      (``crop_green_rows_px`` working rows): sensor noise drops by the square root of it while
-      a plant keeps its hue (the shadow test averages along columns for the same reason);
+      (``crop_green_rows_px`` working rows, `green_rows`): sensor noise drops by the
+      square root of it while a plant keeps its hue (the shadow test averages along columns
+      for the same reason);
     - ripe wheat is never greener than the ripe crop around it: lighting, haze and noise
       scatter the crop's hues to both sides of the band's median, green plants only to the
       upper side, so a pixel is green only when its hue lies above the band's median by at
@@ -855,6 +871,18 @@ def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourPar
     The test is relative to the frame (per ``greener_bands`` horizontal band: far crop is
     hazier), so a camera or renderer that draws every hue higher or lower shifts the crop's
     median with the plants.
+
+    It decides once per group of `GREEN_GROUP_ROWS` (2) rows: the column means already
+    average several rows, so the group shares one mean (`green_rows` rows centred on it) and
+    one decision; columns keep the working resolution (a plant is narrow, and a horizontal
+    mean would blend it with the ripe stalks beside it: at half the resolution in both
+    directions 0.5-0.7 points more of the unripe pixels were kept on our evaluation sets;
+    groups of 4 rows cost up to 0.007 IoU at the far rows of close views). The statistics
+    (histograms; the noise, from the steps between each group's two rows) come from every
+    `GREEN_STATS_EVERY`-th group, from its columns that lie in ``region`` with both pixels;
+    the decision is made for each group that touches the region and holds for both of its
+    pixels within ``region`` (an odd last row takes the group above). A window with a
+    clipped channel has no sure hue (`unclipped_columns`).
 
     Parameters
     ----------
@@ -875,31 +903,50 @@ def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourPar
         raise ValueError(f"work_bgr {work_bgr.shape[:2]} and region {region.shape} differ in shape")
     if params.crop_green_margin_deg <= 0:
         return None
-    k = max(1, int(params.crop_green_rows_px) | 1)
-    hue, sat, val = _column_hsv(work_bgr, k)
-    sure = unclipped_columns(work_bgr, k)
-    edges = _band_edges(region.shape[0], params.greener_bands)
-    on = region > 0
-    hists = np.stack([np.bincount(hue[edges[b]:edges[b + 1]][on[edges[b]:edges[b + 1]]], minlength=256)
+    rows, cols = region.shape
+    n = GREEN_GROUP_ROWS
+    ng = rows // n
+    if ng == 0:
+        return None
+    d = green_rows(params)
+    # the rounded mean of rows n i - (d - n) / 2 .. n i + n - 1 + (d - n) / 2 (replicated at the
+    # borders) for each group n i .. n i + n - 1
+    anchor = (0, (d - n) // 2)
+    box = cv2.boxFilter(work_bgr, cv2.CV_16U, (1, d), anchor=anchor, normalize=False,
+                        borderType=cv2.BORDER_REPLICATE)
+    avg = ((box[0:n * ng:n].astype(np.uint32) + d // 2) // d).astype(np.uint8)
+    hsv = cv2.cvtColor(avg, cv2.COLOR_BGR2HSV_FULL)
+    hue = cv2.LUT(cv2.extractChannel(hsv, 0), _hue_rot_lut())
+    sat, val = cv2.extractChannel(hsv, 1), cv2.extractChannel(hsv, 2)
+    sure = unclipped_columns(work_bgr, d, anchor[1])[0:n * ng:n] > 0
+    groups = region[:n * ng].reshape(ng, n, cols)
+    on = groups.min(axis=1) > 0          # the group lies in the region: statistics
+    touch = groups.max(axis=1) > 0       # the group touches it: decision
+    stat = on.copy()
+    stat[np.arange(ng) % GREEN_STATS_EVERY != 0] = False
+    edges = _band_edges(ng, params.greener_bands)
+    hists = np.stack([np.bincount(hue[edges[b]:edges[b + 1]][stat[edges[b]:edges[b + 1]]], minlength=256)
                       for b in range(len(edges) - 1)])
-    pair = on[1:] & on[:-1]
     g = work_bgr[:, :, 1].astype(np.int16)
-    steps = np.bincount(np.abs(g[1:] - g[:-1])[pair], minlength=256)
-    cuts = green_cuts(hists, steps, k, params)
+    steps = np.bincount(np.abs(g[1:n * ng:n] - g[0:n * ng:n])[stat], minlength=256)
+    cuts = green_cuts(hists, steps, d, params)
     if cuts is None:
         return None
     med, step, shift_min = cuts
     if not green_possible(hists, med, step):
         return None
-    out = np.zeros_like(region)
+    decided = np.zeros((ng, cols), np.uint8)
     for b in range(len(med)):
         a, z = edges[b], edges[b + 1]
         dh = hue[a:z].astype(np.int64) - int(med[b])
         # dh / (60 deg) * (max - min), max - min = S * V / 255: the middle channel's shift
         shift = dh * sat[a:z] * val[a:z]
-        green = (dh > step[b]) & (shift > shift_min) & (sure[a:z] > 0) & on[a:z]
-        out[a:z][green] = 255
-    return between_crop(out, region, params.crop_green_among_px)
+        green = (dh > step[b]) & (shift > shift_min) & sure[a:z] & touch[a:z]
+        decided[a:z][green] = 255
+    out = np.repeat(decided, n, axis=0)
+    if rows > n * ng:
+        out = np.vstack([out, np.repeat(decided[-1:], rows - n * ng, axis=0)])
+    return between_crop(cv2.bitwise_and(out, region), region, params.crop_green_among_px)
 
 
 def between_crop(green: np.ndarray, region: np.ndarray, reach_px: int) -> np.ndarray:
@@ -921,29 +968,16 @@ def between_crop(green: np.ndarray, region: np.ndarray, reach_px: int) -> np.nda
     return cv2.bitwise_and(green, cv2.bitwise_and(left, right))
 
 
-def unclipped_columns(work_bgr: np.ndarray, k: int) -> np.ndarray:
-    """255 where no pixel of the ``k`` rows averaged down the column (`_column_hsv`) has a
-    channel at or above `_CLIPPED`: a clipped channel has no sure hue (an overexposed golden
-    canopy whose red channel saturates while its green still rises turns "yellower" in the
-    picture only), and the mean of a clipped and an unclipped pixel is not clipped itself."""
-    top = cv2.max(cv2.max(cv2.extractChannel(work_bgr, 0), cv2.extractChannel(work_bgr, 1)),
-                  cv2.extractChannel(work_bgr, 2))
-    if k > 1:
-        top = cv2.dilate(top, cv2.getStructuringElement(cv2.MORPH_RECT, (1, k)), borderType=cv2.BORDER_REPLICATE)
+def unclipped_columns(work_bgr: np.ndarray, rows: int, above: int) -> np.ndarray:
+    """255 where no pixel of the ``rows`` rows ``y - above .. y - above + rows - 1`` down the
+    column (rows replicated at the borders) has a channel at or above `_CLIPPED`: a clipped
+    channel has no sure hue (an overexposed golden canopy whose red channel saturates while its
+    green still rises turns "yellower" in the picture only), and the mean of a clipped and an
+    unclipped pixel is not clipped itself."""
+    top = work_bgr.max(axis=2)
+    if rows > 1:
+        top = cv2.dilate(top, np.ones((rows, 1), np.uint8), anchor=(0, above), borderType=cv2.BORDER_REPLICATE)
     return cv2.compare(top, _CLIPPED, cv2.CMP_LT)
-
-
-def _column_hsv(work_bgr: np.ndarray, k: int):
-    """Rotated hue codes, S and V (uint8 planes) of the colour averaged over ``k`` rows down
-    each column (rounded integer means, rows replicated at the borders)."""
-    if k > 1:
-        sums = cv2.boxFilter(work_bgr, cv2.CV_16U, (1, k), normalize=False, borderType=cv2.BORDER_REPLICATE)
-        avg = ((sums.astype(np.uint32) + k // 2) // k).astype(np.uint8)
-    else:
-        avg = work_bgr
-    hsv = cv2.cvtColor(avg, cv2.COLOR_BGR2HSV_FULL)
-    hue = cv2.LUT(cv2.extractChannel(hsv, 0), _hue_rot_lut())
-    return hue, cv2.extractChannel(hsv, 1), cv2.extractChannel(hsv, 2)
 
 
 def green_possible(hists: np.ndarray, med: np.ndarray, step: np.ndarray) -> bool:
