@@ -612,8 +612,7 @@ def test_fast_green_groups_equal_the_reference(k, rows):
     avg = np.empty((ng, cols, 3), np.uint8)
     on, touch = np.empty((ng, cols), np.uint8), np.empty((ng, cols), np.uint8)
     steps = np.zeros(256, np.int64)
-    m, s = fast._mean_mul(d)
-    _kernels.green_groups(img.reshape(rows, cols * 3), region, g, d, m, s, stages.GREEN_STATS_EVERY,
+    _kernels.green_groups(img.reshape(rows, cols * 3), region, g, d, fast._mean_rcp(d), stages.GREEN_STATS_EVERY,
                           avg.reshape(ng, cols * 3), on, touch, steps)
     box = cv2.boxFilter(img, cv2.CV_16U, (1, d), anchor=(0, (d - g) // 2), normalize=False,
                         borderType=cv2.BORDER_REPLICATE)

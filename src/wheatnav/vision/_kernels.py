@@ -1375,14 +1375,15 @@ def hist_quantiles(hists, qs, out):
 
 
 @njit(cache=True, nogil=True)
-def green_groups(flat, region, g, d, mul, shift, ss, avg, on, touch, steps):
+def green_groups(flat, region, g, d, rcp, ss, avg, on, touch, steps):
     """`stages.green_among_crop`'s per-row-group inputs in one pass over the working image.
 
     For each group of ``g`` rows ``g i .. g i + g - 1`` of ``flat`` (rows, cols * 3) uint8 (the
     working image's flat rows): ``avg`` (ng, cols * 3), the rounded means of the ``d`` rows
     centred on it (``g i - (d - g) / 2 ..``) down each column, rows replicated at the borders
-    (running uint16 column sums, ``d * 255`` < 65536; the division as ``(... * mul) >> shift``,
-    a multiply-shift `fast._mean_mul` has checked exact); ``on`` and ``touch`` the minimum and
+    (running uint16 column sums, ``d * 255`` < 65536; the division as a float32 product
+    ``(sum + d // 2) * rcp`` truncated, a reciprocal `fast._mean_rcp` has checked exact for
+    every sum); ``on`` and ``touch`` the minimum and
     maximum of the group's ``region`` pixels down each column; and ``steps`` (256,) int64
     (added to): the absolute steps of G between the group's first two rows where it is ``on``
     the region, on every ``ss``-th group (``i % ss == 0``). ng = rows // g (the rows of a remainder are read by the means only).
@@ -1390,8 +1391,8 @@ def green_groups(flat, region, g, d, mul, shift, ss, avg, on, touch, steps):
     rows, n = flat.shape
     ng, cols = on.shape
     up = (d - g) // 2
-    half = np.uint32(d // 2)
-    m32, sh = np.uint32(mul), np.uint32(shift)
+    # float32 lanes: twice as many per vector as the integer multiply-shift's 64-bit ones
+    hf, r32 = np.float32(d // 2), np.float32(rcp)
     acc = np.zeros(n, np.uint16)
     for j in range(-up, d - up):
         src = flat[min(max(j, 0), rows - 1)]
@@ -1400,7 +1401,7 @@ def green_groups(flat, region, g, d, mul, shift, ss, avg, on, touch, steps):
     for i in range(ng):
         dst = avg[i]
         for x in range(n):
-            dst[x] = np.uint8(((np.uint32(acc[x]) + half) * m32) >> sh)
+            dst[x] = np.uint8(np.int32((np.float32(acc[x]) + hf) * r32))
         o, t, r0 = on[i], touch[i], region[g * i]
         for x in range(cols):
             o[x] = r0[x]

@@ -352,18 +352,18 @@ def sparse_stalks_cut(region: np.ndarray, stalks: np.ndarray, params: RegionPara
 
 
 @lru_cache(maxsize=8)
-def _mean_mul(k: int) -> tuple[int, int]:
-    # (s + k // 2) // k as ((s + k // 2) * m) >> shift in int32, checked for every column sum
-    # of k uint8 values (one exists for every k 1-31; `stages.green_rows` gives even 2-30)
-    h, top = k // 2, k * 255 + k // 2
-    v = np.arange(h, top + 1, dtype=np.int64)
-    for shift in range(8, 31):
-        m = -(-(1 << shift) // k)
-        if top * m >= 2**31:
-            break
-        if np.array_equal((v * m) >> shift, v // k):
-            return m, shift
-    raise ValueError(f"crop_green_rows_px {k} has no exact int32 mean: use 1-31")
+def _mean_rcp(k: int) -> float:
+    # (s + k // 2) // k as the float32 product (s + k // 2) * r truncated, r the float32 1 / k
+    # rounded up a few units in the last place, checked for every sum s of k uint8 values
+    # (one exists for every k `stages.green_rows` gives)
+    s = np.arange(0, k * 255 + 1).astype(np.float32) + np.float32(k // 2)
+    want = (np.arange(0, k * 255 + 1) + k // 2) // k
+    r = np.float32(1.0 / k)
+    for _ in range(64):
+        if np.array_equal((s * r).astype(np.int32), want):
+            return float(r)
+        r = np.nextafter(r, np.float32(1.0))
+    raise ValueError(f"crop_green_rows_px: no exact float32 mean over {k} rows")
 
 
 def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourParams) -> np.ndarray | None:
@@ -383,13 +383,12 @@ def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourPar
     if ng == 0:
         return None
     d = stages.green_rows(params)
-    mul, shift = _mean_mul(d)
     avg = np.empty((ng, cols, 3), np.uint8)
     on, touch = np.empty((ng, cols), np.uint8), np.empty((ng, cols), np.uint8)
     steps = np.zeros(256, np.int64)
     flat = np.ascontiguousarray(work_bgr).reshape(rows, cols * 3)
     reg = np.ascontiguousarray(region)
-    _kernels.green_groups(flat, reg, g, d, mul, shift, stages.GREEN_STATS_EVERY, avg.reshape(ng, cols * 3), on,
+    _kernels.green_groups(flat, reg, g, d, _mean_rcp(d), stages.GREEN_STATS_EVERY, avg.reshape(ng, cols * 3), on,
                           touch, steps)
     hsv = cv2.cvtColor(avg, cv2.COLOR_BGR2HSV_FULL)
     edges, bands = _green_bands(ng, int(params.greener_bands))
