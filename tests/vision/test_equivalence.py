@@ -22,7 +22,7 @@ from wheatnav.vision.profile import load_profile
 PINNED = {
     "edge": ("c8e6924ee9078f9e", 0.3369, True, False),
     "end": ("b462b071ba6a8726", 0.3407, True, False),
-    "greener": ("05830cf9fafa85b0", 0.3363, False, True),  # green_among_crop per row pair: 4 px more kept
+    "greener": ("e13ae22decf6357b", 0.3363, False, True),  # green_among_crop: 4 px of the greener part
     "noisy720": ("ac7ead9b3afe55fa", 0.3976, True, False),
 }
 
@@ -564,6 +564,8 @@ def test_compiled_3x3_closing_and_halves_equal_opencv():
 
 _GREEN_VARIANTS = (
     {}, {"crop_green_rows_px": 1}, {"crop_green_rows_px": 3}, {"crop_green_rows_px": 31},
+    {"crop_green_group_rows": 2}, {"crop_green_group_rows": 2, "crop_green_rows_px": 1},
+    {"crop_green_group_rows": 3, "crop_green_rows_px": 9}, {"crop_green_group_rows": 4},
     {"crop_green_noise": 0.0}, {"crop_green_spread": 0.0, "crop_green_margin_deg": 2.0},
     {"greener_bands": 1}, {"greener_bands": 8},
 )
@@ -599,28 +601,31 @@ def test_fast_green_among_crop_equals_the_reference(variant):
 
 @pytest.mark.parametrize("k", (1, 3, 7, 31))
 @pytest.mark.parametrize("rows", (37, 40))
-def test_fast_green_groups_equal_the_reference(k, rows):
+@pytest.mark.parametrize("g", (1, 2, 4))
+def test_fast_green_groups_equal_the_reference(k, rows, g):
     # _kernels.green_groups: the column means of each row group's window, its region groups
     # and noise histogram, as stages.green_among_crop forms them with OpenCV and numpy
     from dataclasses import replace
-    params = replace(load_profile(None).colour, crop_green_rows_px=k)
-    rng = np.random.default_rng(k + rows)
+    params = replace(load_profile(None).colour, crop_green_rows_px=k, crop_green_group_rows=g)
+    rng = np.random.default_rng(k + rows + g)
     img = rng.integers(0, 256, (rows, 29, 3), dtype=np.uint8)
     region = np.where(rng.random((rows, 29)) < 0.7, 255, 0).astype(np.uint8)
-    g, d = stages.GREEN_GROUP_ROWS, stages.green_rows(params)
+    d = stages.green_rows(params)
+    assert d >= g and (d - g) % 2 == 0
     ng, cols = rows // g, 29
     avg = np.empty((ng, cols, 3), np.uint8)
     on, touch = np.empty((ng, cols), np.uint8), np.empty((ng, cols), np.uint8)
     steps = np.zeros(256, np.int64)
-    _kernels.green_groups(img.reshape(rows, cols * 3), region, g, d, fast._mean_rcp(d), stages.GREEN_STATS_EVERY,
-                          avg.reshape(ng, cols * 3), on, touch, steps)
+    _kernels.green_groups(img.reshape(rows, cols * 3), region, g, d, fast._mean_rcp(d), avg.reshape(ng, cols * 3),
+                          on, touch, steps)
     box = cv2.boxFilter(img, cv2.CV_16U, (1, d), anchor=(0, (d - g) // 2), normalize=False,
                         borderType=cv2.BORDER_REPLICATE)
     assert np.array_equal(avg, ((box[0:g * ng:g].astype(np.uint32) + d // 2) // d).astype(np.uint8))
     grp = region[:g * ng].reshape(ng, g, cols)
     assert np.array_equal(on > 0, grp.min(axis=1) > 0) and np.array_equal(touch > 0, grp.max(axis=1) > 0)
-    stat = grp.min(axis=1) > 0
-    stat[np.arange(ng) % stages.GREEN_STATS_EVERY != 0] = False
+    first = np.arange(ng) * g
+    first = first[first + 1 < rows]
+    both = (region[first] > 0) & (region[first + 1] > 0)
     gg = img[:, :, 1].astype(np.int16)
-    assert np.array_equal(steps, np.bincount(np.abs(gg[1:g * ng:g] - gg[0:g * ng:g])[stat], minlength=256))
+    assert np.array_equal(steps, np.bincount(np.abs(gg[first + 1] - gg[first])[both], minlength=256))
     assert steps.sum() > 0

@@ -59,25 +59,32 @@ def test_a_green_plant_among_ripe_stalks_is_found_exactly():
 
 
 def test_the_decision_is_made_per_row_pair_on_its_centred_mean():
-    # rows 2 i and 2 i + 1 share one mean (rows 2 i - 2 .. 2 i + 3, `stages.green_rows` 6 for
-    # the default 7) and one decision: a plant on rows 0 .. n - 1 is green on all its rows, in
-    # whole pairs, and on no pair whose window holds none of its rows (from row n + 2 on)
-    assert stages.GREEN_GROUP_ROWS == 2 and stages.green_rows(P) == 6
+    # crop_green_group_rows 2: rows 2 i and 2 i + 1 share one mean (rows 2 i - 2 .. 2 i + 3,
+    # `stages.green_rows` 6 for the default 7) and one decision: a plant on rows 0 .. n - 1 is
+    # green on all its rows, in whole pairs, and on no pair whose window holds none of its rows
+    # (from row n + 2 on)
+    pairs = replace(P, crop_green_group_rows=2)
+    assert P.crop_green_group_rows == 1 and stages.green_rows(P) == 7 and stages.green_rows(pairs) == 6
+    split = 0
     for n in (25, 26, 27, 30):
         img, region = _stand()
         img[:n, 20:23] = _bgr(70.0, 0.55, 0.7)
-        green = _both(img, region)
+        green = _both(img, region, pairs)
         assert np.array_equal(green[0::2], green[1::2]), n
         assert green[:n, 20:23].all() and not green[n + 2:].any(), n
         assert not green[:, :20].any() and not green[:, 23:].any(), n
+        # one decision per row (the default) ends the plant inside a pair for some n
+        per_row = _both(img, region)
+        split += int(not np.array_equal(per_row[0::2], per_row[1::2]))
+    assert split > 0
     # an odd last row takes the decision of the pair above it
     img, region = _stand(rows=47)
     img[:, 20:23] = _bgr(70.0, 0.55, 0.7)
-    green = _both(img, region)
+    green = _both(img, region, pairs)
     assert green[:, 20:23].all() and not green[:, :20].any() and not green[:, 23:].any()
-    # fewer rows than one pair: nothing to judge
+    # fewer rows than one group: nothing to judge
     img, region = _stand(rows=1)
-    assert _both(img, region) is None
+    assert _both(img, region, pairs) is None
 
 
 def test_off_empty_and_shape_errors():

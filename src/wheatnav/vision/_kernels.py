@@ -1375,7 +1375,7 @@ def hist_quantiles(hists, qs, out):
 
 
 @njit(cache=True, nogil=True)
-def green_groups(flat, region, g, d, rcp, ss, avg, on, touch, steps):
+def green_groups(flat, region, g, d, rcp, avg, on, touch, steps):
     """`stages.green_among_crop`'s per-row-group inputs in one pass over the working image.
 
     For each group of ``g`` rows ``g i .. g i + g - 1`` of ``flat`` (rows, cols * 3) uint8 (the
@@ -1385,8 +1385,8 @@ def green_groups(flat, region, g, d, rcp, ss, avg, on, touch, steps):
     ``(sum + d // 2) * rcp`` truncated, a reciprocal `fast._mean_rcp` has checked exact for
     every sum); ``on`` and ``touch`` the minimum and
     maximum of the group's ``region`` pixels down each column; and ``steps`` (256,) int64
-    (added to): the absolute steps of G between the group's first two rows where it is ``on``
-    the region, on every ``ss``-th group (``i % ss == 0``). ng = rows // g (the rows of a remainder are read by the means only).
+    (added to): the absolute steps of G between rows ``g i`` and ``g i + 1`` where both lie
+    in the region. ng = rows // g (the rows of a remainder are read by the means only).
     """
     rows, n = flat.shape
     ng, cols = on.shape
@@ -1411,10 +1411,10 @@ def green_groups(flat, region, g, d, rcp, ss, avg, on, touch, steps):
             for x in range(cols):
                 o[x] = min(o[x], rj[x])
                 t[x] = max(t[x], rj[x])
-        if i % ss == 0:
-            g0, g1 = flat[g * i], flat[g * i + 1]
+        if g * i + 1 < rows:
+            g0, g1, q0, q1 = flat[g * i], flat[g * i + 1], region[g * i], region[g * i + 1]
             for x in range(cols):
-                if o[x] != 0:
+                if q0[x] != 0 and q1[x] != 0:
                     steps[abs(np.int64(g1[3 * x + 1]) - np.int64(g0[3 * x + 1]))] += 1
         # the window moves down by the group
         lo = g * i - up
@@ -1426,12 +1426,12 @@ def green_groups(flat, region, g, d, rcp, ss, avg, on, touch, steps):
 
 @njit(cache=True, nogil=True)
 def green_decide(hsv, on, touch, flat, clipped, band_of_row, nb, rot, steps, k, qs, margin_codes, spread, noise,
-                 c60, g, ss, region, out):
+                 c60, g, region, out):
     """`stages.green_among_crop` from `green_groups`' images, the HSV of ``avg`` and the
     working image's flat rows ``flat`` (`stages.unclipped_columns` of the ``k`` rows averaged
     at the pixels that pass the hue tests, ``clipped`` its bound): the
     per-band histograms of the rotated hue codes (``(h + rot) & 255``) of the groups ``on``
-    the region (every ``ss``-th group), `stages.green_cuts` (the same float64 arithmetic; ``margin_codes`` is
+    the region, `stages.green_cuts` (the same float64 arithmetic; ``margin_codes`` is
     ``crop_green_margin_deg * _CODES_PER_DEG`` and ``c60`` ``60 * _CODES_PER_DEG``, formed
     by the caller as the reference forms them), `stages.green_possible`, the decision per
     group that ``touch``-es the region, and its copy to the group's ``g`` rows (remainder rows:
@@ -1440,7 +1440,7 @@ def green_decide(hsv, on, touch, flat, clipped, band_of_row, nb, rot, steps, k, 
     cut."""
     h2, w2 = on.shape
     hists = np.zeros((nb + 1, 256), np.int64)
-    for y in range(0, h2, ss):
+    for y in range(h2):
         hr, orow, hb = hsv[y], on[y], hists[band_of_row[y]]
         for x in range(w2):
             if orow[x] != 0:

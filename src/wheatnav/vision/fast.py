@@ -378,7 +378,7 @@ def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourPar
     if params.crop_green_margin_deg <= 0:
         return None
     rows, cols = region.shape
-    g = stages.GREEN_GROUP_ROWS
+    g = int(params.crop_green_group_rows)
     ng = rows // g
     if ng == 0:
         return None
@@ -388,15 +388,14 @@ def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourPar
     steps = np.zeros(256, np.int64)
     flat = np.ascontiguousarray(work_bgr).reshape(rows, cols * 3)
     reg = np.ascontiguousarray(region)
-    _kernels.green_groups(flat, reg, g, d, _mean_rcp(d), stages.GREEN_STATS_EVERY, avg.reshape(ng, cols * 3), on,
-                          touch, steps)
+    _kernels.green_groups(flat, reg, g, d, _mean_rcp(d), avg.reshape(ng, cols * 3), on, touch, steps)
     hsv = cv2.cvtColor(avg, cv2.COLOR_BGR2HSV_FULL)
     edges, bands = _green_bands(ng, int(params.greener_bands))
     out = np.empty_like(reg)
     if not _kernels.green_decide(hsv, on, touch, flat, stages._CLIPPED, bands, len(edges) - 1, stages._HUE_ROT, steps, d,
                                  stages._GREEN_QS, params.crop_green_margin_deg * stages._CODES_PER_DEG,
                                  float(params.crop_green_spread), float(params.crop_green_noise),
-                                 60.0 * stages._CODES_PER_DEG, g, stages.GREEN_STATS_EVERY, reg, out):
+                                 60.0 * stages._CODES_PER_DEG, g, reg, out):
         return None
     return stages.between_crop(out, reg, params.crop_green_among_px)
 

@@ -98,6 +98,10 @@ class ColourParams:
         (with ``crop_green_among_px`` > 0 only where ripe crop lies within that many working
         pixels on both sides in its row, so that a weed in front of the stand's foot is kept;
         0 = anywhere, the default).
+    crop_green_group_rows : int
+        `stages.green_among_crop` decides once per group of this many working rows (1-4), on
+        the column mean centred on the group (`stages.green_rows`); 1 (the default) is one
+        decision per row, 2 halves the stage's cost (see docs/vision.md, Speed).
     exposure_percentile, exposure_target : float
         Exposure normalisation: V is scaled so that this percentile of V over the frame
         lands on the target, [0, 1] (percentile 0 switches it off), so the thresholds hold
@@ -143,6 +147,7 @@ class ColourParams:
     crop_green_noise: float = 2.0
     crop_green_rows_px: int = 7
     crop_green_among_px: int = 0
+    crop_green_group_rows: int = 1
 
 
 @dataclass(frozen=True)
@@ -314,6 +319,7 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
         "crop_green_noise": (float, 0.0, 10.0, ""),
         "crop_green_rows_px": (int, 1, 31, "px"),
         "crop_green_among_px": (int, 0, 64, "px"),
+        "crop_green_group_rows": (int, 1, 4, "px"),
     }),
     "lines": (LineParams, {
         "tilt_deg": (float, 0.0, 45.0, "deg"),

@@ -826,25 +826,23 @@ def _hist_quantile(hist: np.ndarray, q: float) -> int:
     return int(np.searchsorted(c, q * c[-1], side="left"))
 
 
-# `green_among_crop` decides once per group of this many working rows, and takes its
-# statistics (hue histograms, noise) from every GREEN_STATS_EVERY-th group
-GREEN_GROUP_ROWS = 2
-GREEN_STATS_EVERY = 2
-
-
 def green_rows(params: ColourParams) -> int:
     """Working rows averaged down the column by `green_among_crop`: ``crop_green_rows_px``
-    made odd, minus one, at least `GREEN_GROUP_ROWS` (7 -> 6 rows: ``2 i - 2 .. 2 i + 3``,
-    centred on the group ``2 i, 2 i + 1``)."""
+    made odd, less one where needed to centre the window on a group of
+    ``crop_green_group_rows`` rows (``rows - group`` even), at least the group (groups of 1:
+    7 rows; groups of 2: 7 -> 6 rows, ``2 i - 2 .. 2 i + 3`` for the group ``2 i, 2 i + 1``)."""
     k = max(1, int(params.crop_green_rows_px) | 1)
-    return max(GREEN_GROUP_ROWS, k - 1)
+    g = int(params.crop_green_group_rows)
+    if (k - g) % 2:
+        k -= 1
+    return max(g, k)
 
 
 def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourParams) -> np.ndarray | None:
     """Green plants standing among the ripe crop: pixels of ``region`` whose colour, averaged
     down the column, is greener than the ripe crop of their band allows; None when
     ``crop_green_margin_deg`` is 0 (off), the region is empty, the image has fewer than
-    `GREEN_GROUP_ROWS` rows or no hue lies above a cut.
+    ``crop_green_group_rows`` rows or no hue lies above a cut.
 
     Where an unripe patch thins out among the ripe crop, and where weeds stand in it, single
     green plants stand between the ripe ones. At the working resolution their colour blends
@@ -872,16 +870,17 @@ def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourPar
     hazier), so a camera or renderer that draws every hue higher or lower shifts the crop's
     median with the plants.
 
-    It decides once per group of `GREEN_GROUP_ROWS` (2) rows: the column means already
-    average several rows, so the group shares one mean (`green_rows` rows centred on it) and
-    one decision; columns keep the working resolution (a plant is narrow, and a horizontal
-    mean would blend it with the ripe stalks beside it: at half the resolution in both
-    directions 0.5-0.7 points more of the unripe pixels were kept on our evaluation sets;
-    groups of 4 rows cost up to 0.007 IoU at the far rows of close views). The statistics
-    (histograms; the noise, from the steps between each group's two rows) come from every
-    `GREEN_STATS_EVERY`-th group, from its columns that lie in ``region`` with both pixels;
-    the decision is made for each group that touches the region and holds for both of its
-    pixels within ``region`` (an odd last row takes the group above). A window with a
+    It decides once per group of ``crop_green_group_rows`` working rows (default 1: every
+    row), on the mean of `green_rows` rows centred on the group: the column means already
+    average several rows, so groups of 2 share one mean and one decision at half the cost.
+    Columns keep the working resolution (a plant is narrow, and a horizontal mean would blend
+    it with the ripe stalks beside it: at half the resolution in both directions 0.5-0.7
+    points more of the unripe pixels were kept on our evaluation sets; groups of 4 rows cost
+    up to 0.007 IoU at the far rows of close views). The statistics (histograms; the noise,
+    from the steps of G between each group's first row and the row below it where both lie in
+    ``region``) come from the groups' columns that lie in ``region`` with all their pixels; the
+    decision is made for each group that touches the region and holds for all of its pixels
+    within ``region`` (rows below the last whole group take its decision). A window with a
     clipped channel has no sure hue (`unclipped_columns`).
 
     Parameters
@@ -904,7 +903,7 @@ def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourPar
     if params.crop_green_margin_deg <= 0:
         return None
     rows, cols = region.shape
-    n = GREEN_GROUP_ROWS
+    n = int(params.crop_green_group_rows)
     ng = rows // n
     if ng == 0:
         return None
@@ -922,13 +921,15 @@ def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourPar
     groups = region[:n * ng].reshape(ng, n, cols)
     on = groups.min(axis=1) > 0          # the group lies in the region: statistics
     touch = groups.max(axis=1) > 0       # the group touches it: decision
-    stat = on.copy()
-    stat[np.arange(ng) % GREEN_STATS_EVERY != 0] = False
     edges = _band_edges(ng, params.greener_bands)
-    hists = np.stack([np.bincount(hue[edges[b]:edges[b + 1]][stat[edges[b]:edges[b + 1]]], minlength=256)
+    hists = np.stack([np.bincount(hue[edges[b]:edges[b + 1]][on[edges[b]:edges[b + 1]]], minlength=256)
                       for b in range(len(edges) - 1)])
+    # the noise: steps of G between rows n i and n i + 1 that both lie in the region
+    first = np.arange(ng) * n
+    first = first[first + 1 < rows]
     g = work_bgr[:, :, 1].astype(np.int16)
-    steps = np.bincount(np.abs(g[1:n * ng:n] - g[0:n * ng:n])[stat], minlength=256)
+    both = (region[first] > 0) & (region[first + 1] > 0)
+    steps = np.bincount(np.abs(g[first + 1] - g[first])[both], minlength=256)
     cuts = green_cuts(hists, steps, d, params)
     if cuts is None:
         return None
