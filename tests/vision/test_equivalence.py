@@ -500,8 +500,9 @@ def test_greener_candidate_is_the_reference_decision():
                                        greener_separability=float(rng.uniform(0.3, 0.8)),
                                        hue_min_deg=float(rng.choice([18.0, 350.0])))
         plan = fast._colour_plan(p, 240)[-1]
-        got = _kernels.greener_candidate(s, *plan)
-        assert got == bool(stages.greener_cuts(s, p, None)), i
+        step = 1 + (i // 2) % 2     # sampled statistics: the 64-pixel floor counts pixels
+        got = _kernels.greener_candidate(s, *plan, float(step * step))
+        assert got == bool(stages.greener_cuts(s, p, None, step)), i
         found += got
     assert 10 < found < len(stats) - 10     # both outcomes compared
 
@@ -629,3 +630,41 @@ def test_fast_green_groups_equal_the_reference(k, rows, g):
     gg = img[:, :, 1].astype(np.int16)
     assert np.array_equal(steps, np.bincount(np.abs(gg[first + 1] - gg[first])[both], minlength=256))
     assert steps.sum() > 0
+
+
+def test_greener_statistics_come_from_the_sample():
+    # the colour stage's greener statistics are taken on every step-th row and column (from
+    # 0) while every pixel is classified: the compiled pass (both of its summing paths) and
+    # the reference agree, and a sampled count stands for step ** 2 pixels at the 64-px floor
+    rng = np.random.default_rng(41)
+    for rows, cols, step in ((300, 500, 1), (300, 500, 2), (37, 23, 2), (29, 31, 3), (16, 16, 1)):
+        hsv = rng.integers(0, 256, (rows, cols, 3), dtype=np.uint8)
+        bgr = rng.integers(0, 256, (rows, cols, 3), dtype=np.uint8)
+        hue_lut = np.where(rng.random(256) < 0.7, 255, 0).astype(np.uint8)
+        plane = np.where(rng.random(65536) < 0.6, 255, 0).astype(np.uint8)
+        scores = rng.integers(0, 256, (1, 65536)).astype(np.uint8)
+        thr = np.array([[100]], np.int64)
+        gedges = stages._band_edges(rows, 3)
+        gband = np.repeat(np.arange(len(gedges) - 1), np.diff(gedges)).astype(np.int64)
+        out, hue = np.empty((rows, cols), np.uint8), np.empty((rows, cols), np.uint8)
+        gstats = np.zeros((len(gedges) - 1, 3, 256), np.int64)
+        _kernels.colour_threshold(hsv, hue_lut, plane, scores, np.zeros(rows, np.int64), thr, bgr, gband,
+                                  step, out, hue, gstats)
+        key = (hsv[..., 1].astype(np.intp) << 8) | hsv[..., 2]
+        want = np.where((hue_lut[hsv[..., 0]] > 0) & (plane[key] > 0) & (scores[0][key] > 100), 255, 0)
+        assert np.array_equal(out, want) and np.array_equal(hue, hsv[..., 0])   # every pixel
+        ref = stages.greener_stats(hue, bgr, out, gedges, step)
+        assert np.array_equal(gstats, ref)
+        sub = stages.greener_stats(hue[::step, ::step], bgr[::step, ::step], out[::step, ::step],
+                                   [-(-e // step) for e in gedges])
+        assert np.array_equal(ref, sub)
+        assert int(ref[:, 0].sum()) == cv2.countNonZero(out[::step, ::step])
+    # 20 sampled pixels of each of two hue populations: too few at step 1, 80 px each at step 2
+    p = load_profile(None).colour
+    lo = int(round(p.hue_min_deg * 256.0 / 360.0)) % 256
+    s = np.zeros((1, 3, 256), np.int64)
+    for c, g, r in ((lo + 2, 120, 200), (lo + 30, 200, 120)):
+        s[0, :, c] = (20, 20 * g, 20 * r)
+    assert stages.greener_cuts(s, p, None, 1) == {}
+    assert list(stages.greener_cuts(s, p, None, 2)) == [0]
+    assert [_kernels.greener_candidate(s, *fast._colour_plan(p, 240)[-1], w) for w in (1.0, 4.0)] == [False, True]

@@ -246,7 +246,7 @@ def score_histograms(hsv, hue_lut, plane_lut, score_luts, band_of_row, step, his
 
 @njit(cache=True, nogil=True)
 def colour_threshold(hsv, hue_lut, plane_lut, score_luts, band_of_row, thresholds, bgr, gband_of_row,
-                     out, hue, gstats):
+                     gstep, out, hue, gstats):
     """The colour mask ``wedge AND plane AND (score_1 > t_1 OR score_2 > t_2 ...)``, the hue
     plane and the statistics of `stages.greener_stats`, in one pass.
 
@@ -259,6 +259,9 @@ def colour_threshold(hsv, hue_lut, plane_lut, score_luts, band_of_row, threshold
         The image of the hues (for the greener statistics).
     gband_of_row : ndarray, (rows,) int64
         The greener band of every row.
+    gstep : int
+        The greener statistics from every ``gstep``-th row and column only (from 0); every
+        pixel is classified.
     out, hue : ndarray, (rows, cols) uint8
         Out: the mask (255/0) and the hue plane.
     gstats : ndarray, (gbands, 3, 256) int64
@@ -293,20 +296,27 @@ def colour_threshold(hsv, hue_lut, plane_lut, score_luts, band_of_row, threshold
         for i in range(65536):
             cb[i] = plane_lut[i] & (np.uint8(255) * cb[i])
     ng = gstats.shape[0]
-    if ((cols + 3) // 4) * rows <= 32767:
+    # the sampled columns and rows of the greener statistics
+    ns, nr = (cols + gstep - 1) // gstep, (rows + gstep - 1) // gstep
+    if ((ns + 3) // 4) * nr <= 32767:
         # count, G and R summed in one int64 (bits 0-14, 15-37, 38-60): every interleaved
         # copy sums at most 32767 pixels, so no field overflows into the next
         packed = np.zeros((4, ng, 256), np.int64)
         for r in range(rows):
             cb, src, orow, hrow, px = comb[band_of_row[r]], hsv[r], out[r], hue[r], bgr[r]
-            pk = packed[:, gband_of_row[r]]
+            # every pixel classified without a branch, then the sample's statistics read
+            # back from the row just written (in L1)
             for x in range(cols):
                 h = src[x, 0]
                 hrow[x] = h
-                o = hue_lut[h] & cb[(np.int64(src[x, 1]) << 8) | np.int64(src[x, 2])]
-                orow[x] = o
-                if o:
-                    pk[x & 3, h] += 1 + (np.int64(px[x, 1]) << 15) + (np.int64(px[x, 2]) << 38)
+                orow[x] = hue_lut[h] & cb[(np.int64(src[x, 1]) << 8) | np.int64(src[x, 2])]
+            if r % gstep:
+                continue
+            pk = packed[:, gband_of_row[r]]
+            for j in range(ns):
+                x = j * gstep
+                if orow[x]:
+                    pk[j & 3, hrow[x]] += 1 + (np.int64(px[x, 1]) << 15) + (np.int64(px[x, 2]) << 38)
         for k in range(4):
             for g in range(ng):
                 for c in range(256):
@@ -319,14 +329,18 @@ def colour_threshold(hsv, hue_lut, plane_lut, score_luts, band_of_row, threshold
     part = np.zeros((4, ng, 3, 256), np.int64)
     for r in range(rows):
         cb, src, orow, hrow, px = comb[band_of_row[r]], hsv[r], out[r], hue[r], bgr[r]
-        g = gband_of_row[r]
         for x in range(cols):
             h = src[x, 0]
             hrow[x] = h
-            o = hue_lut[h] & cb[(np.int64(src[x, 1]) << 8) | np.int64(src[x, 2])]
-            orow[x] = o
-            if o:
-                gs = part[x & 3, g]
+            orow[x] = hue_lut[h] & cb[(np.int64(src[x, 1]) << 8) | np.int64(src[x, 2])]
+        if r % gstep:
+            continue
+        g = gband_of_row[r]
+        for j in range(ns):
+            x = j * gstep
+            if orow[x]:
+                h = hrow[x]
+                gs = part[j & 3, g]
                 gs[0, h] += 1
                 gs[1, h] += px[x, 1]
                 gs[2, h] += px[x, 2]
@@ -1180,7 +1194,7 @@ def _chroma(n, sum_g, sum_r):
 
 
 @njit(cache=True, nogil=True)
-def greener_candidate(gstats, lo, top, separability, min_share, hue_gap_deg, chroma_gap, edge_share):
+def greener_candidate(gstats, lo, top, separability, min_share, hue_gap_deg, chroma_gap, edge_share, weight):
     """Whether some band of `stages.greener_cuts` has a hue split (`stages._greener_cut`) whose
     upper class is greener by ``chroma_gap``: only then can a cut be found (and checked, and
     propagated); without one `stages.greener_cuts` returns no cut. The same float64 arithmetic
@@ -1196,6 +1210,8 @@ def greener_candidate(gstats, lo, top, separability, min_share, hue_gap_deg, chr
         ``int(width * 256 / 360)`` of the wedge's width in degrees.
     edge_share : float
         `stages._EDGE_SHARE`.
+    weight : float
+        Pixels per count (the statistics' sampling step squared).
     """
     ng = gstats.shape[0]
     hr = np.empty((1, 256), np.float64)
@@ -1214,7 +1230,7 @@ def greener_candidate(gstats, lo, top, separability, min_share, hue_gap_deg, chr
             n += hr[0, c]
         otsu_rows(hr, code, sep)
         k = code[0]
-        if n < 64 or sep[0] < separability:
+        if n * weight < 64 or sep[0] < separability:
             continue
         n0 = 0.0
         d0 = 0.0
@@ -1338,18 +1354,21 @@ def widen_rows(mask, f, out):
 def colour_pass(hsv, hue_lut, plane_lut, score_luts, band_of_row, step, adaptive, dpar, bgr, gband_of_row,
                 greener, gpar, out, hue, gstats, ts0):
     """`score_histograms`, `colour_thresholds`, `colour_threshold` and (with ``greener``)
-    `greener_candidate` in one call (``gpar`` its arguments after ``gstats``). Returns
-    `greener_candidate`'s answer, False without ``greener``."""
+    `greener_candidate` in one call (``gpar`` its arguments after ``gstats``); ``step`` samples
+    both the score histograms and the greener statistics. Returns `greener_candidate`'s
+    answer, False without ``greener``."""
     nd, nb = dpar.shape[0], ts0.size
     hists = np.zeros((nd, nb, 256), np.int64)
     if adaptive.any():
         score_histograms(hsv, hue_lut, plane_lut, score_luts, band_of_row, step, hists)
     ithr = np.empty((nd, nb), np.int64)
     colour_thresholds(hists, adaptive, dpar, ithr, ts0)
-    colour_threshold(hsv, hue_lut, plane_lut, score_luts, band_of_row, ithr, bgr, gband_of_row, out, hue, gstats)
+    colour_threshold(hsv, hue_lut, plane_lut, score_luts, band_of_row, ithr, bgr, gband_of_row, step,
+                     out, hue, gstats)
     if not greener:
         return False
-    return greener_candidate(gstats, gpar[0], gpar[1], gpar[2], gpar[3], gpar[4], gpar[5], gpar[6])
+    return greener_candidate(gstats, gpar[0], gpar[1], gpar[2], gpar[3], gpar[4], gpar[5], gpar[6],
+                             np.float64(step * step))
 
 
 @njit(cache=True, nogil=True)

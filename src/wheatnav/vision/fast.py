@@ -170,9 +170,9 @@ def _colour_plan(params: ColourParams, rows: int):
 def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None,
                 bgr: np.ndarray | None = None) -> tuple[np.ndarray, float]:
     """`stages.colour_mask` in two compiled passes: the candidates' score histograms on every
-    second row and column, then the mask with the greener-population statistics (the
-    reference itself for exposure normalisation, the texture cue, and directions with
-    different bands)."""
+    second row and column, then the mask with the greener-population statistics of the same
+    sample (the reference itself for exposure normalisation, the texture cue, and directions
+    with different bands)."""
     stages._check_bgr(hsv, "hsv")
     rows, cols = hsv.shape[:2]
     plan = _colour_plan(params, rows)
@@ -190,15 +190,17 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None,
     out = np.empty((rows, cols), np.uint8)
     hue = np.empty((rows, cols), np.uint8)
     gstats = np.zeros((len(gedges) - 1, 3, 256), np.int64)
-    # the score histograms (every 2nd row and column of larger images), the thresholds, the
-    # mask with the greener statistics and the greener pre-test in one compiled call
-    candidate = _kernels.colour_pass(hsv, hue_lut, plane, scores, band_of_row, 2 if rows * cols > 8192 else 1,
+    # the score histograms and the greener statistics (both on every 2nd row and column of
+    # larger images), the thresholds, the mask and the greener pre-test in one compiled call
+    step = stages.sample_step(rows, cols)
+    candidate = _kernels.colour_pass(hsv, hue_lut, plane, scores, band_of_row, step,
                                      adaptive, dpar, bgr if greener else hsv, gband, greener, gpar,
                                      out, hue, gstats, ts0)
     if candidate:
         # a band may be split: the reference's decisions (its checks look at the images)
         check = stages.greener_checker(hue, bgr, out, gedges, params)
-        out = stages.apply_greener_cuts(hue, out, gedges, stages.greener_cuts(gstats, params, check), params)
+        out = stages.apply_greener_cuts(hue, out, gedges, stages.greener_cuts(gstats, params, check, step),
+                                        params)
     if params.median_px >= 3:
         out = cv2.medianBlur(out, int(params.median_px) | 1)
     if debug is not None:

@@ -411,7 +411,7 @@ def _banded_thresholds(s, v, cand, dirs, vs):
     adaptive = [bool(d.adaptive and d.adaptive_range > 0) for d in dirs]
     stats = [None] * len(dirs)
     if any(adaptive):
-        step = 2 if scores[0].size > 8192 else 1
+        step = sample_step(*scores[0].shape)
         cand_sub = np.ascontiguousarray(cand[::step, ::step]) if step > 1 else cand
         hists = [(_sub_band_histograms(np.ascontiguousarray(sc[::step, ::step]) if step > 1 else sc,
                                        cand_sub, e, step) if ad else None)
@@ -478,9 +478,10 @@ def greener_hue_cut(hist: np.ndarray, params: ColourParams) -> int | None:
     return _greener_cut(hr, n, k, sep, lo, params)
 
 
-def _greener_cut(hr, n, k, sep, lo, params):
-    # the decision of `greener_hue_cut` once Otsu's split of the rolled histogram is known
-    if n < 64 or sep < params.greener_separability:
+def _greener_cut(hr, n, k, sep, lo, params, weight=1):
+    # the decision of `greener_hue_cut` once Otsu's split of the rolled histogram is known;
+    # ``weight`` pixels per count (a sampled histogram: the 64-pixel floor stays in pixels)
+    if n * weight < 64 or sep < params.greener_separability:
         return None
     x = _ARANGE256
     n0 = hr[: k + 1].sum()
@@ -519,7 +520,8 @@ def _hue_keep_lut(lo: int, cut: int) -> np.ndarray:
     return keep
 
 
-def drop_greener(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, params: ColourParams) -> np.ndarray:
+def drop_greener(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, params: ColourParams,
+                 step: int = 1) -> np.ndarray:
     """Remove the greener of two crop-coloured populations (unripe wheat, weeds) from a mask.
 
     A frame may show ripe wheat beside unripe wheat or weeds: per horizontal band
@@ -535,6 +537,9 @@ def drop_greener(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, params: Col
     hue : ndarray, (rows, cols) uint8, full-range hue codes.
     bgr : ndarray, (rows, cols, 3) uint8, the image of the hues.
     mask : ndarray, (rows, cols) uint8 {0, 255}
+    step : int
+        The hue statistics of the split (`greener_stats`) from every ``step``-th row and
+        column only; the checks of a split and the cut itself see every pixel.
 
     Returns
     -------
@@ -544,13 +549,23 @@ def drop_greener(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, params: Col
     _check_bgr(bgr, "bgr")
     _check_mask(mask, "mask")
     edges = _band_edges(hue.shape[0], int(params.greener_bands))
-    stats = greener_stats(hue, bgr, mask, edges)
+    stats = greener_stats(hue, bgr, mask, edges, step)
     check = greener_checker(hue, bgr, mask, edges, params)
-    return apply_greener_cuts(hue, mask, edges, greener_cuts(stats, params, check), params)
+    return apply_greener_cuts(hue, mask, edges, greener_cuts(stats, params, check, step), params)
 
 
-def greener_stats(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, edges) -> np.ndarray:
+def sample_step(rows: int, cols: int) -> int:
+    """The sampling step of the colour stage's per-frame statistics (the score histograms
+    and `greener_stats`): every 2nd row and column of images over 8192 pixels, else all."""
+    return 2 if rows * cols > 8192 else 1
+
+
+def greener_stats(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, edges, step: int = 1) -> np.ndarray:
     """Per band and hue code: count, sum of green and sum of red of the mask's pixels.
+
+    ``step`` > 1 samples every ``step``-th row and column (from row and column 0): the
+    statistics are ratios and shares (a mean colour, Otsu's split, a class's share), which a
+    regular sample of a crop population keeps, at a fraction of the per-pixel work.
 
     Returns
     -------
@@ -560,6 +575,11 @@ def greener_stats(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, edges) -> 
     """
     nb = len(edges) - 1
     band = np.repeat(np.arange(nb, dtype=np.intp), np.diff(np.asarray(edges)))
+    step = int(step)
+    if step < 1:
+        raise ValueError(f"step={step!r}: must be >= 1")
+    if step > 1:
+        band, hue, bgr, mask = band[::step], hue[::step, ::step], bgr[::step, ::step], mask[::step, ::step]
     on = mask > 0
     # one bincount per quantity over (band, hue) pairs; the sums of bytes are exact integers
     key = (band[:, None] * 256 + hue)[on]
@@ -685,8 +705,10 @@ def greener_checker(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, edges, p
     return check
 
 
-def greener_cuts(stats: np.ndarray, params: ColourParams, check=None) -> dict[int, int]:
+def greener_cuts(stats: np.ndarray, params: ColourParams, check=None, step: int = 1) -> dict[int, int]:
     """The decisions of `drop_greener` from its per-band statistics (`greener_stats`).
+
+    ``step``: the statistics' sampling step (each count stands for ``step ** 2`` pixels).
 
     ``check``, ``callable(band, cut) -> bool`` (`greener_checker`), must also accept a band's
     own split (one population cut by hue is not two); None skips it. Only accepted splits
@@ -715,7 +737,7 @@ def greener_cuts(stats: np.ndarray, params: ColourParams, check=None) -> dict[in
     found = {}   # band -> (hue cut, chromaticity of its ripe class)
     cuts = {}
     for b in range(len(hists)):
-        cut = _greener_cut(hists[b], totals[b], int(codes[b]), seps[b], lo, params)
+        cut = _greener_cut(hists[b], totals[b], int(codes[b]), seps[b], lo, params, int(step) ** 2)
         if cut is None:
             continue
         g_low, g_high, _ = split(b, cut)
@@ -1088,7 +1110,8 @@ def colour_mask(hsv: np.ndarray, params: ColourParams, debug=None,
     out = cv2.bitwise_and(out, cand)
     if params.greener_hue_gap_deg > 0 and bgr is not None:
         # unripe wheat and weeds among the ripe: drop the greener population
-        out = drop_greener(h, bgr, out, params)
+        # (its statistics from the same sample as the score histograms)
+        out = drop_greener(h, bgr, out, params, sample_step(h.shape[0], h.shape[1]))
     if params.median_px >= 3:
         # sensor noise and JPEG speckle break stalk runs and seed false ones: a median
         # keeps solid surfaces and thin (>= half-kernel) stalks, drops isolated pixels
