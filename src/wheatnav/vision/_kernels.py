@@ -378,30 +378,15 @@ def region_halves(joined, stalks, small, seeds_small):
 
 
 @njit(cache=True, nogil=True)
-def _vmax3(src, dst):
-    # dst[y] = max(src[y - 1], src[y], src[y + 1]), rows clamped (the replicated border); the
-    # interior rows as one flat loop
-    rows, cols = src.shape
-    sf, df = src.ravel(), dst.ravel()
-    if rows == 1:
-        for x in range(cols):
-            df[x] = sf[x]
-        return
-    a, b, o = sf[:cols], sf[cols:2 * cols], df[:cols]
-    for x in range(cols):
-        o[x] = max(a[x], b[x])
-    n = (rows - 2) * cols
-    a, b, c, o = sf[:n], sf[cols:cols + n], sf[2 * cols:2 * cols + n], df[cols:cols + n]
-    for x in range(n):
-        o[x] = max(a[x], max(b[x], c[x]))
-    e = (rows - 1) * cols
-    a, b, o = sf[e - cols:e], sf[e:e + cols], df[e:e + cols]
-    for x in range(cols):
-        o[x] = max(a[x], b[x])
+def _pick(a, b, take_max):
+    return max(a, b) if take_max else min(a, b)
+
 
 @njit(cache=True, nogil=True)
-def _vmin3(src, dst):
-    # `_vmax3` with min
+def _vext3(src, dst, take_max):
+    # dst[y] = max (``take_max``) or min of src[y - 1], src[y], src[y + 1], rows clamped (the
+    # replicated border); the interior rows as one flat loop (the loop-invariant choice is
+    # hoisted out of the loops by LLVM, which keeps them vectorised)
     rows, cols = src.shape
     sf, df = src.ravel(), dst.ravel()
     if rows == 1:
@@ -410,15 +395,16 @@ def _vmin3(src, dst):
         return
     a, b, o = sf[:cols], sf[cols:2 * cols], df[:cols]
     for x in range(cols):
-        o[x] = min(a[x], b[x])
+        o[x] = _pick(a[x], b[x], take_max)
     n = (rows - 2) * cols
     a, b, c, o = sf[:n], sf[cols:cols + n], sf[2 * cols:2 * cols + n], df[cols:cols + n]
     for x in range(n):
-        o[x] = min(a[x], min(b[x], c[x]))
+        o[x] = _pick(a[x], _pick(b[x], c[x], take_max), take_max)
     e = (rows - 1) * cols
     a, b, o = sf[e - cols:e], sf[e:e + cols], df[e:e + cols]
     for x in range(cols):
-        o[x] = min(a[x], b[x])
+        o[x] = _pick(a[x], b[x], take_max)
+
 
 @njit(cache=True, nogil=True)
 def close3_halves(colour, stalks, joined, small, seeds_small):
@@ -433,7 +419,7 @@ def close3_halves(colour, stalks, joined, small, seeds_small):
     n = rows * cols
     v = np.empty((rows, cols), np.uint8)
     d = np.empty((rows, cols), np.uint8)
-    _vmax3(colour, v)
+    _vext3(colour, v, True)
     vf, df = v.ravel(), d.ravel()
     a, b, c, o = vf[: n - 2], vf[1 : n - 1], vf[2:], df[1 : n - 1]
     for x in range(n - 2):
@@ -442,7 +428,7 @@ def close3_halves(colour, stalks, joined, small, seeds_small):
         r, dr = v[y], d[y]
         dr[0] = max(r[0], r[1]) if cols > 1 else r[0]
         dr[cols - 1] = max(r[cols - 2], r[cols - 1]) if cols > 1 else r[0]
-    _vmin3(d, v)
+    _vext3(d, v, False)
     jf, sf = joined.ravel(), stalks.ravel()
     a, b, c, o, s = vf[: n - 2], vf[1 : n - 1], vf[2:], jf[1 : n - 1], sf[1 : n - 1]
     for x in range(n - 2):
