@@ -292,3 +292,31 @@ def test_pursuit_approaches_a_far_line_at_a_limited_angle():
         assert lo <= max(head) <= hi
         bar_y = v.pose.y_m + 0.6 * math.cos(v.pose.heading_rad) + VP.cutter_forward_m * math.sin(v.pose.heading_rad)
         assert bar_y - 0.10 == pytest.approx(0.0, abs=0.01)
+
+
+def test_steady_line_overrules_a_wrong_map_prior_jumping_one_never():
+    # After a turn under slip the odometry frame -- and the cut map drawn in it -- is 0.4 m off
+    # sideways: the map's prior puts the edge on the target (+0.5), vision sees it steadily at
+    # +0.9. With relock_over_prior the line is taken after 2 * relock_frames agreeing frames, and
+    # the map gates nothing more this run; without it (before) it was refused for the whole run.
+    # A line that jumps about (straw) is never taken.
+    pose = Pose2D()
+    prior = EdgeLine(0.0, 0.5, 0.0)
+
+    def feed(f, offsets):
+        return [f.measure(pose, o, 0.0, 0.1 * k, prior=prior, prior_gate_m=0.25, plan=prior)
+                for k, o in enumerate(offsets)]
+
+    f = follower(relock_frames=5, relock_spread_m=0.1)
+    got = feed(f, [0.9 + 0.01 * (k % 2) for k in range(12)])
+    assert got == [False] * 9 + [True] * 3
+    assert f.prior_off and f.prior_overrides == 1
+    assert f.lateral_error_m(pose) == pytest.approx(0.4, abs=0.02)
+    off = follower(relock_frames=5, relock_spread_m=0.1, relock_over_prior=False)
+    assert not any(feed(off, [0.9 + 0.01 * (k % 2) for k in range(30)]))
+    assert off.line is None and off.prior_rejected == 30
+    jumpy = follower(relock_frames=5, relock_spread_m=0.1)
+    assert not any(feed(jumpy, [0.9 if k % 2 else 1.2 for k in range(30)]))
+    assert not jumpy.prior_off
+    # a line the map agrees with is fused at once, as before
+    assert follower().measure(pose, 0.55, 0.0, 0.0, prior=prior, prior_gate_m=0.25)

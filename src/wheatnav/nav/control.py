@@ -107,6 +107,8 @@ class EdgeFollower:
         self.relocks = getattr(self, "relocks", 0)
         self.distrusts = getattr(self, "distrusts", 0)
         self.prior_rejected = getattr(self, "prior_rejected", 0)
+        self.prior_overrides = getattr(self, "prior_overrides", 0)
+        self.prior_off = False  # the map's prior was overruled by a steady line this run
         self.distrust_until_t = -math.inf
         self.first_t: float | None = None
         self.integral_deg = 0.0
@@ -167,19 +169,36 @@ class EdgeFollower:
             self.rejected += 1
             return False
         meas = edge_to_odom(pose, offset_m, angle_deg, self.camera_forward_m, self.camera_left_m)
-        if prior is not None:
+        steady = False  # seen steadily against the map's gate (below)
+        if prior is not None and not self.prior_off:
             xb = self.v.cutter_forward_m
             y_p, a_p = line_in_vehicle(prior, pose)
             y_m, a_m = line_in_vehicle(meas, pose)
             diff = (y_m + xb * math.tan(a_m)) - (y_p + xb * math.tan(a_p))
             if abs(diff - self.prior_bias_m) > prior_gate_m:
-                # Straw, the gap's weeds or an earlier lap's line, not the edge the map knows.
-                self.rejected += 1
-                self.prior_rejected += 1
-                return False
-            # The map drifts slowly with odometry: follow its offset from vision (a jump is
-            # what the gate is for).
-            self.prior_bias_m += 0.1 * (diff - self.prior_bias_m)
+                # Straw, the gap's weeds or an earlier lap's line, not the edge the map knows --
+                # unless it is seen steadily: the map lives in the odometry frame, and a turn
+                # under slip can leave that frame 0.3-0.5 m off sideways; the map then gated the
+                # real edge out for the whole run while the follower drove the map's (wrong)
+                # edge (5 % slip, seed 3: two runs 36 / 45 cm beside their line). Straw and far
+                # fields jump about; a line that holds on 2 * relock_frames frames is the edge.
+                persistent = False
+                if self.c.relock_over_prior and t_s >= self.distrust_until_t:
+                    self._outliers.append(meas)
+                    persistent = self._persistent(pose)
+                if not persistent:
+                    self.rejected += 1
+                    self.prior_rejected += 1
+                    return False
+                # The map is off for this run: no more gating by it (re-locking and the
+                # follower's own jump gate guard the line from here on).
+                self.prior_off = True
+                self.prior_overrides += 1
+                steady = True
+            else:
+                # The map drifts slowly with odometry: follow its offset from vision (a jump is
+                # what the gate is for).
+                self.prior_bias_m += 0.1 * (diff - self.prior_bias_m)
         if self.line is None:
             # First sight of the edge in a run: the turn put the bar near its target, so an
             # edge far from it or at a large angle is something else (a corner, a heap) --
@@ -195,7 +214,7 @@ class EdgeFollower:
                 return False
             if not near_target and not (patient and self._near(meas, pose, plan, plan_gate_m)):
                 self._outliers.append(meas)
-                if not (patient and self._persistent(pose)):
+                if not ((patient or steady) and self._persistent(pose)):
                     self.rejected += 1
                     return False
                 self.relocks += 1
