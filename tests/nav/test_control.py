@@ -295,9 +295,9 @@ def test_pursuit_approaches_a_far_line_at_a_limited_angle():
 
 
 def test_steady_line_overrules_a_wrong_map_prior_jumping_one_never():
-    # After a turn under slip the odometry frame -- and the cut map drawn in it -- is 0.4 m off
+    # After a turn under slip the odometry frame -- and the cut map drawn in it -- is 0.5 m off
     # sideways: the map's prior puts the edge on the target (+0.5), vision sees it steadily at
-    # +0.9. With relock_over_prior the line is taken after 2 * relock_frames agreeing frames, and
+    # +1.0 (no edge held). With relock_over_prior the line is taken after 2 * relock_frames agreeing frames, and
     # the map gates nothing more this run; without it (before) it was refused for the whole run.
     # A line that jumps about (straw) is never taken.
     pose = Pose2D()
@@ -308,15 +308,43 @@ def test_steady_line_overrules_a_wrong_map_prior_jumping_one_never():
                 for k, o in enumerate(offsets)]
 
     f = follower(relock_frames=5, relock_spread_m=0.1)
-    got = feed(f, [0.9 + 0.01 * (k % 2) for k in range(12)])
+    got = feed(f, [1.0 + 0.01 * (k % 2) for k in range(12)])
     assert got == [False] * 9 + [True] * 3
     assert f.prior_off and f.prior_overrides == 1
-    assert f.lateral_error_m(pose) == pytest.approx(0.4, abs=0.02)
+    assert f.lateral_error_m(pose) == pytest.approx(0.5, abs=0.02)
     off = follower(relock_frames=5, relock_spread_m=0.1, relock_over_prior=False)
-    assert not any(feed(off, [0.9 + 0.01 * (k % 2) for k in range(30)]))
+    assert not any(feed(off, [1.0 + 0.01 * (k % 2) for k in range(30)]))
     assert off.line is None and off.prior_rejected == 30
     jumpy = follower(relock_frames=5, relock_spread_m=0.1)
-    assert not any(feed(jumpy, [0.9 if k % 2 else 1.2 for k in range(30)]))
+    assert not any(feed(jumpy, [1.0 if k % 2 else 1.3 for k in range(30)]))
     assert not jumpy.prior_off
+    # next to a held (fresh) edge the map agrees with, the same steady line is straw: refused
+    held = follower(relock_frames=5, relock_spread_m=0.1)
+    assert held.measure(pose, 0.5, 0.0, 0.0, prior=prior, prior_gate_m=0.25)
+    got = [held.measure(pose, 1.0 + 0.01 * (k % 2) if k % 3 else 0.5, 0.0, 0.1 * (k + 1), prior=prior,
+                        prior_gate_m=0.25) for k in range(30)]
+    assert not held.prior_off and held.lateral_error_m(pose) == pytest.approx(0.0, abs=0.01)
+    assert got == [k % 3 == 0 for k in range(30)]
     # a line the map agrees with is fused at once, as before
     assert follower().measure(pose, 0.55, 0.0, 0.0, prior=prior, prior_gate_m=0.25)
+
+
+def test_first_edge_on_target_overrules_a_wrong_map_prior():
+    # The turn meant to put the bar on its target, and vision sees the edge there (+0.55, target
+    # +0.5); the map -- in an odometry frame the turn moved off under slip -- puts it 0.45 m right.
+    # The first edge is taken at once and the map gates nothing more this run (before: refused,
+    # and the vehicle steered onto the map's wrong edge). Not near the target: the map gates as before.
+    pose = Pose2D()
+    prior = EdgeLine(0.0, 0.05, 0.0)
+    f = follower()
+    assert f.measure(pose, 0.55, 0.0, 0.0, prior=prior, prior_gate_m=0.25)
+    assert f.prior_off and f.prior_overrides == 1
+    assert f.measure(pose, 0.56, 0.0, 0.1, prior=prior, prior_gate_m=0.25)  # no longer gated
+    assert f.lateral_error_m(pose) == pytest.approx(0.055, abs=0.01)
+    off = follower(first_lock_over_prior=False, relock_over_prior=False)
+    assert not off.measure(pose, 0.55, 0.0, 0.0, prior=prior, prior_gate_m=0.25)
+    assert off.line is None
+    far = follower(relock_over_prior=False)  # 0.5 m from the target, at a 15 deg angle: not a first lock on target
+    assert not far.measure(pose, 1.0, 0.0, 0.0, prior=prior, prior_gate_m=0.25)
+    assert not far.measure(pose, 0.55, 15.0, 0.1, prior=prior, prior_gate_m=0.25)
+    assert not far.prior_off

@@ -63,6 +63,7 @@ class EdgeConfig:
     top_view_band_m: float = 0.1
     max_approach_deg: float = 12.0
     relock_over_prior: bool = True
+    first_lock_over_prior: bool = True
 
 
 @dataclass(frozen=True)

@@ -175,15 +175,31 @@ class EdgeFollower:
             y_p, a_p = line_in_vehicle(prior, pose)
             y_m, a_m = line_in_vehicle(meas, pose)
             diff = (y_m + xb * math.tan(a_m)) - (y_p + xb * math.tan(a_p))
-            if abs(diff - self.prior_bias_m) > prior_gate_m:
+            first = (self.line is None and self.c.first_lock_over_prior
+                     and abs(y_m + xb * math.tan(a_m) - self.target_offset_m) <= self.c.max_initial_offset_m
+                     and abs(math.degrees(a_m)) <= self.c.max_initial_angle_deg)
+            if first and abs(diff - self.prior_bias_m) > prior_gate_m:
+                # The run's first edge lies where the turn meant to put the bar, and the map
+                # disagrees: the turn moved the odometry frame (and the map in it) off under
+                # slip. Following the map's edge instead swung the vehicle 17 deg off an edge
+                # seen on target at the stop (5 % slip, seed 2: run 12 at 53-70 cm). The map
+                # gates nothing more this run.
+                self.prior_off = True
+                self.prior_overrides += 1
+            elif abs(diff - self.prior_bias_m) > prior_gate_m:
                 # Straw, the gap's weeds or an earlier lap's line, not the edge the map knows --
                 # unless it is seen steadily: the map lives in the odometry frame, and a turn
                 # under slip can leave that frame 0.3-0.5 m off sideways; the map then gated the
                 # real edge out for the whole run while the follower drove the map's (wrong)
-                # edge (5 % slip, seed 3: two runs 36 / 45 cm beside their line). Straw and far
-                # fields jump about; a line that holds on 2 * relock_frames frames is the edge.
+                # edge (5 % slip, seed 3: two runs 36 / 45 cm beside their line, no edge held).
+                # Straw and far fields jump about; a line that holds on 2 * relock_frames frames
+                # is the edge.
+                # Only while no line is held fresh: next to a held edge the map agrees with, a
+                # second steady line is straw (a windrow beside the edge).
                 persistent = False
-                if self.c.relock_over_prior and t_s >= self.distrust_until_t:
+                fresh = (self.line is not None and self.last_seen_t is not None
+                         and t_s - self.last_seen_t <= self.c.hold_s)
+                if self.c.relock_over_prior and t_s >= self.distrust_until_t and not fresh:
                     self._outliers.append(meas)
                     persistent = self._persistent(pose)
                 if not persistent:
