@@ -332,19 +332,26 @@ def test_steady_line_overrules_a_wrong_map_prior_jumping_one_never():
 def test_first_edge_on_target_overrules_a_wrong_map_prior():
     # The turn meant to put the bar on its target, and vision sees the edge there (+0.55, target
     # +0.5); the map -- in an odometry frame the turn moved off under slip -- puts it 0.45 m right.
-    # The first edge is taken at once and the map gates nothing more this run (before: refused,
-    # and the vehicle steered onto the map's wrong edge). Not near the target: the map gates as before.
+    # With first_lock_over_prior (opt-in) the first edge is taken when relock_frames such frames agree, and the map gates nothing
+    # more this run (before: refused, and the vehicle steered onto the map's wrong edge). Frames
+    # that scatter (the corner seen after the turn), or an edge not near the target: gated as before.
     pose = Pose2D()
     prior = EdgeLine(0.0, 0.05, 0.0)
-    f = follower()
-    assert f.measure(pose, 0.55, 0.0, 0.0, prior=prior, prior_gate_m=0.25)
+
+    def feed(f, offsets, angle=0.0):
+        return [f.measure(pose, o, angle, 0.1 * k, prior=prior, prior_gate_m=0.25) for k, o in enumerate(offsets)]
+
+    f = follower(relock_frames=5, relock_spread_m=0.1, first_lock_over_prior=True)
+    assert feed(f, [0.55 + 0.01 * (k % 2) for k in range(7)]) == [False] * 4 + [True] * 3
     assert f.prior_off and f.prior_overrides == 1
-    assert f.measure(pose, 0.56, 0.0, 0.1, prior=prior, prior_gate_m=0.25)  # no longer gated
     assert f.lateral_error_m(pose) == pytest.approx(0.055, abs=0.01)
-    off = follower(first_lock_over_prior=False, relock_over_prior=False)
-    assert not off.measure(pose, 0.55, 0.0, 0.0, prior=prior, prior_gate_m=0.25)
+    off = follower(relock_frames=5, first_lock_over_prior=False, relock_over_prior=False)
+    assert not any(feed(off, [0.55] * 20))
     assert off.line is None
-    far = follower(relock_over_prior=False)  # 0.5 m from the target, at a 15 deg angle: not a first lock on target
-    assert not far.measure(pose, 1.0, 0.0, 0.0, prior=prior, prior_gate_m=0.25)
-    assert not far.measure(pose, 0.55, 15.0, 0.1, prior=prior, prior_gate_m=0.25)
-    assert not far.prior_off
+    scatter = follower(relock_frames=5, relock_spread_m=0.1, relock_over_prior=False, first_lock_over_prior=True)
+    assert not any(feed(scatter, [0.55 if k % 2 else 0.75 for k in range(20)]))
+    far = follower(relock_frames=5, relock_over_prior=False, first_lock_over_prior=True)  # 0.5 m from the target: not a first lock on target
+    assert not any(feed(far, [1.0] * 20))
+    steep = follower(relock_frames=5, relock_over_prior=False, first_lock_over_prior=True)  # at 15 deg to the heading
+    assert not any(feed(steep, [0.55] * 20, angle=15.0))
+    assert not (far.prior_off or steep.prior_off or scatter.prior_off)

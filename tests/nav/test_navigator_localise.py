@@ -242,3 +242,40 @@ def test_steady_line_after_the_held_one_went_stale_is_marked_off_plan():
     assert got == [False] * (n - 1) + [True]
     assert f.off_plan
     assert line_in_vehicle(f.line, pose)[0] == pytest.approx(f.target_offset_m + 0.9, abs=0.01)
+
+
+def test_turn_stop_seeing_the_edge_on_target_snaps_a_frame_far_off_the_plan():
+    # The turn is placed from the cue's end line, so at its stop vision sees the new run's edge
+    # near the bar's target while the frame -- with an along-run error left from the run before --
+    # puts the planned edge 1.2 m to the side (beyond max_offset_m, which lateral localisation never
+    # corrects). The whole difference moves the frame; small ones (below turn_snap_min_m), an edge
+    # not near the target, one beyond turn_snap_max_m, or the snap switched off: nothing moves.
+    def bench(**kw):
+        b = Bench(12.0, 8.0, **kw).to_follow()
+        for _ in range(20):
+            b.step()
+        return b
+
+    def offset_frame(nav, s):
+        h = nav.run.heading_rad  # move the pose s to the right of the run: the plan lies s further left
+        nav._move_frame(0.0, (0.0, 0.0), (s * math.sin(h), -s * math.cos(h)))
+
+    b = bench()
+    nav = b.nav
+    tgt = nav.edge.target_offset_m
+    assert _bar_offset(nav, nav.planned_edge()) == pytest.approx(tgt, abs=0.03)
+    offset_frame(nav, 1.2)
+    before = _bar_offset(nav, nav.planned_edge())
+    assert before == pytest.approx(tgt + 1.2, abs=0.05)
+    d = nav._snap_to_seen_edge((1.0, 0.04))
+    assert d == pytest.approx(tgt + 0.04 - before, abs=1e-9)
+    assert _bar_offset(nav, nav.planned_edge()) == pytest.approx(tgt + 0.04, abs=1e-6)
+    for kw, shift, final in (({}, 0.6, (0.0, 0.0)),  # below turn_snap_min_m: lateral localisation's job
+                             ({}, 1.2, (0.0, 0.35)),  # the bar not near its target at the stop
+                             ({}, 2.5, (0.0, 0.0)),  # beyond turn_snap_max_m: not the run's edge
+                             ({"localise.turn_snap_max_m": 0.0}, 1.2, (0.0, 0.0))):
+        nb = bench(**kw)
+        offset_frame(nb.nav, shift)
+        p0 = nb.nav.pose
+        assert nb.nav._snap_to_seen_edge(final) == 0.0
+        assert nb.nav.pose == p0

@@ -63,7 +63,7 @@ class EdgeConfig:
     top_view_band_m: float = 0.1
     max_approach_deg: float = 12.0
     relock_over_prior: bool = True
-    first_lock_over_prior: bool = True
+    first_lock_over_prior: bool = False
 
 
 @dataclass(frozen=True)
@@ -158,6 +158,8 @@ class LocaliseConfig:
     heading_deadband_deg: float = 1.0
     scale_deadband: float = 0.01
     end_margin_m: float = 1.5
+    turn_snap_min_m: float = 0.8
+    turn_snap_max_m: float = 2.0
 
 
 @dataclass(frozen=True)

@@ -182,8 +182,18 @@ class EdgeFollower:
                 # The run's first edge lies where the turn meant to put the bar, and the map
                 # disagrees: the turn moved the odometry frame (and the map in it) off under
                 # slip. Following the map's edge instead swung the vehicle 17 deg off an edge
-                # seen on target at the stop (5 % slip, seed 2: run 12 at 53-70 cm). The map
-                # gates nothing more this run.
+                # seen on target at the stop (5 % slip, seed 2: run 12 at 53-70 cm). Taken when
+                # relock_frames such frames agree (a single frame after the turn can be the
+                # corner's); then the map gates nothing more this run.
+                self._outliers.append(meas)
+                n = self.c.relock_frames
+                lat = [line_in_vehicle(m, pose)[0] for m in self._outliers[-n:]]
+                near = all(abs(line_in_vehicle(m, pose)[0] + xb * math.tan(line_in_vehicle(m, pose)[1])
+                               - self.target_offset_m) <= self.c.max_initial_offset_m for m in self._outliers[-n:])
+                if len(lat) < n or max(lat) - min(lat) >= self.c.relock_spread_m or not near:
+                    self.rejected += 1
+                    self.prior_rejected += 1
+                    return False
                 self.prior_off = True
                 self.prior_overrides += 1
             elif abs(diff - self.prior_bias_m) > prior_gate_m:

@@ -1175,9 +1175,39 @@ class Navigator:
             self.pose = Pose2D(self.pose.x_m, self.pose.y_m, h)
             self._history.clear()
             self._history.append((t_s, self.pose))
+        if tx.final is not None and self.config.steering.controller == "edge":
+            d = self._snap_to_seen_edge(tx.final)
+            if d and self.log.turns:
+                self.log.turns[-1]["frame_snap_m"] = round(d, 3)
         # The run starts ``margin`` behind the crop edge: count that as travelled already 0.
         self.fire(Event.TURN_DONE, t_s)
         return DriveCommand(0.0, 0.0, cutter_on=True)
+
+    def _snap_to_seen_edge(self, final: tuple[float, float]) -> float:
+        """After a turn whose stop saw the new run's edge near the bar's target (two agreeing
+        frames, ``final`` = (edge angle deg, bar error m)): where the planned edge lies farther
+        than ``localise.turn_snap_min_m`` (and ``max_offset_m``, beyond which `_localise_lateral`
+        never corrects) from that edge, move the frame sideways by the whole difference, up to
+        ``localise.turn_snap_max_m``. The turn is placed from the end line the cue measured, so
+        it puts the vehicle right on the ground even when the frame's along-run error at the
+        run's end was beyond ``along_max_m`` -- which after the turn is a sideways error: at 10 %
+        slip the frame began runs 1.4 m beside the plan, and when the edge was lost for 1.5 s the
+        planned-edge fallback drove the bar 1.6 m into the crop for the rest of the run. Returns
+        the move (m, + = the seen edge left of the planned one), 0 when none."""
+        lc = self.config.localise
+        a_deg, err = final
+        if not lc.enabled or lc.turn_snap_max_m <= 0 or abs(err) > self.config.turn.align_max_offset_m:
+            return 0.0
+        xb = self.vehicle.cutter_forward_m
+        y, rel = line_in_vehicle(self.planned_edge(), self.pose)
+        d = (self.edge.target_offset_m + err) - (y + xb * math.tan(rel))
+        if not (max(lc.max_offset_m, lc.turn_snap_min_m) < abs(d) <= lc.turn_snap_max_m):
+            return 0.0
+        h = self.run.heading_rad
+        bar = cutter_segment(self.vehicle, self.pose).mean(axis=0)
+        self._move_frame(0.0, (float(bar[0]), float(bar[1])), (d * math.sin(h), -d * math.cos(h)))
+        self._loc_lat.append(d)
+        return d
 
     def _reanchor(self, tx: _TurnExec, t_s: float) -> float:
         """Put the odometry pose where the new run's edge (two agreeing frames at the stop)
