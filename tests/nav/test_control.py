@@ -307,7 +307,7 @@ def test_steady_line_overrules_a_wrong_map_prior_jumping_one_never():
         return [f.measure(pose, o, 0.0, 0.1 * k, prior=prior, prior_gate_m=0.25, plan=prior)
                 for k, o in enumerate(offsets)]
 
-    f = follower(relock_frames=5, relock_spread_m=0.1)
+    f = follower(relock_frames=5, relock_spread_m=0.1, relock_over_prior=True)
     got = feed(f, [1.0 + 0.01 * (k % 2) for k in range(12)])
     assert got == [False] * 9 + [True] * 3
     assert f.prior_off and f.prior_overrides == 1
@@ -315,11 +315,11 @@ def test_steady_line_overrules_a_wrong_map_prior_jumping_one_never():
     off = follower(relock_frames=5, relock_spread_m=0.1, relock_over_prior=False)
     assert not any(feed(off, [1.0 + 0.01 * (k % 2) for k in range(30)]))
     assert off.line is None and off.prior_rejected == 30
-    jumpy = follower(relock_frames=5, relock_spread_m=0.1)
+    jumpy = follower(relock_frames=5, relock_spread_m=0.1, relock_over_prior=True)
     assert not any(feed(jumpy, [1.0 if k % 2 else 1.3 for k in range(30)]))
     assert not jumpy.prior_off
     # next to a held (fresh) edge the map agrees with, the same steady line is straw: refused
-    held = follower(relock_frames=5, relock_spread_m=0.1)
+    held = follower(relock_frames=5, relock_spread_m=0.1, relock_over_prior=True)
     assert held.measure(pose, 0.5, 0.0, 0.0, prior=prior, prior_gate_m=0.25)
     got = [held.measure(pose, 1.0 + 0.01 * (k % 2) if k % 3 else 0.5, 0.0, 0.1 * (k + 1), prior=prior,
                         prior_gate_m=0.25) for k in range(30)]

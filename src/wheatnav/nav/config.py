@@ -62,7 +62,7 @@ class EdgeConfig:
     crop_height_m: float = 0.7
     top_view_band_m: float = 0.1
     max_approach_deg: float = 12.0
-    relock_over_prior: bool = True
+    relock_over_prior: bool = False
     first_lock_over_prior: bool = False
 
 
