@@ -355,3 +355,25 @@ def test_first_edge_on_target_overrules_a_wrong_map_prior():
     steep = follower(relock_frames=5, relock_over_prior=False, first_lock_over_prior=True)  # at 15 deg to the heading
     assert not any(feed(steep, [0.55] * 20, angle=15.0))
     assert not (far.prior_off or steep.prior_off or scatter.prior_off)
+
+
+def test_restart_after_a_stale_line_is_held_to_the_first_lock_angle():
+    # The held line went stale (no fused edge for hold_s); the next single frame restarts the
+    # line -- but only near parallel to the heading, as a first lock: a line at 14 deg (the corner's
+    # bend, straw, the vehicle's shadow) is refused, one at 3 deg taken. restart_max_angle_deg = 0:
+    # any angle up to max_angle_deg restarts (before).
+    pose = Pose2D()
+    plan = EdgeLine(0.0, 0.5, 0.0)
+    f = follower(hold_s=1.5, restart_max_angle_deg=10.0)
+    assert f.measure(pose, 0.5, 0.0, 0.0, plan=plan)
+    assert not f.measure(pose, 0.55, 14.0, 2.0, plan=plan)
+    assert f.lateral_error_m(pose) == pytest.approx(0.0, abs=1e-9)  # still the held line
+    assert f.measure(pose, 0.55, 3.0, 2.1, plan=plan)
+    assert line_in_vehicle(f.line, pose)[1] == pytest.approx(math.radians(3.0), abs=1e-9)
+    g = follower(hold_s=1.5, restart_max_angle_deg=0.0)
+    assert g.measure(pose, 0.5, 0.0, 0.0, plan=plan)
+    assert g.measure(pose, 0.55, 14.0, 2.0, plan=plan)
+    # a fresh line's updates are not affected (the angle-change gate judges those)
+    h = follower(hold_s=1.5, restart_max_angle_deg=10.0)
+    assert h.measure(pose, 0.5, 6.0, 0.0, plan=plan)
+    assert h.measure(pose, 0.5, 11.0, 0.1, plan=plan)

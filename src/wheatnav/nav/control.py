@@ -276,6 +276,14 @@ class EdgeFollower:
                     self._tracked_m = 0.0
                     return True
             return False
+        if (stale and self.c.restart_max_angle_deg > 0
+                and abs(math.degrees(a_m)) > self.c.restart_max_angle_deg):
+            # A restart after the held line went stale takes a single frame, so it is held to the
+            # first lock's angle: the run's edge is near parallel to the heading, a line at 11-16
+            # deg to it (the corner's bend, straw, the vehicle's shadow at the lap-start runs) was
+            # taken and followed out of the crop (vision, 10 % slip: runs 4 and 12, 0.3-0.5 m).
+            self.rejected += 1
+            return False
         far = stale and not self._near(meas, pose, plan, plan_gate_m)
         if far:
             # The held line is old and this one lies far from the plan: straw or a far field's
