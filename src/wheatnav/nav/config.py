@@ -64,7 +64,7 @@ class EdgeConfig:
     max_approach_deg: float = 12.0
     relock_over_prior: bool = False
     first_lock_over_prior: bool = False
-    restart_max_angle_deg: float = 10.0
+    restart_max_angle_deg: float = 0.0
 
 
 @dataclass(frozen=True)
