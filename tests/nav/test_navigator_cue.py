@@ -221,3 +221,101 @@ def test_a_cue_onset_far_behind_the_bar_is_no_end_line_for_the_turn():
     ev = _end_after(b, lambda _: FIELD_END, max_steps=400)
     assert ev["line_m"] < ev["travelled_m"] - 1.0  # the onset, long behind
     assert b.nav._eof_offset_m == pytest.approx(b.cfg.eof.fire_offset_m)
+
+
+# ---------------------------------------------------------------- a patch before the end (eof.patch_to_expected)
+def test_a_patch_before_the_window_with_the_crop_beyond_farther_ends_the_run_at_the_expected_line():
+    # the corridor loses its crop 0.9 m before the expected end (unripe plants at a corner): the
+    # crop beyond is the neighbouring field, 0.9 m farther than the plan puts it for the cue's
+    # onset, its front blurred so that it moves with the vehicle (no steady far line); the
+    # confirmed cue comes inside the window but its line lies before it
+    ends = {}
+    for on in (True, False):
+        b = Bench(12.0, 8.0, **{"eof.patch_to_expected": on}).to_follow()
+        line = b.nav.expected_run_m()
+        beyond = b.nav._beyond_end_m()
+        _to_line(b, line - 0.9)
+        ev = _end_after(b, lambda bb, beyond=beyond: _front_at(bb, beyond + 0.9), max_steps=400)
+        ends[on] = (ev["travelled_m"] - line, ev["line_m"] - line)
+        if on:
+            assert b.nav._eof_offset_m < 0.1  # the turn starts from the expected line
+            assert [d for d in b.nav.log.deferred_eof if "patch_to_m" in d]
+    assert 0.0 <= ends[True][0] < 0.05 and ends[True][1] == pytest.approx(0.0, abs=1e-6)
+    assert ends[False][0] < -0.25 and ends[False][1] < -0.8  # ended at the window's start, on the onset
+
+
+def test_a_cue_before_the_window_with_the_crop_beyond_where_the_plan_puts_it_is_not_a_patch():
+    # the same cue with the neighbouring field right where the plan puts it for the onset: a
+    # real end the plan has wrong; it ends the run as before, on its own line
+    b = Bench(12.0, 8.0).to_follow()
+    line = b.nav.expected_run_m()
+    beyond = b.nav._beyond_end_m()
+    _to_line(b, line - 0.9)
+    at = b.nav.travelled_m
+    ev = _end_after(b, lambda bb: _front_at(bb, at - bb.nav.travelled_m + beyond), max_steps=400)
+    assert ev["travelled_m"] - line < -0.25
+    assert ev["line_m"] == pytest.approx(at, abs=0.1)
+    assert not [d for d in b.nav.log.deferred_eof if "patch_to_m" in d]
+
+
+def test_crop_again_after_a_patch_cancels_its_end_at_the_expected_line():
+    # a patch whose crop resumes before the expected line: the run goes on past the expected
+    # line to the real cue, not ending at the expected line on the old patch
+    b = Bench(12.0, 8.0).to_follow()
+    line = b.nav.expected_run_m()
+    beyond = b.nav._beyond_end_m()
+    _to_line(b, line - 0.9)
+    while b.nav.travelled_m < line - 0.15:
+        b.step(_front_at(b, beyond + 0.9), frames_every=FPS_EVERY)
+    assert b.nav.state is NavState.FOLLOW and b.nav._patch_line_m is not None
+    _to_line(b, line + 0.2)  # the stand again, past the expected line
+    assert b.nav.state is NavState.FOLLOW and b.nav._patch_line_m is None
+
+
+# ---------------------------------------------------------------- a real end the plan has wrong (eof.consistent_window_m)
+def _plan_off_by(b: Bench, short_m: float, beyond_extra_m: float = 0.0) -> tuple[float, dict]:
+    """The field ends ``short_m`` before the expected line (a turn placed the run's start that
+    much along); the crop beyond stands ``beyond_extra_m`` farther than the plan puts it."""
+    line = b.nav.expected_run_m()
+    real = line - short_m
+    beyond = b.nav._beyond_end_m()
+    _to_line(b, real)
+    ev = _end_after(b, lambda bb: _front_at(bb, real - bb.nav.travelled_m + beyond + beyond_extra_m),
+                    max_steps=400)
+    return real, ev
+
+
+def test_crop_beyond_confirming_the_onset_ends_the_run_before_the_plan_window():
+    past = {}
+    for w in (1.0, 0.0):
+        b = Bench(12.0, 8.0, **{"eof.consistent_window_m": w}).to_follow()
+        real, ev = _plan_off_by(b, 1.2)
+        past[w] = ev["travelled_m"] - real
+        assert ev["line_m"] == pytest.approx(real, abs=0.07)
+    assert past[1.0] < 0.35  # three frames of the crop beyond
+    assert past[0.0] > 0.6  # rejected as early until the plan's window
+
+
+def test_crop_beyond_off_the_plan_by_more_than_far_agree_opens_no_wider_window():
+    # a hole in the stand with crop beyond 0.35 m off the neighbour's distance: not confirmed
+    b = Bench(12.0, 8.0).to_follow()
+    real, ev = _plan_off_by(b, 1.2, beyond_extra_m=0.35)
+    assert ev["travelled_m"] - real > 0.6
+    assert b.nav.log.rejected_eof
+
+
+def test_straight_ahead_cue_in_the_untrusted_map_window_needs_the_corridor_too():
+    # the untrusted map puts the end line 0.8 m before the plan's (which opens the cue window
+    # there): vision's straight-ahead cue alone does not end the run inside that window either
+    b = Bench(12.0, 8.0).to_follow()
+    nav = b.nav
+    exp = nav.expected_run_m()
+    while nav.travelled_m < exp - 0.95:
+        b.step(IN_CROP)
+    assert not nav.map_trusted()
+    nav._map_end_m = exp - 0.8  # frozen within the last metre
+    while nav.travelled_m < exp - 0.03 and nav.state is NavState.FOLLOW:
+        b.step(AHEAD_JUMPS)
+    assert nav.state is NavState.FOLLOW and nav.log.deferred_eof
+    assert b.until(NavState.END_OF_FIELD, AHEAD_JUMPS, max_steps=40)  # past the expected line, alone
+    assert nav.log.eof_events[-1]["travelled_m"] >= exp

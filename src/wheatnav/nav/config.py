@@ -94,6 +94,8 @@ class EofConfig:
     far_agree_m: float = 0.2
     far_tol_m: float = 0.5
     vision_flag: bool = False
+    patch_to_expected: bool = True
+    consistent_window_m: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -212,7 +214,7 @@ class NavConfig:
             raise NavConfigError("eof.confirm_frames must be >= 1 and eof.baseline_frames >= 2")
         if self.eof.predict_frames < 1:
             raise NavConfigError(f"eof.predict_frames = {self.eof.predict_frames!r}: must be >= 1")
-        for name in ("far_agree_m", "far_tol_m"):
+        for name in ("far_agree_m", "far_tol_m", "consistent_window_m"):
             if getattr(self.eof, name) < 0:
                 raise NavConfigError(f"eof.{name} = {getattr(self.eof, name)!r}: must be >= 0 m")
         sf = self.safety

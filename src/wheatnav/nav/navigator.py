@@ -183,6 +183,7 @@ class Navigator:
         self.cutmap = (CutMap((0.0, 0.0, planner.length_m, planner.width_m), margin_m=planner.gap_m + 1.0,
                               cell_m=mc.cell_m) if mc.enabled else None)
         self._map_end_m: float | None = None  # travelled (odometry m) with the bar at the end line
+        self._patch_line_m: float | None = None  # a patch's cue deferred: the run goes on to here
         self._map_resid: list[float] = []  # cue minus map at each end fired by the cue, metres
         self._map_edge: EdgeLine | None = None
         self._eof_source = "vision"
@@ -771,6 +772,7 @@ class Navigator:
         self.centroid.reset()
         self._map_end_m = None
         self._map_edge = None
+        self._patch_line_m = None
         if len(self._lat_diffs) >= 10:
             self._lat_stat.append(float(np.median(self._lat_diffs)))
         self._lat_diffs = []
@@ -865,7 +867,7 @@ class Navigator:
             if predict and cfg.eof.vision_flag:
                 self.eof_flag.note("vision_end" if getattr(obs, "end_of_field", False) else "", at)
             if (ev2 is not None and ev_bar is None and cfg.eof.ahead_needs_bar and not bar_cue
-                    and expected - early_w <= travelled < expected):
+                    and self._window_expected_m(expected) - early_w <= travelled < expected):
                 # Straight ahead of the camera lies the cut/uncut edge, with the stubble and the
                 # vehicle's shadow beside it: false crop there that comes and goes makes that
                 # front jump while the corridor the bar will cut still holds crop. In the
@@ -886,7 +888,8 @@ class Navigator:
                 (self.eof if ev is ev_bar else self.eof_ahead).defer()
                 ev = None
             if ev is not None:
-                if self._cue_early(travelled, expected, early_w):
+                if self._cue_early(travelled, expected, early_w) and (
+                        ev is not ev_bar or self._consistent_line_m(expected, early_w) is None):
                     self.log.rejected_eof.append({"t_s": round(t_s, 3), "run": self.run_index,
                                                   "travelled_m": round(travelled, 3), "reason": ev.reason})
                     self.eof.rearm()
@@ -897,7 +900,24 @@ class Navigator:
                         # field boundary). Fall back on the planned edge for a while.
                         self.edge.distrust(self.fallback_edge(), t_s)
                 else:
-                    return self._end_detected(t_s, travelled, ev.reason, "vision", line_m=ev.line_m)
+                    patch = self._patch_end_m(expected, early_w, late_w) if predict else None
+                    if patch is None:
+                        return self._end_detected(t_s, travelled, ev.reason, "vision", line_m=ev.line_m)
+                    # The cue's line lies before the window and the crop beyond stands farther
+                    # than the plan puts it for that line: a patch the corridor lost its crop
+                    # to (unripe plants, weeds, bare ground) before the end, whose real line
+                    # is still ahead. The run goes on to the expected line (below).
+                    if self._patch_line_m is None:
+                        self.log.deferred_eof.append({"t_s": round(t_s, 3), "run": self.run_index,
+                                                      "travelled_m": round(travelled, 3),
+                                                      "patch_to_m": round(patch, 3)})
+                    self._patch_line_m = patch
+                    (self.eof if ev is ev_bar else self.eof_ahead).defer()
+        if self._patch_line_m is not None and self.eof.track.frames == 0:
+            self._patch_line_m = None  # crop in the corridor again: the patch is behind the bar
+        if self._patch_line_m is not None and travelled >= self._patch_line_m:
+            return self._end_detected(t_s, travelled, self.eof.track.reason or "patch", "vision",
+                                      line_m=self._patch_line_m, predicted=True)
         if predict and travelled >= min(cfg.eof.min_run_m, expected - early_w):
             # (a run shorter than the settling distance ends at its line too: the windows judge it)
             line, reason = self._predicted_line(expected, late_w)
@@ -929,6 +949,62 @@ class Navigator:
         cutter = self.run.index == 0 or travelled >= cfg.turn.margin_m - cfg.turn.cutter_lead_m
         return DriveCommand(steer, cfg.drive.speed_mps, cutter_on=self._cutter(cutter))
 
+    def _patch_end_m(self, expected: float, early_w: float, late_w: float) -> float | None:
+        """Where a run goes on to whose confirmed cue places its end line before the window
+        (``eof.patch_to_expected``): the expected end line, when the bar's corridor saw crop
+        beyond farther than the plan puts the neighbouring crop for the cue's onset (by more
+        than ``far_tol_m``; a line that moves with the vehicle counts, as the vehicle's shadow
+        blurs the far front but does not bring it nearer), within the late window; else None.
+
+        Such a cue is a patch before the end -- unripe plants at a corner, weeds, bare ground
+        -- that the corridor lost its crop to. Ending there put the next run up to 1 m beside
+        its line (10 % slip, 09:00: the SW corner's unripe patch 0.7 m before the end, the
+        next run 63.8 cm RMS off). A cue inside the window keeps its line (at the real end the
+        vehicle's shadow can move the far front as well)."""
+        c = self.config.eof
+        if not c.patch_to_expected or c.plan_window_m <= 0:
+            return None
+        tr = self.eof.track
+        on = tr.onset_line_m()
+        if on is None or tr.frames == 0 or not tr.far:
+            return None
+        end = self._window_expected_m(expected)
+        if on >= end - early_w:
+            return None
+        far = tr.far[-1][1]
+        return end if on + c.far_tol_m < far <= self._max_line_m(expected, late_w) else None
+
+    def _consistent_line_m(self, expected: float, early_w: float) -> float | None:
+        """The cue's onset line when the crop beyond confirms it, else None: three frames' crop
+        beyond, steady while the vehicle moves, put the end line within ``far_agree_m`` of the
+        onset (the neighbouring field stands where the plan puts it for this line), and the line
+        lies at most ``eof.consistent_window_m`` before the early window.
+
+        Such an end is real even before the window: the plan's line is what is off (a turn
+        placed beside its line under slip moved the next run's start 1.1 m along: 10 % slip,
+        12:00, two runs; the cue was rejected as early, then accepted in the window, 0.64 m past
+        the line). A hole in the stand would need crop beyond it at the neighbour's distance to
+        within ``far_agree_m``."""
+        c = self.config.eof
+        if c.consistent_window_m <= 0 or c.plan_window_m <= 0:
+            return None
+        tr = self.eof.track
+        on = tr.onset_line_m()
+        far = tr.far_line_m(c.far_agree_m)
+        if on is None or far is None or tr.frames == 0 or abs(far - on) > c.far_agree_m:
+            return None
+        lo = self._window_expected_m(expected) - early_w - c.consistent_window_m
+        return on if on >= lo else None
+
+    def _window_expected_m(self, expected: float) -> float:
+        """The end line the early window is counted back from (distance driven): the expected
+        one, or the untrusted cut map's where `_cue_early` opens the window there."""
+        m = self._map_end_m
+        if (self.config.map.end_window_untrusted and m is not None
+                and expected - self.config.localise.along_max_m <= m < expected):
+            return m
+        return expected
+
     def _cue_early(self, travelled: float, expected: float, early_w: float) -> bool:
         """Whether a cue at ``travelled`` comes too early to end the run: before the expected end
         line less the early window -- and, with ``map.end_window_untrusted``, before the cut
@@ -938,12 +1014,9 @@ class Navigator:
         the real cue there was rejected and the run ended 2 m late. Only a map line within
         ``localise.along_max_m`` of the plan's counts: farther, the untrusted map is wrong (a
         turn's own sweep or an overrun cut ahead; taken, a cue 1.8 m into a 9.5 m run ended it)."""
-        if self.config.eof.plan_window_m <= 0 or travelled >= expected - early_w:
+        if self.config.eof.plan_window_m <= 0:
             return False
-        m = self._map_end_m
-        return not (self.config.map.end_window_untrusted and m is not None
-                    and expected - self.config.localise.along_max_m <= m < expected
-                    and travelled >= m - early_w)
+        return travelled < self._window_expected_m(expected) - early_w
 
     def _plan_nearly_done(self) -> bool:
         if self.run_index == 0:
