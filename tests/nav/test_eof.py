@@ -177,3 +177,16 @@ def test_crop_beyond_past_where_an_end_line_can_be_counts_as_none():
     feed(det, [(12.0, 20.1)], start_m=12.52)
     assert det.predicted_line_m(max_line_m=13.0) == pytest.approx(12.34)
     assert det.predicted_line_m() is None  # without the bound: "farther", waiting for it
+
+
+def test_crop_beyond_nearer_than_the_neighbour_but_past_the_run_counts_as_none():
+    # the same near crop beyond, but the navigator says it stands past the run's own end
+    # (past_run_m: left in the cut strips beyond the end line): predict_frames frames, the onset
+    det = feed(EndOfFieldDetector(EofConfig(predict_frames=2)), [(0.98, None)] * 20 + [(2.0, 11.3)],
+               start_m=10.0)
+    assert det.predicted_line_m(past_run_m=11.0) is None  # one frame
+    feed(det, [(2.0, 11.3)], start_m=12.52)
+    on = det.track.onset_line_m()
+    assert det.predicted_line_m(past_run_m=11.0) == pytest.approx(on)
+    assert det.predicted_line_m(past_run_m=11.5) is None  # the crop stands before that: a hole
+    assert det.predicted_line_m() is None

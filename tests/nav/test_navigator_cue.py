@@ -319,3 +319,35 @@ def test_straight_ahead_cue_in_the_untrusted_map_window_needs_the_corridor_too()
     assert nav.state is NavState.FOLLOW and nav.log.deferred_eof
     assert b.until(NavState.END_OF_FIELD, AHEAD_JUMPS, max_steps=40)  # past the expected line, alone
     assert nav.log.eof_events[-1]["travelled_m"] >= exp
+
+
+# ---------------------------------------------------------------- crop left beyond the run's end (eof.leftover_beyond)
+def _short_run_end(crop_after_m: float, before_m: float = 0.3, **overrides) -> tuple[float, dict]:
+    """A run the confirmed cue cannot end (eof.min_run_m past its length, as a late lap's
+    short run): the stand ends ``before_m`` before the expected line; crop stands
+    ``crop_after_m`` beyond the end, nearer than the neighbouring field (2 m gap)."""
+    b = Bench(4.0, 8.0, **{"eof.min_run_m": 6.0, **overrides}).to_follow()
+    exp = b.nav.expected_run_m()
+    real = exp - before_m
+    _to_line(b, real)
+    ev = _end_after(b, lambda bb: _front_at(bb, real - bb.nav.travelled_m + crop_after_m), max_steps=400)
+    return real, ev
+
+
+def test_crop_beyond_nearer_than_the_neighbour_but_past_the_run_end_lets_the_onset_end_it():
+    real, ev = _short_run_end(1.2)  # crop 1.2 m past the end: 0.9 m past the expected line
+    assert ev["source"] == "vision" and ev["predicted"]
+    assert ev["line_m"] == pytest.approx(real, abs=0.1) and ev["travelled_m"] - real < 0.3  # 2 frames
+    real, ev = _short_run_end(1.2, **{"eof.leftover_beyond": False})
+    assert ev["source"] == "odometry" and ev["travelled_m"] - real > 0.5
+
+
+def test_the_run_end_bound_is_the_expected_line_plus_far_tol_where_the_crop_beyond_stands():
+    # far lines place the end line `_beyond_end_m` before the crop seen: crop standing less
+    # than far_tol_m past the expected line is a hole in this run's stand (test_eof pins the
+    # detector's side of the bound)
+    b = Bench(12.0, 8.0).to_follow()
+    exp = b.nav.expected_run_m()
+    bound = b.nav._past_run_m(exp)
+    assert bound == pytest.approx(exp + b.cfg.eof.far_tol_m - b.planner.gap_m * b.nav.odo_scale)
+    assert Bench(12.0, 8.0, **{"eof.leftover_beyond": False}).to_follow().nav._past_run_m(exp) == np.inf

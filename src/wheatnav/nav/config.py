@@ -96,6 +96,7 @@ class EofConfig:
     vision_flag: bool = False
     patch_to_expected: bool = True
     consistent_window_m: float = 1.0
+    leftover_beyond: bool = True
 
 
 @dataclass(frozen=True)

@@ -285,7 +285,7 @@ class EndOfFieldDetector:
         far = tr.far_line_m(self.config.far_agree_m)
         return far if far is not None and far > on + self.config.far_tol_m else on
 
-    def predicted_line_m(self, max_line_m: float = math.inf) -> float | None:
+    def predicted_line_m(self, max_line_m: float = math.inf, past_run_m: float = math.inf) -> float | None:
         """The end line once the cue has said enough to act on it (the bar is to end the run when
         it gets there), else None.
 
@@ -296,7 +296,10 @@ class EndOfFieldDetector:
         it; nearer than that (a hole in the stand), never (the confirmed cue is judged as
         before). A cue with no crop beyond (no crop ahead -- no neighbouring field --, a height
         drop, a front above the horizon, crop beyond so far that it would put the end line
-        past ``max_line_m``, where it cannot be) needs ``predict_frames`` frames in a row."""
+        past ``max_line_m``, where it cannot be) needs ``predict_frames`` frames in a row; so
+        does crop beyond nearer than the neighbouring crop that yet stands past the run's own
+        end (its far line at or beyond ``past_run_m``): crop left in the strips already cut,
+        not this run's (a hole in the stand has its crop before the run's end)."""
         tr = self.track
         on = tr.onset_line_m()
         if on is None or tr.frames == 0:
@@ -311,8 +314,11 @@ class EndOfFieldDetector:
                 return on
             # Farther: wait for three frames to agree on the line ahead. Nearer than the
             # plan's neighbouring crop (a hole in the stand, crop beyond it): no end by the plan,
-            # left to the confirmed cue and its windows.
-            return None
+            # left to the confirmed cue and its windows -- unless that crop lies past the run's
+            # end (left in the cut strips beyond it: late laps, where the neighbour is 5-6 m
+            # beyond the end line, ended by odometry 0.7 m late).
+            if not (last < on - c.far_tol_m and last >= past_run_m):
+                return None
         return on if tr.frames >= c.predict_frames else None
 
     def _push(self, d: float | None, h: float | None) -> None:

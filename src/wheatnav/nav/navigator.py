@@ -1056,7 +1056,7 @@ class Navigator:
     def _line_ahead(self, expected: float, early_w: float, late_w: float) -> bool:
         """Whether the bar's corridor cue puts the end line still ahead of the bar, inside the
         windows about the expected one."""
-        line = self.eof.predicted_line_m(self._max_line_m(expected, late_w))
+        line = self.eof.predicted_line_m(self._max_line_m(expected, late_w), self._past_run_m(expected))
         return (line is not None and line > self.travelled_m
                 and self._line_in_windows(line, expected, early_w, late_w))
 
@@ -1070,11 +1070,21 @@ class Navigator:
         past it without a plan window."""
         return expected + late_w if self.config.eof.plan_window_m > 0 else math.inf
 
+    def _past_run_m(self, expected: float) -> float:
+        """The far line (distance driven) at or beyond which crop seen in the corridor stands
+        past the run's expected end line by more than ``far_tol_m`` (the crop beyond lies
+        `_beyond_end_m` past the line it places), so is not this run's; inf with
+        ``eof.leftover_beyond`` off."""
+        c = self.config.eof
+        if not c.leftover_beyond:
+            return math.inf
+        return expected + c.far_tol_m - self._beyond_end_m() * self.odo_scale
+
     def _predicted_line(self, expected: float, late_w: float) -> tuple[float | None, str]:
         """(end line, reason) the cues place, or (None, ""): the bar's corridor first; vision's
         own end flag (``predict_frames`` frames) while the corridor shows no cue (false crop --
         the vehicle's shadow on the stubble -- can hold the corridor's front after the end)."""
-        line = self.eof.predicted_line_m(self._max_line_m(expected, late_w))
+        line = self.eof.predicted_line_m(self._max_line_m(expected, late_w), self._past_run_m(expected))
         if line is not None:
             return line, self.eof.track.reason
         if self.eof.track.frames == 0 and self.eof_flag.frames >= self.config.eof.predict_frames:
