@@ -321,7 +321,7 @@ def test_straight_ahead_cue_in_the_untrusted_map_window_needs_the_corridor_too()
     assert nav.log.eof_events[-1]["travelled_m"] >= exp
 
 
-# ---------------------------------------------------------------- crop left beyond the run's end (eof.leftover_beyond)
+# ---------------------------------------------------------------- crop left beyond the run's end (eof.leftover_margin_m)
 def _short_run_end(crop_after_m: float, before_m: float = 0.3, **overrides) -> tuple[float, dict]:
     """A run the confirmed cue cannot end (eof.min_run_m past its length, as a late lap's
     short run): the stand ends ``before_m`` before the expected line; crop stands
@@ -335,19 +335,19 @@ def _short_run_end(crop_after_m: float, before_m: float = 0.3, **overrides) -> t
 
 
 def test_crop_beyond_nearer_than_the_neighbour_but_past_the_run_end_lets_the_onset_end_it():
-    real, ev = _short_run_end(1.2)  # crop 1.2 m past the end: 0.9 m past the expected line
+    real, ev = _short_run_end(1.6)  # crop 1.6 m past the end: 1.3 m past the expected line
     assert ev["source"] == "vision" and ev["predicted"]
     assert ev["line_m"] == pytest.approx(real, abs=0.1) and ev["travelled_m"] - real < 0.3  # 2 frames
-    real, ev = _short_run_end(1.2, **{"eof.leftover_beyond": False})
+    real, ev = _short_run_end(1.2, **{"eof.leftover_margin_m": -1.0})
     assert ev["source"] == "odometry" and ev["travelled_m"] - real > 0.5
 
 
-def test_the_run_end_bound_is_the_expected_line_plus_far_tol_where_the_crop_beyond_stands():
+def test_the_run_end_bound_is_the_expected_line_plus_the_margin_where_the_crop_beyond_stands():
     # far lines place the end line `_beyond_end_m` before the crop seen: crop standing less
-    # than far_tol_m past the expected line is a hole in this run's stand (test_eof pins the
-    # detector's side of the bound)
+    # than leftover_margin_m past the expected line is a hole in this run's stand (test_eof
+    # pins the detector's side of the bound)
     b = Bench(12.0, 8.0).to_follow()
     exp = b.nav.expected_run_m()
     bound = b.nav._past_run_m(exp)
-    assert bound == pytest.approx(exp + b.cfg.eof.far_tol_m - b.planner.gap_m * b.nav.odo_scale)
-    assert Bench(12.0, 8.0, **{"eof.leftover_beyond": False}).to_follow().nav._past_run_m(exp) == np.inf
+    assert bound == pytest.approx(exp + b.cfg.eof.leftover_margin_m - b.planner.gap_m * b.nav.odo_scale)
+    assert Bench(12.0, 8.0, **{"eof.leftover_margin_m": -1.0}).to_follow().nav._past_run_m(exp) == np.inf

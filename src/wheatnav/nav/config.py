@@ -96,7 +96,7 @@ class EofConfig:
     vision_flag: bool = False
     patch_to_expected: bool = True
     consistent_window_m: float = 1.0
-    leftover_beyond: bool = True
+    leftover_margin_m: float = 1.0
 
 
 @dataclass(frozen=True)

@@ -1072,13 +1072,14 @@ class Navigator:
 
     def _past_run_m(self, expected: float) -> float:
         """The far line (distance driven) at or beyond which crop seen in the corridor stands
-        past the run's expected end line by more than ``far_tol_m`` (the crop beyond lies
-        `_beyond_end_m` past the line it places), so is not this run's; inf with
-        ``eof.leftover_beyond`` off."""
-        c = self.config.eof
-        if not c.leftover_beyond:
+        past the run's expected end line by more than ``eof.leftover_margin_m`` (the crop
+        beyond lies `_beyond_end_m` past the line it places), so is not this run's; inf with a
+        negative margin (off). The margin covers the expected line's own error under slip: a
+        hole 0.4 m past it was this run's stand (09:00, 10 % slip)."""
+        margin = self.config.eof.leftover_margin_m
+        if margin < 0:
             return math.inf
-        return expected + c.far_tol_m - self._beyond_end_m() * self.odo_scale
+        return expected + margin - self._beyond_end_m() * self.odo_scale
 
     def _predicted_line(self, expected: float, late_w: float) -> tuple[float | None, str]:
         """(end line, reason) the cues place, or (None, ""): the bar's corridor first; vision's
