@@ -351,3 +351,19 @@ def test_the_run_end_bound_is_the_expected_line_plus_the_margin_where_the_crop_b
     bound = b.nav._past_run_m(exp)
     assert bound == pytest.approx(exp + b.cfg.eof.leftover_margin_m - b.planner.gap_m * b.nav.odo_scale)
     assert Bench(12.0, 8.0, **{"eof.leftover_margin_m": -1.0}).to_follow().nav._past_run_m(exp) == np.inf
+
+
+def test_crop_beyond_that_jumps_metres_from_frame_to_frame_is_no_patch():
+    # the same early cue, but the "crop beyond" jumps about by 1.5 m from frame to frame (no
+    # fixed thing): the confirmed cue ends the run on its own line, as before
+    b = Bench(12.0, 8.0).to_follow()
+    line = b.nav.expected_run_m()
+    beyond = b.nav._beyond_end_m()
+    _to_line(b, line - 0.9)
+
+    def wild(bb):  # frame by frame (a frame every FPS_EVERY steps)
+        return _front_at(bb, beyond + (0.9 if (bb.frame // FPS_EVERY) % 2 else 2.4))
+
+    ev = _end_after(b, wild, max_steps=400)
+    assert ev["travelled_m"] - line < -0.25 and ev["line_m"] - line < -0.8
+    assert not [d for d in b.nav.log.deferred_eof if "patch_to_m" in d]

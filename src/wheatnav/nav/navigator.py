@@ -951,10 +951,11 @@ class Navigator:
 
     def _patch_end_m(self, expected: float, early_w: float, late_w: float) -> float | None:
         """Where a run goes on to whose confirmed cue places its end line before the window
-        (``eof.patch_to_expected``): the expected end line, when the bar's corridor saw crop
-        beyond farther than the plan puts the neighbouring crop for the cue's onset (by more
-        than ``far_tol_m``; a line that moves with the vehicle counts, as the vehicle's shadow
-        blurs the far front but does not bring it nearer), within the late window; else None.
+        (``eof.patch_to_expected``): the expected end line, when on the last three frames the
+        bar's corridor saw crop beyond farther than the plan puts the neighbouring crop for the
+        cue's onset (by more than ``far_tol_m``), within ``far_tol_m`` of each other (a line
+        that creeps with the vehicle counts, as the vehicle's shadow blurs the far front but
+        does not bring it nearer) and within the late window; else None.
 
         Such a cue is a patch before the end -- unripe plants at a corner, weeds, bare ground
         -- that the corridor lost its crop to. Ending there put the next run up to 1 m beside
@@ -971,8 +972,14 @@ class Navigator:
         end = self._window_expected_m(expected)
         if on >= end - early_w:
             return None
-        far = tr.far[-1][1]
-        return end if on + c.far_tol_m < far <= self._max_line_m(expected, late_w) else None
+        # The last three frames' crop beyond, all farther and within far_tol_m of each other: a
+        # blurred front creeps with the vehicle, a front that jumps metres from frame to frame
+        # is no crop beyond at all (12:00, 10 % slip, seed 2: 16.8 -> 20.3 m in three frames at
+        # a real end the plan had 0.85 m long).
+        lines = [f for _, f in tr.far[-3:]]
+        if len(lines) < 3 or max(lines) - min(lines) > c.far_tol_m:
+            return None
+        return end if on + c.far_tol_m < min(lines) and max(lines) <= self._max_line_m(expected, late_w) else None
 
     def _consistent_line_m(self, expected: float, early_w: float) -> float | None:
         """The cue's onset line when the crop beyond confirms it, else None: three frames' crop
