@@ -178,3 +178,20 @@ def test_untrusted_map_end_before_the_plan_also_opens_the_cue_window():
         b.step(FIELD_END)
     assert nav.state is NavState.END_OF_FIELD and not nav.log.rejected_eof
     assert nav.log.eof_events[-1]["travelled_m"] < exp - 0.8
+
+
+def test_trusted_map_end_far_from_the_plan_is_not_the_expected_end():
+    # a trusted map whose end line lies 7 m before the plan's (some other cut in the corridor:
+    # a turn's sweep, an overrun) does not make the expected end; one 0.8 m off does
+    b = _trusted(Bench(20.0, 8.0).to_follow())
+    b.step(Obs())
+    nav = b.nav
+    plan = nav.plan_run_m()
+    nav._map_end_m = plan - 7.0
+    assert nav.expected_run_m() == pytest.approx(plan)
+    nav._map_end_m = plan - 0.8
+    assert nav.expected_run_m() == pytest.approx(plan - 0.8)
+    off = _trusted(Bench(20.0, 8.0, **{"eof.map_end_near_plan": False}).to_follow())
+    off.step(Obs())
+    off.nav._map_end_m = plan - 7.0
+    assert off.nav.expected_run_m() == pytest.approx(plan - 7.0)

@@ -97,6 +97,7 @@ class EofConfig:
     patch_to_expected: bool = True
     consistent_window_m: float = 1.0
     leftover_margin_m: float = 1.0
+    map_end_near_plan: bool = True
 
 
 @dataclass(frozen=True)

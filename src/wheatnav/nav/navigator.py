@@ -237,10 +237,19 @@ class Navigator:
 
     def expected_run_m(self) -> float:
         """Expected distance from the run's start to its end line (bar travel), odometry
-        metres: from the cut map while it is trusted (`map_trusted`), else from the plan."""
-        if self._map_end_m is not None and self.map_trusted():
-            return self._map_end_m
-        return self.plan_run_m()
+        metres: from the cut map while it is trusted (`map_trusted`) and its line lies within
+        the plan's own odometry window of the plan's (``eof.plan_overrun_frac`` of the run +
+        ``eof.plan_overrun_m``; with ``eof.map_end_near_plan``), else from the plan.
+
+        A trusted map's line far from the plan's is some other cut in the corridor (a turn's
+        sweep, an overrun): taken, it ended a 13 m run by odometry after 6 m (5 % slip, seed 7)."""
+        plan = self.plan_run_m()
+        m = self._map_end_m
+        if m is not None and self.map_trusted():
+            e = self.config.eof
+            if not e.map_end_near_plan or abs(m - plan) <= e.plan_overrun_frac * plan + e.plan_overrun_m:
+                return m
+        return plan
 
     def plan_run_m(self) -> float:
         """Planned distance from the run's start to its end line (bar travel), in odometry
