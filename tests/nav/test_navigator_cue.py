@@ -98,6 +98,9 @@ def test_before_the_window_a_straight_ahead_cue_is_rejected_as_any_early_cue():
 
 
 # ---------------------------------------------------------------- the cue measures the end line (eof.predict_line)
+# session 5's end-of-field rules under slip, off in the packaged config (measured mixed), on here
+EOF_S5 = {"eof.patch_to_expected": True, "eof.consistent_window_m": 1.0, "eof.leftover_margin_m": 1.0,
+          "eof.map_end_near_plan": True}
 FPS_EVERY = 4  # a frame every 4th 20 Hz step: 5 frames/s, 0.12 m between frames at 0.6 m/s
 
 
@@ -261,7 +264,7 @@ def test_a_cue_before_the_window_with_the_crop_beyond_where_the_plan_puts_it_is_
 def test_crop_again_after_a_patch_cancels_its_end_at_the_expected_line():
     # a patch whose crop resumes before the expected line: the run goes on past the expected
     # line to the real cue, not ending at the expected line on the old patch
-    b = Bench(12.0, 8.0).to_follow()
+    b = Bench(12.0, 8.0, **EOF_S5).to_follow()
     line = b.nav.expected_run_m()
     beyond = b.nav._beyond_end_m()
     _to_line(b, line - 0.9)
@@ -326,7 +329,7 @@ def _short_run_end(crop_after_m: float, before_m: float = 0.3, **overrides) -> t
     """A run the confirmed cue cannot end (eof.min_run_m past its length, as a late lap's
     short run): the stand ends ``before_m`` before the expected line; crop stands
     ``crop_after_m`` beyond the end, nearer than the neighbouring field (2 m gap)."""
-    b = Bench(4.0, 8.0, **{"eof.min_run_m": 6.0, **overrides}).to_follow()
+    b = Bench(4.0, 8.0, **{"eof.min_run_m": 6.0, **EOF_S5, **overrides}).to_follow()
     exp = b.nav.expected_run_m()
     real = exp - before_m
     _to_line(b, real)
@@ -346,7 +349,7 @@ def test_the_run_end_bound_is_the_expected_line_plus_the_margin_where_the_crop_b
     # far lines place the end line `_beyond_end_m` before the crop seen: crop standing less
     # than leftover_margin_m past the expected line is a hole in this run's stand (test_eof
     # pins the detector's side of the bound)
-    b = Bench(12.0, 8.0).to_follow()
+    b = Bench(12.0, 8.0, **EOF_S5).to_follow()
     exp = b.nav.expected_run_m()
     bound = b.nav._past_run_m(exp)
     assert bound == pytest.approx(exp + b.cfg.eof.leftover_margin_m - b.planner.gap_m * b.nav.odo_scale)

@@ -251,7 +251,8 @@ def test_turn_stop_seeing_the_edge_on_target_snaps_a_frame_far_off_the_plan():
     # corrects). The whole difference moves the frame; small ones (below turn_snap_min_m), an edge
     # not near the target, one beyond turn_snap_max_m, or the snap switched off: nothing moves.
     def bench(**kw):
-        b = Bench(12.0, 8.0, **kw).to_follow()
+        # the snap is off in the packaged config (session 5): switched on here at its tested range
+        b = Bench(12.0, 8.0, **{"localise.turn_snap_max_m": 2.0, **kw}).to_follow()
         for _ in range(20):
             b.step()
         return b

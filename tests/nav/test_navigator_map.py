@@ -183,7 +183,7 @@ def test_untrusted_map_end_before_the_plan_also_opens_the_cue_window():
 def test_trusted_map_end_far_from_the_plan_is_not_the_expected_end():
     # a trusted map whose end line lies 7 m before the plan's (some other cut in the corridor:
     # a turn's sweep, an overrun) does not make the expected end; one 0.8 m off does
-    b = _trusted(Bench(20.0, 8.0).to_follow())
+    b = _trusted(Bench(20.0, 8.0, **{"eof.map_end_near_plan": True}).to_follow())  # off in the packaged config
     b.step(Obs())
     nav = b.nav
     plan = nav.plan_run_m()

@@ -97,10 +97,10 @@ class EofConfig:
     far_agree_m: float = 0.2
     far_tol_m: float = 0.5
     vision_flag: bool = False
-    patch_to_expected: bool = True
-    consistent_window_m: float = 1.0
-    leftover_margin_m: float = 1.0
-    map_end_near_plan: bool = True
+    patch_to_expected: bool = False
+    consistent_window_m: float = 0.0
+    leftover_margin_m: float = -1.0
+    map_end_near_plan: bool = False
 
 
 @dataclass(frozen=True)
@@ -164,7 +164,7 @@ class LocaliseConfig:
     scale_deadband: float = 0.01
     end_margin_m: float = 1.5
     turn_snap_min_m: float = 0.8
-    turn_snap_max_m: float = 2.0
+    turn_snap_max_m: float = 0.0
 
 
 @dataclass(frozen=True)
