@@ -292,3 +292,88 @@ def test_pursuit_approaches_a_far_line_at_a_limited_angle():
         assert lo <= max(head) <= hi
         bar_y = v.pose.y_m + 0.6 * math.cos(v.pose.heading_rad) + VP.cutter_forward_m * math.sin(v.pose.heading_rad)
         assert bar_y - 0.10 == pytest.approx(0.0, abs=0.01)
+
+
+def test_steady_line_overrules_a_wrong_map_prior_jumping_one_never():
+    # After a turn under slip the odometry frame -- and the cut map drawn in it -- is 0.5 m off
+    # sideways: the map's prior puts the edge on the target (+0.5), vision sees it steadily at
+    # +1.0 (no edge held). With relock_over_prior the line is taken after 2 * relock_frames agreeing frames, and
+    # the map gates nothing more this run; without it (before) it was refused for the whole run.
+    # A line that jumps about (straw) is never taken.
+    pose = Pose2D()
+    prior = EdgeLine(0.0, 0.5, 0.0)
+
+    def feed(f, offsets):
+        return [f.measure(pose, o, 0.0, 0.1 * k, prior=prior, prior_gate_m=0.25, plan=prior)
+                for k, o in enumerate(offsets)]
+
+    f = follower(relock_frames=5, relock_spread_m=0.1, relock_over_prior=True)
+    got = feed(f, [1.0 + 0.01 * (k % 2) for k in range(12)])
+    assert got == [False] * 9 + [True] * 3
+    assert f.prior_off and f.prior_overrides == 1
+    assert f.lateral_error_m(pose) == pytest.approx(0.5, abs=0.02)
+    off = follower(relock_frames=5, relock_spread_m=0.1, relock_over_prior=False)
+    assert not any(feed(off, [1.0 + 0.01 * (k % 2) for k in range(30)]))
+    assert off.line is None and off.prior_rejected == 30
+    jumpy = follower(relock_frames=5, relock_spread_m=0.1, relock_over_prior=True)
+    assert not any(feed(jumpy, [1.0 if k % 2 else 1.3 for k in range(30)]))
+    assert not jumpy.prior_off
+    # next to a held (fresh) edge the map agrees with, the same steady line is straw: refused
+    held = follower(relock_frames=5, relock_spread_m=0.1, relock_over_prior=True)
+    assert held.measure(pose, 0.5, 0.0, 0.0, prior=prior, prior_gate_m=0.25)
+    got = [held.measure(pose, 1.0 + 0.01 * (k % 2) if k % 3 else 0.5, 0.0, 0.1 * (k + 1), prior=prior,
+                        prior_gate_m=0.25) for k in range(30)]
+    assert not held.prior_off and held.lateral_error_m(pose) == pytest.approx(0.0, abs=0.01)
+    assert got == [k % 3 == 0 for k in range(30)]
+    # a line the map agrees with is fused at once, as before
+    assert follower().measure(pose, 0.55, 0.0, 0.0, prior=prior, prior_gate_m=0.25)
+
+
+def test_first_edge_on_target_overrules_a_wrong_map_prior():
+    # The turn meant to put the bar on its target, and vision sees the edge there (+0.55, target
+    # +0.5); the map -- in an odometry frame the turn moved off under slip -- puts it 0.45 m right.
+    # With first_lock_over_prior (opt-in) the first edge is taken when relock_frames such frames agree, and the map gates nothing
+    # more this run (before: refused, and the vehicle steered onto the map's wrong edge). Frames
+    # that scatter (the corner seen after the turn), or an edge not near the target: gated as before.
+    pose = Pose2D()
+    prior = EdgeLine(0.0, 0.05, 0.0)
+
+    def feed(f, offsets, angle=0.0):
+        return [f.measure(pose, o, angle, 0.1 * k, prior=prior, prior_gate_m=0.25) for k, o in enumerate(offsets)]
+
+    f = follower(relock_frames=5, relock_spread_m=0.1, first_lock_over_prior=True)
+    assert feed(f, [0.55 + 0.01 * (k % 2) for k in range(7)]) == [False] * 4 + [True] * 3
+    assert f.prior_off and f.prior_overrides == 1
+    assert f.lateral_error_m(pose) == pytest.approx(0.055, abs=0.01)
+    off = follower(relock_frames=5, first_lock_over_prior=False, relock_over_prior=False)
+    assert not any(feed(off, [0.55] * 20))
+    assert off.line is None
+    scatter = follower(relock_frames=5, relock_spread_m=0.1, relock_over_prior=False, first_lock_over_prior=True)
+    assert not any(feed(scatter, [0.55 if k % 2 else 0.75 for k in range(20)]))
+    far = follower(relock_frames=5, relock_over_prior=False, first_lock_over_prior=True)  # 0.5 m from the target: not a first lock on target
+    assert not any(feed(far, [1.0] * 20))
+    steep = follower(relock_frames=5, relock_over_prior=False, first_lock_over_prior=True)  # at 15 deg to the heading
+    assert not any(feed(steep, [0.55] * 20, angle=15.0))
+    assert not (far.prior_off or steep.prior_off or scatter.prior_off)
+
+
+def test_restart_after_a_stale_line_is_held_to_the_first_lock_angle():
+    # The held line went stale (no fused edge for hold_s); the next single frame restarts the
+    # line -- but only near parallel to the heading, as a first lock: a line at 14 deg (the corner's
+    # bend, straw, the vehicle's shadow) is refused, one at 3 deg taken. restart_max_angle_deg = 0:
+    # any angle up to max_angle_deg restarts (before).
+    pose = Pose2D()
+    plan = EdgeLine(0.0, 0.5, 0.0)
+    f = follower(hold_s=1.5, restart_max_angle_deg=10.0)
+    assert f.measure(pose, 0.5, 0.0, 0.0, plan=plan)
+    assert not f.measure(pose, 0.55, 14.0, 2.0, plan=plan)
+    assert f.lateral_error_m(pose) == pytest.approx(0.0, abs=1e-9)  # still the held line
+    assert f.measure(pose, 0.55, 3.0, 2.1, plan=plan)
+    assert line_in_vehicle(f.line, pose)[1] == pytest.approx(math.radians(3.0), abs=1e-9)
+    g = follower(hold_s=1.5, restart_max_angle_deg=0.0)
+    assert g.measure(pose, 0.5, 0.0, 0.0, plan=plan)
+    assert g.measure(pose, 0.55, 14.0, 2.0, plan=plan)
+    # a fresh line's updates are not affected (the angle-change gate judges those)
+    h = follower(hold_s=1.5, restart_max_angle_deg=10.0)
+    assert h.measure(pose, 0.5, 6.0, 0.0, plan=plan)
+    assert h.measure(pose, 0.5, 11.0, 0.1, plan=plan)

@@ -62,6 +62,9 @@ class EdgeConfig:
     crop_height_m: float = 0.7
     top_view_band_m: float = 0.1
     max_approach_deg: float = 12.0
+    relock_over_prior: bool = False
+    first_lock_over_prior: bool = False
+    restart_max_angle_deg: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -94,6 +97,10 @@ class EofConfig:
     far_agree_m: float = 0.2
     far_tol_m: float = 0.5
     vision_flag: bool = False
+    patch_to_expected: bool = False
+    consistent_window_m: float = 0.0
+    leftover_margin_m: float = -1.0
+    map_end_near_plan: bool = False
 
 
 @dataclass(frozen=True)
@@ -156,6 +163,8 @@ class LocaliseConfig:
     heading_deadband_deg: float = 1.0
     scale_deadband: float = 0.01
     end_margin_m: float = 1.5
+    turn_snap_min_m: float = 0.8
+    turn_snap_max_m: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -212,7 +221,7 @@ class NavConfig:
             raise NavConfigError("eof.confirm_frames must be >= 1 and eof.baseline_frames >= 2")
         if self.eof.predict_frames < 1:
             raise NavConfigError(f"eof.predict_frames = {self.eof.predict_frames!r}: must be >= 1")
-        for name in ("far_agree_m", "far_tol_m"):
+        for name in ("far_agree_m", "far_tol_m", "consistent_window_m"):
             if getattr(self.eof, name) < 0:
                 raise NavConfigError(f"eof.{name} = {getattr(self.eof, name)!r}: must be >= 0 m")
         sf = self.safety

@@ -107,6 +107,8 @@ class EdgeFollower:
         self.relocks = getattr(self, "relocks", 0)
         self.distrusts = getattr(self, "distrusts", 0)
         self.prior_rejected = getattr(self, "prior_rejected", 0)
+        self.prior_overrides = getattr(self, "prior_overrides", 0)
+        self.prior_off = False  # the map's prior was overruled by a steady line this run
         self.distrust_until_t = -math.inf
         self.first_t: float | None = None
         self.integral_deg = 0.0
@@ -167,19 +169,62 @@ class EdgeFollower:
             self.rejected += 1
             return False
         meas = edge_to_odom(pose, offset_m, angle_deg, self.camera_forward_m, self.camera_left_m)
-        if prior is not None:
+        steady = False  # seen steadily against the map's gate (below)
+        if prior is not None and not self.prior_off:
             xb = self.v.cutter_forward_m
             y_p, a_p = line_in_vehicle(prior, pose)
             y_m, a_m = line_in_vehicle(meas, pose)
             diff = (y_m + xb * math.tan(a_m)) - (y_p + xb * math.tan(a_p))
-            if abs(diff - self.prior_bias_m) > prior_gate_m:
-                # Straw, the gap's weeds or an earlier lap's line, not the edge the map knows.
-                self.rejected += 1
-                self.prior_rejected += 1
-                return False
-            # The map drifts slowly with odometry: follow its offset from vision (a jump is
-            # what the gate is for).
-            self.prior_bias_m += 0.1 * (diff - self.prior_bias_m)
+            first = (self.line is None and self.c.first_lock_over_prior
+                     and abs(y_m + xb * math.tan(a_m) - self.target_offset_m) <= self.c.max_initial_offset_m
+                     and abs(math.degrees(a_m)) <= self.c.max_initial_angle_deg)
+            if first and abs(diff - self.prior_bias_m) > prior_gate_m:
+                # The run's first edge lies where the turn meant to put the bar, and the map
+                # disagrees: the turn moved the odometry frame (and the map in it) off under
+                # slip. Following the map's edge instead swung the vehicle 17 deg off an edge
+                # seen on target at the stop (5 % slip, seed 2: run 12 at 53-70 cm). Taken when
+                # relock_frames such frames agree (a single frame after the turn can be the
+                # corner's); then the map gates nothing more this run.
+                self._outliers.append(meas)
+                n = self.c.relock_frames
+                lat = [line_in_vehicle(m, pose)[0] for m in self._outliers[-n:]]
+                near = all(abs(line_in_vehicle(m, pose)[0] + xb * math.tan(line_in_vehicle(m, pose)[1])
+                               - self.target_offset_m) <= self.c.max_initial_offset_m for m in self._outliers[-n:])
+                if len(lat) < n or max(lat) - min(lat) >= self.c.relock_spread_m or not near:
+                    self.rejected += 1
+                    self.prior_rejected += 1
+                    return False
+                self.prior_off = True
+                self.prior_overrides += 1
+            elif abs(diff - self.prior_bias_m) > prior_gate_m:
+                # Straw, the gap's weeds or an earlier lap's line, not the edge the map knows --
+                # unless it is seen steadily: the map lives in the odometry frame, and a turn
+                # under slip can leave that frame 0.3-0.5 m off sideways; the map then gated the
+                # real edge out for the whole run while the follower drove the map's (wrong)
+                # edge (5 % slip, seed 3: two runs 36 / 45 cm beside their line, no edge held).
+                # Straw and far fields jump about; a line that holds on 2 * relock_frames frames
+                # is the edge.
+                # Only while no line is held fresh: next to a held edge the map agrees with, a
+                # second steady line is straw (a windrow beside the edge).
+                persistent = False
+                fresh = (self.line is not None and self.last_seen_t is not None
+                         and t_s - self.last_seen_t <= self.c.hold_s)
+                if self.c.relock_over_prior and t_s >= self.distrust_until_t and not fresh:
+                    self._outliers.append(meas)
+                    persistent = self._persistent(pose)
+                if not persistent:
+                    self.rejected += 1
+                    self.prior_rejected += 1
+                    return False
+                # The map is off for this run: no more gating by it (re-locking and the
+                # follower's own jump gate guard the line from here on).
+                self.prior_off = True
+                self.prior_overrides += 1
+                steady = True
+            else:
+                # The map drifts slowly with odometry: follow its offset from vision (a jump is
+                # what the gate is for).
+                self.prior_bias_m += 0.1 * (diff - self.prior_bias_m)
         if self.line is None:
             # First sight of the edge in a run: the turn put the bar near its target, so an
             # edge far from it or at a large angle is something else (a corner, a heap) --
@@ -195,7 +240,7 @@ class EdgeFollower:
                 return False
             if not near_target and not (patient and self._near(meas, pose, plan, plan_gate_m)):
                 self._outliers.append(meas)
-                if not (patient and self._persistent(pose)):
+                if not ((patient or steady) and self._persistent(pose)):
                     self.rejected += 1
                     return False
                 self.relocks += 1
@@ -230,6 +275,14 @@ class EdgeFollower:
                     self.relocks += 1
                     self._tracked_m = 0.0
                     return True
+            return False
+        if (stale and self.c.restart_max_angle_deg > 0
+                and abs(math.degrees(a_m)) > self.c.restart_max_angle_deg):
+            # A restart after the held line went stale takes a single frame, so it is held to the
+            # first lock's angle: the run's edge is near parallel to the heading, a line at 11-16
+            # deg to it (the corner's bend, straw, the vehicle's shadow at the lap-start runs) was
+            # taken and followed out of the crop (vision, 10 % slip: runs 4 and 12, 0.3-0.5 m).
+            self.rejected += 1
             return False
         far = stale and not self._near(meas, pose, plan, plan_gate_m)
         if far:

@@ -183,6 +183,7 @@ class Navigator:
         self.cutmap = (CutMap((0.0, 0.0, planner.length_m, planner.width_m), margin_m=planner.gap_m + 1.0,
                               cell_m=mc.cell_m) if mc.enabled else None)
         self._map_end_m: float | None = None  # travelled (odometry m) with the bar at the end line
+        self._patch_line_m: float | None = None  # a patch's cue deferred: the run goes on to here
         self._map_resid: list[float] = []  # cue minus map at each end fired by the cue, metres
         self._map_edge: EdgeLine | None = None
         self._eof_source = "vision"
@@ -236,10 +237,19 @@ class Navigator:
 
     def expected_run_m(self) -> float:
         """Expected distance from the run's start to its end line (bar travel), odometry
-        metres: from the cut map while it is trusted (`map_trusted`), else from the plan."""
-        if self._map_end_m is not None and self.map_trusted():
-            return self._map_end_m
-        return self.plan_run_m()
+        metres: from the cut map while it is trusted (`map_trusted`) and its line lies within
+        the plan's own odometry window of the plan's (``eof.plan_overrun_frac`` of the run +
+        ``eof.plan_overrun_m``; with ``eof.map_end_near_plan``), else from the plan.
+
+        A trusted map's line far from the plan's is some other cut in the corridor (a turn's
+        sweep, an overrun): taken, it ended a 13 m run by odometry after 6 m (5 % slip, seed 7)."""
+        plan = self.plan_run_m()
+        m = self._map_end_m
+        if m is not None and self.map_trusted():
+            e = self.config.eof
+            if not e.map_end_near_plan or abs(m - plan) <= e.plan_overrun_frac * plan + e.plan_overrun_m:
+                return m
+        return plan
 
     def plan_run_m(self) -> float:
         """Planned distance from the run's start to its end line (bar travel), in odometry
@@ -771,6 +781,7 @@ class Navigator:
         self.centroid.reset()
         self._map_end_m = None
         self._map_edge = None
+        self._patch_line_m = None
         if len(self._lat_diffs) >= 10:
             self._lat_stat.append(float(np.median(self._lat_diffs)))
         self._lat_diffs = []
@@ -865,7 +876,7 @@ class Navigator:
             if predict and cfg.eof.vision_flag:
                 self.eof_flag.note("vision_end" if getattr(obs, "end_of_field", False) else "", at)
             if (ev2 is not None and ev_bar is None and cfg.eof.ahead_needs_bar and not bar_cue
-                    and expected - early_w <= travelled < expected):
+                    and self._window_expected_m(expected) - early_w <= travelled < expected):
                 # Straight ahead of the camera lies the cut/uncut edge, with the stubble and the
                 # vehicle's shadow beside it: false crop there that comes and goes makes that
                 # front jump while the corridor the bar will cut still holds crop. In the
@@ -886,7 +897,8 @@ class Navigator:
                 (self.eof if ev is ev_bar else self.eof_ahead).defer()
                 ev = None
             if ev is not None:
-                if self._cue_early(travelled, expected, early_w):
+                if self._cue_early(travelled, expected, early_w) and (
+                        ev is not ev_bar or self._consistent_line_m(expected, early_w) is None):
                     self.log.rejected_eof.append({"t_s": round(t_s, 3), "run": self.run_index,
                                                   "travelled_m": round(travelled, 3), "reason": ev.reason})
                     self.eof.rearm()
@@ -897,7 +909,24 @@ class Navigator:
                         # field boundary). Fall back on the planned edge for a while.
                         self.edge.distrust(self.fallback_edge(), t_s)
                 else:
-                    return self._end_detected(t_s, travelled, ev.reason, "vision", line_m=ev.line_m)
+                    patch = self._patch_end_m(expected, early_w, late_w) if predict else None
+                    if patch is None:
+                        return self._end_detected(t_s, travelled, ev.reason, "vision", line_m=ev.line_m)
+                    # The cue's line lies before the window and the crop beyond stands farther
+                    # than the plan puts it for that line: a patch the corridor lost its crop
+                    # to (unripe plants, weeds, bare ground) before the end, whose real line
+                    # is still ahead. The run goes on to the expected line (below).
+                    if self._patch_line_m is None:
+                        self.log.deferred_eof.append({"t_s": round(t_s, 3), "run": self.run_index,
+                                                      "travelled_m": round(travelled, 3),
+                                                      "patch_to_m": round(patch, 3)})
+                    self._patch_line_m = patch
+                    (self.eof if ev is ev_bar else self.eof_ahead).defer()
+        if self._patch_line_m is not None and self.eof.track.frames == 0:
+            self._patch_line_m = None  # crop in the corridor again: the patch is behind the bar
+        if self._patch_line_m is not None and travelled >= self._patch_line_m:
+            return self._end_detected(t_s, travelled, self.eof.track.reason or "patch", "vision",
+                                      line_m=self._patch_line_m, predicted=True)
         if predict and travelled >= min(cfg.eof.min_run_m, expected - early_w):
             # (a run shorter than the settling distance ends at its line too: the windows judge it)
             line, reason = self._predicted_line(expected, late_w)
@@ -929,6 +958,69 @@ class Navigator:
         cutter = self.run.index == 0 or travelled >= cfg.turn.margin_m - cfg.turn.cutter_lead_m
         return DriveCommand(steer, cfg.drive.speed_mps, cutter_on=self._cutter(cutter))
 
+    def _patch_end_m(self, expected: float, early_w: float, late_w: float) -> float | None:
+        """Where a run goes on to whose confirmed cue places its end line before the window
+        (``eof.patch_to_expected``): the expected end line, when on the last three frames the
+        bar's corridor saw crop beyond farther than the plan puts the neighbouring crop for the
+        cue's onset (by more than ``far_tol_m``), within ``far_tol_m`` of each other (a line
+        that creeps with the vehicle counts, as the vehicle's shadow blurs the far front but
+        does not bring it nearer) and within the late window; else None.
+
+        Such a cue is a patch before the end -- unripe plants at a corner, weeds, bare ground
+        -- that the corridor lost its crop to. Ending there put the next run up to 1 m beside
+        its line (10 % slip, 09:00: the SW corner's unripe patch 0.7 m before the end, the
+        next run 63.8 cm RMS off). A cue inside the window keeps its line (at the real end the
+        vehicle's shadow can move the far front as well)."""
+        c = self.config.eof
+        if not c.patch_to_expected or c.plan_window_m <= 0:
+            return None
+        tr = self.eof.track
+        on = tr.onset_line_m()
+        if on is None or tr.frames == 0 or not tr.far:
+            return None
+        end = self._window_expected_m(expected)
+        if on >= end - early_w:
+            return None
+        # The last three frames' crop beyond, all farther and within far_tol_m of each other: a
+        # blurred front creeps with the vehicle, a front that jumps metres from frame to frame
+        # is no crop beyond at all (12:00, 10 % slip, seed 2: 16.8 -> 20.3 m in three frames at
+        # a real end the plan had 0.85 m long).
+        lines = [f for _, f in tr.far[-3:]]
+        if len(lines) < 3 or max(lines) - min(lines) > c.far_tol_m:
+            return None
+        return end if on + c.far_tol_m < min(lines) and max(lines) <= self._max_line_m(expected, late_w) else None
+
+    def _consistent_line_m(self, expected: float, early_w: float) -> float | None:
+        """The cue's onset line when the crop beyond confirms it, else None: three frames' crop
+        beyond, steady while the vehicle moves, put the end line within ``far_agree_m`` of the
+        onset (the neighbouring field stands where the plan puts it for this line), and the line
+        lies at most ``eof.consistent_window_m`` before the early window.
+
+        Such an end is real even before the window: the plan's line is what is off (a turn
+        placed beside its line under slip moved the next run's start 1.1 m along: 10 % slip,
+        12:00, two runs; the cue was rejected as early, then accepted in the window, 0.64 m past
+        the line). A hole in the stand would need crop beyond it at the neighbour's distance to
+        within ``far_agree_m``."""
+        c = self.config.eof
+        if c.consistent_window_m <= 0 or c.plan_window_m <= 0:
+            return None
+        tr = self.eof.track
+        on = tr.onset_line_m()
+        far = tr.far_line_m(c.far_agree_m)
+        if on is None or far is None or tr.frames == 0 or abs(far - on) > c.far_agree_m:
+            return None
+        lo = self._window_expected_m(expected) - early_w - c.consistent_window_m
+        return on if on >= lo else None
+
+    def _window_expected_m(self, expected: float) -> float:
+        """The end line the early window is counted back from (distance driven): the expected
+        one, or the untrusted cut map's where `_cue_early` opens the window there."""
+        m = self._map_end_m
+        if (self.config.map.end_window_untrusted and m is not None
+                and expected - self.config.localise.along_max_m <= m < expected):
+            return m
+        return expected
+
     def _cue_early(self, travelled: float, expected: float, early_w: float) -> bool:
         """Whether a cue at ``travelled`` comes too early to end the run: before the expected end
         line less the early window -- and, with ``map.end_window_untrusted``, before the cut
@@ -938,12 +1030,9 @@ class Navigator:
         the real cue there was rejected and the run ended 2 m late. Only a map line within
         ``localise.along_max_m`` of the plan's counts: farther, the untrusted map is wrong (a
         turn's own sweep or an overrun cut ahead; taken, a cue 1.8 m into a 9.5 m run ended it)."""
-        if self.config.eof.plan_window_m <= 0 or travelled >= expected - early_w:
+        if self.config.eof.plan_window_m <= 0:
             return False
-        m = self._map_end_m
-        return not (self.config.map.end_window_untrusted and m is not None
-                    and expected - self.config.localise.along_max_m <= m < expected
-                    and travelled >= m - early_w)
+        return travelled < self._window_expected_m(expected) - early_w
 
     def _plan_nearly_done(self) -> bool:
         if self.run_index == 0:
@@ -983,7 +1072,7 @@ class Navigator:
     def _line_ahead(self, expected: float, early_w: float, late_w: float) -> bool:
         """Whether the bar's corridor cue puts the end line still ahead of the bar, inside the
         windows about the expected one."""
-        line = self.eof.predicted_line_m(self._max_line_m(expected, late_w))
+        line = self.eof.predicted_line_m(self._max_line_m(expected, late_w), self._past_run_m(expected))
         return (line is not None and line > self.travelled_m
                 and self._line_in_windows(line, expected, early_w, late_w))
 
@@ -997,11 +1086,22 @@ class Navigator:
         past it without a plan window."""
         return expected + late_w if self.config.eof.plan_window_m > 0 else math.inf
 
+    def _past_run_m(self, expected: float) -> float:
+        """The far line (distance driven) at or beyond which crop seen in the corridor stands
+        past the run's expected end line by more than ``eof.leftover_margin_m`` (the crop
+        beyond lies `_beyond_end_m` past the line it places), so is not this run's; inf with a
+        negative margin (off). The margin covers the expected line's own error under slip: a
+        hole 0.4 m past it was this run's stand (09:00, 10 % slip)."""
+        margin = self.config.eof.leftover_margin_m
+        if margin < 0:
+            return math.inf
+        return expected + margin - self._beyond_end_m() * self.odo_scale
+
     def _predicted_line(self, expected: float, late_w: float) -> tuple[float | None, str]:
         """(end line, reason) the cues place, or (None, ""): the bar's corridor first; vision's
         own end flag (``predict_frames`` frames) while the corridor shows no cue (false crop --
         the vehicle's shadow on the stubble -- can hold the corridor's front after the end)."""
-        line = self.eof.predicted_line_m(self._max_line_m(expected, late_w))
+        line = self.eof.predicted_line_m(self._max_line_m(expected, late_w), self._past_run_m(expected))
         if line is not None:
             return line, self.eof.track.reason
         if self.eof.track.frames == 0 and self.eof_flag.frames >= self.config.eof.predict_frames:
@@ -1175,9 +1275,39 @@ class Navigator:
             self.pose = Pose2D(self.pose.x_m, self.pose.y_m, h)
             self._history.clear()
             self._history.append((t_s, self.pose))
+        if tx.final is not None and self.config.steering.controller == "edge":
+            d = self._snap_to_seen_edge(tx.final)
+            if d and self.log.turns:
+                self.log.turns[-1]["frame_snap_m"] = round(d, 3)
         # The run starts ``margin`` behind the crop edge: count that as travelled already 0.
         self.fire(Event.TURN_DONE, t_s)
         return DriveCommand(0.0, 0.0, cutter_on=True)
+
+    def _snap_to_seen_edge(self, final: tuple[float, float]) -> float:
+        """After a turn whose stop saw the new run's edge near the bar's target (two agreeing
+        frames, ``final`` = (edge angle deg, bar error m)): where the planned edge lies farther
+        than ``localise.turn_snap_min_m`` (and ``max_offset_m``, beyond which `_localise_lateral`
+        never corrects) from that edge, move the frame sideways by the whole difference, up to
+        ``localise.turn_snap_max_m``. The turn is placed from the end line the cue measured, so
+        it puts the vehicle right on the ground even when the frame's along-run error at the
+        run's end was beyond ``along_max_m`` -- which after the turn is a sideways error: at 10 %
+        slip the frame began runs 1.4 m beside the plan, and when the edge was lost for 1.5 s the
+        planned-edge fallback drove the bar 1.6 m into the crop for the rest of the run. Returns
+        the move (m, + = the seen edge left of the planned one), 0 when none."""
+        lc = self.config.localise
+        a_deg, err = final
+        if not lc.enabled or lc.turn_snap_max_m <= 0 or abs(err) > self.config.turn.align_max_offset_m:
+            return 0.0
+        xb = self.vehicle.cutter_forward_m
+        y, rel = line_in_vehicle(self.planned_edge(), self.pose)
+        d = (self.edge.target_offset_m + err) - (y + xb * math.tan(rel))
+        if not (max(lc.max_offset_m, lc.turn_snap_min_m) < abs(d) <= lc.turn_snap_max_m):
+            return 0.0
+        h = self.run.heading_rad
+        bar = cutter_segment(self.vehicle, self.pose).mean(axis=0)
+        self._move_frame(0.0, (float(bar[0]), float(bar[1])), (d * math.sin(h), -d * math.cos(h)))
+        self._loc_lat.append(d)
+        return d
 
     def _reanchor(self, tx: _TurnExec, t_s: float) -> float:
         """Put the odometry pose where the new run's edge (two agreeing frames at the stop)
