@@ -373,18 +373,10 @@ def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourPar
     cvtColor: `_kernels.green_groups` (the row groups' column means, region groups and noise
     histogram), OpenCV's HSV of the means, and `_kernels.green_decide` (histograms,
     `stages.green_cuts`, the decision with the clipping test, its copy to the group's rows)."""
-    stages._check_bgr(work_bgr, "work_bgr")
-    stages._check_mask(region, "region")
-    if work_bgr.shape[:2] != region.shape:
-        raise ValueError(f"work_bgr {work_bgr.shape[:2]} and region {region.shape} differ in shape")
-    if params.crop_green_margin_deg <= 0:
+    plan = stages.green_groups_plan(work_bgr, region, params)
+    if plan is None:
         return None
-    rows, cols = region.shape
-    g = int(params.crop_green_group_rows)
-    ng = rows // g
-    if ng == 0:
-        return None
-    d = stages.green_rows(params)
+    rows, cols, g, ng, d = plan
     avg = np.empty((ng, cols, 3), np.uint8)
     on, touch = np.empty((ng, cols), np.uint8), np.empty((ng, cols), np.uint8)
     steps = np.zeros(256, np.int64)

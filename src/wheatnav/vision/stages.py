@@ -848,6 +848,24 @@ def _hist_quantile(hist: np.ndarray, q: float) -> int:
     return int(np.searchsorted(c, q * c[-1], side="left"))
 
 
+def green_groups_plan(work_bgr: np.ndarray, region: np.ndarray, params: ColourParams):
+    """`green_among_crop`'s inputs checked and its sizes: ``(rows, cols, group_rows, groups,
+    averaged_rows)`` (`green_rows`), or None when the stage is off or the image has fewer rows
+    than a group (shared by the compiled twin, `wheatnav.vision.fast.green_among_crop`)."""
+    _check_bgr(work_bgr, "work_bgr")
+    _check_mask(region, "region")
+    if work_bgr.shape[:2] != region.shape:
+        raise ValueError(f"work_bgr {work_bgr.shape[:2]} and region {region.shape} differ in shape")
+    if params.crop_green_margin_deg <= 0:
+        return None
+    rows, cols = region.shape
+    n = int(params.crop_green_group_rows)
+    ng = rows // n
+    if ng == 0:
+        return None
+    return rows, cols, n, ng, green_rows(params)
+
+
 def green_rows(params: ColourParams) -> int:
     """Working rows averaged down the column by `green_among_crop`: ``crop_green_rows_px``
     made odd, less one where needed to centre the window on a group of
@@ -918,18 +936,10 @@ def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourPar
         The green pixels of ``region`` (`drop_green` removes them); None when there are none
         by the histograms (`green_possible`).
     """
-    _check_bgr(work_bgr, "work_bgr")
-    _check_mask(region, "region")
-    if work_bgr.shape[:2] != region.shape:
-        raise ValueError(f"work_bgr {work_bgr.shape[:2]} and region {region.shape} differ in shape")
-    if params.crop_green_margin_deg <= 0:
+    plan = green_groups_plan(work_bgr, region, params)
+    if plan is None:
         return None
-    rows, cols = region.shape
-    n = int(params.crop_green_group_rows)
-    ng = rows // n
-    if ng == 0:
-        return None
-    d = green_rows(params)
+    rows, cols, n, ng, d = plan
     # the rounded mean of rows n i - (d - n) / 2 .. n i + n - 1 + (d - n) / 2 (replicated at the
     # borders) for each group n i .. n i + n - 1
     anchor = (0, (d - n) // 2)
