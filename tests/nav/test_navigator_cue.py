@@ -250,7 +250,7 @@ def test_a_patch_before_the_window_with_the_crop_beyond_farther_ends_the_run_at_
 def test_a_cue_before_the_window_with_the_crop_beyond_where_the_plan_puts_it_is_not_a_patch():
     # the same cue with the neighbouring field right where the plan puts it for the onset: a
     # real end the plan has wrong; it ends the run as before, on its own line
-    b = Bench(12.0, 8.0).to_follow()
+    b = Bench(12.0, 8.0, **EOF_S5).to_follow()
     line = b.nav.expected_run_m()
     beyond = b.nav._beyond_end_m()
     _to_line(b, line - 0.9)
@@ -301,7 +301,7 @@ def test_crop_beyond_confirming_the_onset_ends_the_run_before_the_plan_window():
 
 def test_crop_beyond_off_the_plan_by_more_than_far_agree_opens_no_wider_window():
     # a hole in the stand with crop beyond 0.35 m off the neighbour's distance: not confirmed
-    b = Bench(12.0, 8.0).to_follow()
+    b = Bench(12.0, 8.0, **EOF_S5).to_follow()
     real, ev = _plan_off_by(b, 1.2, beyond_extra_m=0.35)
     assert ev["travelled_m"] - real > 0.6
     assert b.nav.log.rejected_eof
@@ -359,7 +359,7 @@ def test_the_run_end_bound_is_the_expected_line_plus_the_margin_where_the_crop_b
 def test_crop_beyond_that_jumps_metres_from_frame_to_frame_is_no_patch():
     # the same early cue, but the "crop beyond" jumps about by 1.5 m from frame to frame (no
     # fixed thing): the confirmed cue ends the run on its own line, as before
-    b = Bench(12.0, 8.0).to_follow()
+    b = Bench(12.0, 8.0, **EOF_S5).to_follow()
     line = b.nav.expected_run_m()
     beyond = b.nav._beyond_end_m()
     _to_line(b, line - 0.9)
