@@ -88,6 +88,36 @@ class Odometry:
     steering_deg: float
 
 
+@dataclass(frozen=True)
+class YawRate:
+    """Turn rate of the platform about the vertical, from the phone's gyroscope.
+
+    Wheel odometry over-reads under wheel slip, so a turn integrated from the wheels and the
+    steering angle ends off in heading; a phone's calibrated MEMS gyroscope measures the turn
+    itself (bias ~0.01-0.1 deg/s), whatever the wheels do.
+
+    Attributes
+    ----------
+    t_s : float
+        Time of the measurement, seconds (same clock as the odometry and frames).
+    yaw_rate_dps : float
+        Turn rate about the upward vertical, degrees per second, positive counter-clockwise
+        (to the left) seen from above.
+    """
+
+    t_s: float
+    yaw_rate_dps: float
+
+
+@runtime_checkable
+class YawRateSource(Protocol):
+    """Anything that yields `YawRate` samples (simulated gyro, a phone's sensor stream)."""
+
+    def read(self) -> YawRate | None:
+        """The latest sample, or ``None`` when there is none (no gyroscope, no sample yet)."""
+        ...
+
+
 @runtime_checkable
 class CameraSource(Protocol):
     """Anything that yields camera frames."""
