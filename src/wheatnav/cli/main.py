@@ -19,7 +19,8 @@ from wheatnav import __version__
 # AV_LOG_QUIET = -8; a user's own setting wins.
 os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
 
-COMMANDS = ("demo", "simulate", "matrix", "run", "render", "segment", "evaluate", "bench", "gps", "field", "motor")
+COMMANDS = ("demo", "simulate", "matrix", "run", "render", "segment", "evaluate", "bench", "gps", "field", "motor",
+            "imu")
 
 
 def build_parser() -> argparse.ArgumentParser:

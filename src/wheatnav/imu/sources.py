@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import enum
 import errno
+import math
 import os
 import select
 import socket
@@ -250,7 +251,7 @@ class TcpYawRateSource:
         self.last_data_t: float | None = None  # clock time of the last bytes received
         self._sock: socket.socket | None = None
         self._srv: socket.socket | None = None
-        self._next_try = clock()
+        self._next_try = -math.inf  # the first read tries at once
         self._pipe = _Pipeline(params)
         self._mean = _Mean()
         self._offset: float | None = None
