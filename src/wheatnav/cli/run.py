@@ -1,6 +1,7 @@
 """``wheatnav run``: the same navigator on the real robot (phone camera, GPS, motor controller).
 
     wheatnav run --camera 0 --controller arduino:/dev/ttyUSB0 --field 20x12 [--gps gpsd:// --origin LAT,LON]
+                 [--gyro tcp://PHONE:PORT]
 
 The camera is read with OpenCV (`cv2.VideoCapture`: a device number or a stream URL such as a
 phone's ``http://.../video``), frames go through `wheatnav.vision.observe`, the navigator
@@ -14,6 +15,12 @@ The camera is read in a background thread (a stalled USB or phone camera blocks
 ``VideoCapture.read`` for seconds); each frame's content digest (`wheatnav.camera.digest`) goes
 to the navigator, which stops on no new frame for ``safety.camera_timeout_s`` or on
 ``safety.frozen_frames`` identical frames (docs/navigation.md, "Faults").
+
+``--gyro`` (optional) reads the phone's gyroscope (`wheatnav.imu.open_yaw_source`: a GnssLogger
+log replayed at its own timing, or ``tcp://HOST:PORT`` / ``tcp://:PORT`` for a live stream of
+GnssLogger-format sensor lines): the turn rate about the vertical, with the bias learnt while
+the wheels stand still (docs/imu.md). It goes to the navigator as ``yaw_rate=`` where the
+navigator takes it.
 """
 
 from __future__ import annotations
@@ -107,6 +114,57 @@ class _CameraThread(threading.Thread):
         return not self.is_alive()
 
 
+STILL_MPS = 0.01
+"""Odometry speeds below this count as standing still (the gyro's zero-rate bias update)."""
+
+
+class _Gyro:
+    """The phone gyroscope for the run loop: a `YawRateSource` with the standstill bias removed.
+
+    ``clock`` is the run's clock (seconds since its start), so samples share the odometry's
+    and frames' time scale.
+    """
+
+    def __init__(self, spec: str, clock) -> None:
+        from wheatnav.imu.sources import ZeroRateSource, open_yaw_source
+
+        self.source = ZeroRateSource(open_yaw_source(spec, clock=clock))
+        self.samples = 0
+
+    def read(self, odometry):
+        """The newest yaw-rate sample (None when none is new); ``odometry`` says whether the
+        platform stands still."""
+        self.source.set_stationary(odometry is not None and abs(odometry.speed_mps) < STILL_MPS)
+        s = self.source.read()
+        if s is not None:
+            self.samples += 1
+        return s
+
+    def summary(self) -> str:
+        inner = self.source.inner
+        link = getattr(inner, "link", None)
+        bias = self.source.bias
+        text = f"gyro {self.source.name}: {self.samples} samples, bias {bias.bias_dps:+.3f} deg/s " \
+               f"from {bias.updates} standstills"
+        if link is not None:
+            text += f", link {link.value}" + (f" ({inner.error})" if inner.error else "")
+        rejected = inner.stats.rejected_total
+        return text + (f", {rejected} bad lines skipped" if rejected else "")
+
+    def close(self) -> None:
+        self.source.close()
+
+
+def _takes_yaw_rate(step) -> bool:
+    """Whether the navigator's ``step`` has the ``yaw_rate`` input (it is being added)."""
+    import inspect
+
+    try:
+        return "yaw_rate" in inspect.signature(step).parameters
+    except (TypeError, ValueError):
+        return False
+
+
 def cmd_run(args) -> int:
     import cv2
 
@@ -125,6 +183,8 @@ def cmd_run(args) -> int:
     if args.steering:
         cfg = cfg.with_values({"steering.controller": args.steering})
     profile = load_profile(args.profile)
+    t0 = time.monotonic()
+    gyro = _Gyro(args.gyro, lambda: time.monotonic() - t0) if args.gyro else None
     cam_spec = int(args.camera) if args.camera.isdigit() else args.camera
     cap = cv2.VideoCapture(cam_spec)
     if not cap.isOpened():
@@ -145,6 +205,7 @@ def cmd_run(args) -> int:
     planner = RectSpiralPlanner(L, W, args.gap, vp, cfg.drive.overlap_m, cfg.turn.margin_m, cfg.turn.clearance_m)
     camera = None
     nav = None
+    yaw_input = False
     reader = _CameraThread(cap)
     reader.start()
     t0 = time.monotonic()
@@ -158,14 +219,24 @@ def cmd_run(args) -> int:
                 camera = scn.camera_model().scaled(frame.shape[1], frame.shape[0])
                 if nav is None:
                     nav = Navigator(planner, vp, cfg, camera)
+                    yaw_input = _takes_yaw_rate(nav.step)
+                    if gyro is not None and not yaw_input:
+                        print("wheatnav run: --gyro: this navigator has no yaw_rate input; the gyro is "
+                              "read but not used", file=sys.stderr)
             if nav is None:
                 time.sleep(0.1)
                 if t > 10.0:
                     raise OSError(f"camera {args.camera!r}: no frame in 10 s")
                 continue
             obs = observe(frame, camera, profile) if frame is not None else None
-            cmd = nav.step(t, obs, frame_t if obs is not None else None, actuator.odometry(), actuator.state(),
-                           gps.take() if gps is not None else None, frame_digest=digest)
+            odometry = actuator.odometry()
+            extra = {}
+            if gyro is not None:
+                yaw = gyro.read(odometry)
+                if yaw_input:
+                    extra["yaw_rate"] = yaw
+            cmd = nav.step(t, obs, frame_t if obs is not None else None, odometry, actuator.state(),
+                           gps.take() if gps is not None else None, frame_digest=digest, **extra)
             actuator.send(cmd)
             if nav.state in (NavState.DONE, NavState.STOPPED):
                 break
@@ -179,6 +250,8 @@ def cmd_run(args) -> int:
         print("wheatnav run: stopped by the operator", file=sys.stderr)
     finally:
         actuator.close()
+        if gyro is not None:
+            gyro.close()
         if reader.stop():
             cap.release()  # (not under a read still blocked in the thread)
     if nav is not None and args.log:
@@ -190,6 +263,8 @@ def cmd_run(args) -> int:
         write_text_atomic(Path(args.log), json.dumps(log, indent=1, default=str) + "\n")
     if reader.failed_reads:
         print(f"wheatnav run: {reader.failed_reads} failed camera reads", file=sys.stderr)
+    if gyro is not None:
+        print(f"wheatnav run: {gyro.summary()}", file=sys.stderr)
     state = nav.state.value if nav is not None else "no frames"
     print(f"wheatnav run: {state}" + (f" ({nav.stop_reason})" if nav is not None and nav.stop_reason else ""))
     return 0 if nav is not None and nav.state is NavState.DONE else 1
@@ -205,6 +280,8 @@ def register(sub) -> None:
     p.add_argument("--gap", type=float, default=1.0, help="free strip around the field, metres (default 1)")
     p.add_argument("--gps", metavar="SOURCE", help="GPS source (file, -, tcp://, udp://, gpsd://, serial)")
     p.add_argument("--origin", metavar="LAT,LON", help="geodetic position of the field's lower-left corner")
+    p.add_argument("--gyro", metavar="SOURCE",
+                   help="phone gyroscope: GnssLogger log file, tcp://HOST:PORT or tcp://:PORT (docs/imu.md)")
     p.add_argument("--scenario", metavar="FILE", help="camera and vehicle keys (default: packaged)")
     p.add_argument("--nav-config", metavar="FILE", help="navigation config TOML (default: packaged)")
     p.add_argument("--steering", choices=("edge", "centroid"), help="steering controller (default: config)")
