@@ -177,6 +177,12 @@ def test_truncated_last_line_and_runaway_line():
     assert [x.kind for x in out] == ["Gyro"]
 
 
+def test_line_ends_lf_crlf_and_bare_cr():
+    for eol in (b"\n", b"\r\n", b"\r"):
+        records, stats = read_sensor_bytes(eol.join([GYRO, ACCEL, ORIENT]) + eol)
+        assert [r.kind for r in records] == ["Gyro", "Accel", "OrientationDeg"] and not stats.rejected
+
+
 def test_reader_uses_header_layouts():
     data = b"# Accel,elapsedRealtimeNanos,utcTimeMillis,AccelXMps2,AccelYMps2,AccelZMps2\nAccel,5,7,0,0,9.5\n"
     (rec,), _ = read_sensor_bytes(data)

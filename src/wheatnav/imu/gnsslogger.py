@@ -388,7 +388,7 @@ class SensorLogReader:
         start = 0
         buf = self._buf
         while True:
-            cut = buf.find(b"\n", start)
+            cut = _next_eol(buf, start)
             if cut < 0:
                 break
             line = bytes(buf[start:cut])
@@ -436,6 +436,17 @@ class SensorLogReader:
             return
         stats.records[record.kind] += 1
         out.append(record)
+
+
+def _next_eol(buf: bytearray, start: int) -> int:
+    # LF, CR LF or a bare CR (some streaming apps) all end a line; CR LF gives an empty line.
+    a = buf.find(b"\n", start)
+    b = buf.find(b"\r", start)
+    if a < 0:
+        return b
+    if b < 0:
+        return a
+    return min(a, b)
 
 
 def read_sensor_bytes(data: bytes, chunk: int = 65536) -> tuple[list[Record], SensorLogStats]:
