@@ -179,3 +179,73 @@ def test_real_pixel4_log():
     assert max(dy) < 0.5 and max(dz) > 2.0
     mean = sum(y.yaw_rate_dps for y in ys) / len(ys)
     assert -0.1 < mean < 0.05  # measured -0.023 deg/s over 49 ms
+
+
+def _rz(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def _ry(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def _rx(a):
+    return rot_x(math.degrees(a))
+
+
+def _bumpy_turn(rock_deg, carry):
+    """A 90 deg left turn (20 deg/s) between straights at 0.8 m/s, the body rocking in roll and
+    pitch (``rock_deg`` at 2 Hz, 1 rad apart), the phone at a random mount with gyro and accel
+    noise. Returns (integrated estimate, integrated true rate about the vertical, one-axis
+    integral), degrees."""
+    rng = np.random.default_rng(6)
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    mount = q if np.linalg.det(q) > 0 else -q  # device axes in vehicle coordinates (rows)
+    hz, v = 200.0, 0.8
+    n = int(8.5 * hz)
+    t = np.arange(n) / hz
+    yaw = np.radians(np.clip(t - 2.0, 0.0, 4.5) * 20.0)
+    roll = np.radians(rock_deg) * np.sin(2 * np.pi * 2.0 * t)
+    pitch = np.radians(rock_deg) * np.sin(2 * np.pi * 2.0 * t + 1.0)
+    rot = [_rz(a) @ _ry(b) @ _rx(c) for a, b, c in zip(yaw, pitch, roll, strict=True)]  # vehicle -> world
+    lines, true_rate = [], []
+    for i in range(1, n - 1):
+        # Body rate from the rotation's derivative (R^T dR/dt is the skew matrix of omega).
+        omega = rot[i].T @ (rot[i + 1] - rot[i - 1]) * (hz / 2)
+        w_body = np.array([omega[2, 1], omega[0, 2], omega[1, 0]])
+        true_rate.append(math.degrees((rot[i] @ w_body)[2]))
+        yaw_rate = (yaw[i + 1] - yaw[i - 1]) * hz / 2
+        a_world = np.array([-math.sin(yaw[i]), math.cos(yaw[i]), 0.0]) * v * yaw_rate + (0, 0, G_MPS2)
+        f_dev = mount @ (rot[i].T @ a_world) + rng.normal(0, 0.05, 3)
+        w_dev = mount @ w_body + rng.normal(0, math.radians(0.2), 3)
+        ns = 10**9 + round(t[i] * 1e9)
+        lines.append(format_line(SensorSample("Accel", 1, ns, *f_dev)))
+        lines.append(format_line(SensorSample("Gyro", 1, ns, *w_dev)))
+    records, _ = read_sensor_bytes(b"".join(lines))
+    ys, _ = yaw_rates(records, YawParams(carry_with_gyro=carry))
+    rr = np.array([y.yaw_rate_dps for y in ys])
+    est = float(np.sum(0.5 * (rr[1:] + rr[:-1])) / hz)
+    tr = np.array(true_rate)
+    truth = float(np.sum(0.5 * (tr[1:] + tr[:-1])) / hz)
+    up = mount @ (0, 0, 1)
+    k = int(np.argmax(np.abs(up)))
+    one_axis = float(np.degrees(np.sum([math.copysign(r.xyz[k], up[k]) for r in records if r.kind == "Gyro"])) / hz)
+    return est, truth, one_axis
+
+
+def test_90_degree_turn_any_mount_with_noise():
+    est, truth, one_axis = _bumpy_turn(0.0, carry=True)
+    assert abs(truth - 90.0) < 0.05 and abs(est - 90.0) < 0.3
+    assert abs(one_axis - 90.0) > 5.0  # the device axis nearest the vertical alone misses by its tilt
+
+
+def test_rocking_body_needs_gravity_carried_with_the_gyro():
+    """Rocking +-3 deg at 2 Hz: the rate about the (moving) vertical is followed only when the
+    gravity estimate turns with the gyro; the bare 1 s low-pass projects on a stale vertical.
+    (The vertical rate's integral here is 82.9 deg, not 90: coning, see docs/imu.md.)"""
+    est, truth, _ = _bumpy_turn(3.0, carry=True)
+    assert 82.0 < truth < 84.0 and abs(est - truth) < 0.5
+    est_lp, _, _ = _bumpy_turn(3.0, carry=False)
+    assert abs(est_lp - truth) > 5.0
