@@ -187,3 +187,15 @@ def test_reader_uses_header_layouts():
     data = b"# Accel,elapsedRealtimeNanos,utcTimeMillis,AccelXMps2,AccelYMps2,AccelZMps2\nAccel,5,7,0,0,9.5\n"
     (rec,), _ = read_sensor_bytes(data)
     assert (rec.utc_time_ms, rec.elapsed_realtime_ns, rec.z) == (7, 5, 9.5)
+
+
+@settings(max_examples=150, deadline=None)
+@given(data=st.binary(max_size=3000))
+def test_reader_never_raises_on_any_bytes(data):
+    """Junk of any kind is skipped and counted; a good line after it still parses."""
+    r = SensorLogReader()
+    out = r.feed(data)
+    out += r.feed(b"\n" + GYRO + b"\n")
+    out += r.finish()
+    assert out and out[-1] == parse_line(GYRO)
+    assert all(isinstance(x, SensorSample | OrientationSample) for x in out)
