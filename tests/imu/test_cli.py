@@ -83,10 +83,25 @@ def test_run_gyro_learns_the_bias_while_the_wheels_stand(tmp_path):
         g.read(still)
     for k in range(30, 40):
         clock["t"] = k * 0.1
-        s = g.read(moving)
+        s = g.read(moving, commanded_still=False)
     assert s.yaw_rate_dps == pytest.approx(10.0, abs=1e-6) and s.t_s == pytest.approx(3.9)
     assert g.samples == 40
     assert "bias +0.200 deg/s from 1 standstills" in g.summary()
+    g.close()
+
+
+def test_run_gyro_standing_needs_the_command_too(tmp_path):
+    p = tmp_path / "g.txt"
+    p.write_bytes(flat_log([0.2] * 300 + [5.0] * 10))
+    clock = {"t": 0.0}
+    g = _Gyro(str(p), lambda: clock["t"])
+    creeping = Odometry(0.0, 0.03, 0.0)  # under STILL_MPS but commanded to move: not a standstill
+    for k in range(30):
+        clock["t"] = k * 0.1
+        g.read(creeping, commanded_still=False)
+    clock["t"] = 3.1
+    g.read(creeping, commanded_still=False)
+    assert g.source.bias.bias_dps == 0.0 and g.source.bias.updates == 0
     g.close()
 
 

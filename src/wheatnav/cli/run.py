@@ -114,8 +114,10 @@ class _CameraThread(threading.Thread):
         return not self.is_alive()
 
 
-STILL_MPS = 0.01
-"""Odometry speeds below this count as standing still (the gyro's zero-rate bias update)."""
+STILL_MPS = 0.05
+"""Standing still, for the gyro's zero-rate bias update: the last command asked for no motion
+and the measured speed is below this, m/s. (A GPS ground speed, as MAVLink rovers report,
+is rarely exactly 0 at rest; the command guards against a slow start read as standing.)"""
 
 
 class _Gyro:
@@ -131,10 +133,12 @@ class _Gyro:
         self.source = ZeroRateSource(open_yaw_source(spec, clock=clock))
         self.samples = 0
 
-    def read(self, odometry):
-        """The newest yaw-rate sample (None when none is new); ``odometry`` says whether the
-        platform stands still."""
-        self.source.set_stationary(odometry is not None and abs(odometry.speed_mps) < STILL_MPS)
+    def read(self, odometry, commanded_still: bool = True):
+        """The newest yaw-rate sample (None when none is new). The platform stands still when
+        ``commanded_still`` (the last command was a stop or speed 0) and ``odometry`` measures
+        under `STILL_MPS`."""
+        self.source.set_stationary(commanded_still and odometry is not None
+                                   and abs(odometry.speed_mps) < STILL_MPS)
         s = self.source.read()
         if s is not None:
             self.samples += 1
@@ -205,6 +209,7 @@ def cmd_run(args) -> int:
     planner = RectSpiralPlanner(L, W, args.gap, vp, cfg.drive.overlap_m, cfg.turn.margin_m, cfg.turn.clearance_m)
     camera = None
     nav = None
+    cmd = None
     yaw_input = False
     reader = _CameraThread(cap)
     reader.start()
@@ -232,7 +237,7 @@ def cmd_run(args) -> int:
             odometry = actuator.odometry()
             extra = {}
             if gyro is not None:
-                yaw = gyro.read(odometry)
+                yaw = gyro.read(odometry, cmd is None or cmd.stop or cmd.speed_mps == 0.0)
                 if yaw_input:
                     extra["yaw_rate"] = yaw
             cmd = nav.step(t, obs, frame_t if obs is not None else None, odometry, actuator.state(),
