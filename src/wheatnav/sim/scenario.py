@@ -135,6 +135,11 @@ SCHEMA: tuple[Key, ...] = (
     Key("gps", "enabled", "bool", True, None, "", "Simulate the phone GPS (the geofence's input); false = no fixes at all (a phone without GPS)."),
     Key("gps", "error_m", "float", 3.0, (0.1, 20.0), "m", "Simulated GPS 95 % horizontal error (phone: ~5 m)."),
     Key("gps", "rate_hz", "float", 1.0, (0.1, 20.0), "1/s", "Simulated GPS fix rate."),
+    Key("gyro", "enabled", "bool", True, None, "", "Simulate the phone's gyroscope (the navigator integrates turns from its yaw rate); false = no gyroscope (heading from the wheels and the steering angle)."),
+    Key("gyro", "bias_dps", "float", 0.05, (0.0, 5.0), "deg/s", "1-sigma constant bias per run, drawn from the seed (Android's calibrated gyroscope: ~0.01-0.1 deg/s)."),
+    Key("gyro", "bias_walk_dps", "float", 0.005, (0.0, 1.0), "deg/s", "1-sigma random-walk change of the bias per minute (grows with the square root of time)."),
+    Key("gyro", "noise_dps", "float", 0.2, (0.0, 10.0), "deg/s", "1-sigma white noise per sample at the control rate (MEMS noise plus vibration)."),
+    Key("gyro", "scale_error", "float", 0.005, (0.0, 0.1), "", "1-sigma scale-factor error (fraction), drawn from the seed."),
     # fault injection (none by default)
     Key("faults", "camera_stall_at_s", "float", -1.0, (-1.0, 86400.0), "s", "From this simulated time on the camera delivers no frame (a stalled USB / phone camera); -1 = never."),
     Key("faults", "camera_frozen_at_s", "float", -1.0, (-1.0, 86400.0), "s", "From this time on the camera re-delivers its last frame, bit-identical, with fresh time stamps (a hung camera app); -1 = never."),
@@ -144,7 +149,7 @@ SCHEMA: tuple[Key, ...] = (
 # fmt: on
 
 SECTIONS = ("field", "crop", "soil", "weeds", "stubble", "sun", "camera", "effects", "vehicle", "nav", "gps",
-            "faults")
+            "gyro", "faults")
 _BY_PATH = {(k.section + "." + k.name if k.section else k.name): k for k in SCHEMA}
 def _spec(k: Key) -> Spec:
     return Spec(k.type, k.range, k.unit)
