@@ -19,8 +19,10 @@ to the navigator, which stops on no new frame for ``safety.camera_timeout_s`` or
 ``--gyro`` (optional) reads the phone's gyroscope (`wheatnav.imu.open_yaw_source`: a GnssLogger
 log replayed at its own timing, or ``tcp://HOST:PORT`` / ``tcp://:PORT`` for a live stream of
 GnssLogger-format sensor lines): the turn rate about the vertical, with the bias learnt while
-the wheels stand still (docs/imu.md). It goes to the navigator as ``yaw_rate=`` where the
-navigator takes it.
+the wheels stand still (docs/imu.md). It goes to the navigator as ``yaw_rate=``, which then
+integrates its heading from the yaw rate ([gyro] in the nav config; docs/navigation.md, "Phone
+gyroscope"). Without it the heading comes from the wheels and the steering angle. A program
+may pass any other `wheatnav.interfaces.YawRateSource` to `cmd_run` (``yaw_source``).
 """
 
 from __future__ import annotations
@@ -159,17 +161,18 @@ class _Gyro:
         self.source.close()
 
 
-def _takes_yaw_rate(step) -> bool:
-    """Whether the navigator's ``step`` has the ``yaw_rate`` input (it is being added)."""
-    import inspect
+def cmd_run(args, yaw_source=None) -> int:
+    """Drive the robot until DONE, STOPPED, ``--max-time`` or Ctrl-C.
 
-    try:
-        return "yaw_rate" in inspect.signature(step).parameters
-    except (TypeError, ValueError):
-        return False
-
-
-def cmd_run(args) -> int:
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The ``wheatnav run`` options.
+    yaw_source : wheatnav.interfaces.YawRateSource, optional
+        A phone gyroscope to use instead of ``--gyro``'s; `read` is called once per step and its
+        sample (the mean yaw rate since the previous one, stamped on this run's clock) goes to
+        `Navigator.step` as ``yaw_rate``. None: ``--gyro``'s source, or no gyroscope.
+    """
     import cv2
 
     from wheatnav.motor import open_actuator
@@ -188,7 +191,7 @@ def cmd_run(args) -> int:
         cfg = cfg.with_values({"steering.controller": args.steering})
     profile = load_profile(args.profile)
     t0 = time.monotonic()
-    gyro = _Gyro(args.gyro, lambda: time.monotonic() - t0) if args.gyro else None
+    gyro = _Gyro(args.gyro, lambda: time.monotonic() - t0) if args.gyro and yaw_source is None else None
     cam_spec = int(args.camera) if args.camera.isdigit() else args.camera
     cap = cv2.VideoCapture(cam_spec)
     if not cap.isOpened():
@@ -210,7 +213,6 @@ def cmd_run(args) -> int:
     camera = None
     nav = None
     cmd = None
-    yaw_input = False
     reader = _CameraThread(cap)
     reader.start()
     t0 = time.monotonic()
@@ -224,10 +226,6 @@ def cmd_run(args) -> int:
                 camera = scn.camera_model().scaled(frame.shape[1], frame.shape[0])
                 if nav is None:
                     nav = Navigator(planner, vp, cfg, camera)
-                    yaw_input = _takes_yaw_rate(nav.step)
-                    if gyro is not None and not yaw_input:
-                        print("wheatnav run: --gyro: this navigator has no yaw_rate input; the gyro is "
-                              "read but not used", file=sys.stderr)
             if nav is None:
                 time.sleep(0.1)
                 if t > 10.0:
@@ -235,13 +233,13 @@ def cmd_run(args) -> int:
                 continue
             obs = observe(frame, camera, profile) if frame is not None else None
             odometry = actuator.odometry()
-            extra = {}
+            yaw = None
             if gyro is not None:
                 yaw = gyro.read(odometry, cmd is None or cmd.stop or cmd.speed_mps == 0.0)
-                if yaw_input:
-                    extra["yaw_rate"] = yaw
+            elif yaw_source is not None:
+                yaw = yaw_source.read()
             cmd = nav.step(t, obs, frame_t if obs is not None else None, odometry, actuator.state(),
-                           gps.take() if gps is not None else None, frame_digest=digest, **extra)
+                           gps.take() if gps is not None else None, frame_digest=digest, yaw_rate=yaw)
             actuator.send(cmd)
             if nav.state in (NavState.DONE, NavState.STOPPED):
                 break

@@ -168,6 +168,18 @@ class LocaliseConfig:
 
 
 @dataclass(frozen=True)
+class GyroConfig:
+    """The phone gyroscope's yaw rate in the dead reckoning (see nav_default.toml [gyro])."""
+
+    enabled: bool = True
+    bias_learn: bool = True
+    bias_tau_s: float = 20.0
+    turn_by_heading: bool = True
+    turn_overrun: float = 1.5
+    reanchor_heading: bool = False
+
+
+@dataclass(frozen=True)
 class SafetyConfig:
     no_crop_timeout_s: float = 6.0
     done_no_crop_s: float = 2.0
@@ -184,7 +196,7 @@ class SafetyConfig:
 _SECTIONS = {
     "drive": DriveConfig, "steering": SteeringConfig, "edge": EdgeConfig,
     "centroid": CentroidConfig, "eof": EofConfig, "turn": TurnConfig, "map": MapConfig,
-    "localise": LocaliseConfig, "safety": SafetyConfig,
+    "localise": LocaliseConfig, "gyro": GyroConfig, "safety": SafetyConfig,
 }
 CONTROLLERS = ("edge", "centroid")
 
@@ -201,6 +213,7 @@ class NavConfig:
     turn: TurnConfig = TurnConfig()
     map: MapConfig = MapConfig()
     localise: LocaliseConfig = LocaliseConfig()
+    gyro: GyroConfig = GyroConfig()
     safety: SafetyConfig = SafetyConfig()
 
     def __post_init__(self) -> None:
@@ -236,6 +249,10 @@ class NavConfig:
             raise NavConfigError(f"edge.crop_height_m = {self.edge.crop_height_m!r}: must be in [0, 3] m")
         if self.edge.top_view_band_m < 0.0:
             raise NavConfigError(f"edge.top_view_band_m = {self.edge.top_view_band_m!r}: must be >= 0 m")
+        if not (0.1 <= self.gyro.bias_tau_s <= 3600.0):
+            raise NavConfigError(f"gyro.bias_tau_s = {self.gyro.bias_tau_s!r}: must be in [0.1, 3600] s")
+        if not (1.0 <= self.gyro.turn_overrun <= 5.0):
+            raise NavConfigError(f"gyro.turn_overrun = {self.gyro.turn_overrun!r}: must be in [1, 5]")
         if not (0.0 <= self.edge.max_approach_deg < 80.0):
             raise NavConfigError(f"edge.max_approach_deg = {self.edge.max_approach_deg!r}: must be in [0, 80) deg (0 = off)")
 

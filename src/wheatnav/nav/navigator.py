@@ -25,7 +25,7 @@ import numpy as np
 from shapely.geometry import Point
 
 from wheatnav.camera.model import CameraModel, Pose2D
-from wheatnav.interfaces import STOP, ActuatorState, DriveCommand, Odometry
+from wheatnav.interfaces import STOP, ActuatorState, DriveCommand, Odometry, YawRate
 from wheatnav.nav.config import NavConfig
 from wheatnav.nav.control import (
     CentroidController,
@@ -85,6 +85,7 @@ class _TurnExec:
     phase: str = "steer"  # steer -> drive
     start_odo_m: float = 0.0
     phase_t_s: float = 0.0
+    start_heading_rad: float = 0.0  # odometry heading when the segment's drive began
     segs: list[Segment] = field(default_factory=list)
     aligns: int = 0  # vision-closed heading corrections done
     wait_t_s: float | None = None  # segments done at this time: waiting for fresh frames
@@ -195,6 +196,13 @@ class Navigator:
         self._map_T = (0.0, 0.0, 0.0)
         self._loc_lat: list[float] = []  # sideways corrections of the frame (edge - plan at the bar, m)
         self._loc_along: list[float] = []  # along-track ones at cue-ended runs (m, + = odometry short)
+        # The phone gyroscope ([gyro]): latest sample and when it came, the learnt bias (deg/s),
+        # standing seconds it was learnt from, the wheel speed at the previous tick.
+        self._yaw: YawRate | None = None
+        self._yaw_t: float | None = None
+        self.gyro_bias_dps = 0.0
+        self._still_s = 0.0
+        self._prev_speed: float | None = None
 
     def _expected_front_m(self, lat: float) -> float | None:
         """Camera -> crop front distance inside the field at lateral ``lat``: the crop stands right
@@ -590,10 +598,38 @@ class Navigator:
                 and abs(m - self.plan_run_m()) <= tol)
 
     # ------------------------------------------------------------------ odometry
-    def _integrate(self, t_s: float, odo: Odometry | None) -> None:
+    def gyro_active(self, t_s: float | None = None) -> bool:
+        """Whether the heading comes from the gyroscope now: ``gyro.enabled`` and a yaw-rate
+        sample within the last 0.5 s (a source that stops yielding falls back on the wheels)."""
+        t = self._t if t_s is None else t_s
+        return (self.config.gyro.enabled and self._yaw_t is not None and t is not None
+                and t - self._yaw_t <= 0.5)
+
+    def _gyro_turn_rad(self, t_s: float, dt: float, v: float) -> float | None:
+        """The heading change over the last ``dt`` seconds from the gyroscope (rad, CCW +),
+        less its learnt bias; None without a fresh sample. While the wheels stand at both ends
+        of the tick the vehicle cannot turn (front steering, rear drive): the change is 0 and
+        the sample teaches the bias instead (``gyro.bias_learn``: a running mean over the first
+        ``bias_tau_s`` standing seconds, then an exponential one)."""
+        if not self.gyro_active(t_s):
+            return None
+        rate = self._yaw.yaw_rate_dps
+        still = abs(v) < 1e-6 and self._prev_speed is not None and abs(self._prev_speed) < 1e-6
+        if still:
+            if self.config.gyro.bias_learn:
+                self._still_s += dt
+                w = dt / min(self._still_s, self.config.gyro.bias_tau_s)
+                self.gyro_bias_dps += w * (rate - self.gyro_bias_dps)
+            return 0.0
+        return math.radians(rate - self.gyro_bias_dps) * dt
+
+    def _integrate(self, t_s: float, odo: Odometry | None, yaw_rate: YawRate | None = None) -> None:
+        if yaw_rate is not None and self.config.gyro.enabled:
+            self._yaw, self._yaw_t = yaw_rate, t_s
         if self._t is None:
             self._t = t_s
             self._history.append((t_s, self.pose))
+            self._prev_speed = None if odo is None else odo.speed_mps
             return
         dt = t_s - self._t
         if dt <= 0:
@@ -603,6 +639,8 @@ class Navigator:
         else:  # no encoders: assume the last command was executed
             v = 0.0 if self._last_cmd.stop else self._last_cmd.speed_mps
             d = self._last_cmd.steering_deg
+        gyro_rad = self._gyro_turn_rad(t_s, dt, v if odo is not None else math.nan)
+        self._prev_speed = v if odo is not None else None
         ds = v * dt
         # Wheel slip: an arc turns by its ground length, shorter than the wheels read by the
         # learnt odometry scale (a 90 deg turn at 10 % slip read from the wheels would be 9 deg
@@ -618,7 +656,15 @@ class Navigator:
             scale = self.odo_scale if self.odo_scale > 1.0 + self.config.eof.slip_deadband else 1.0
             curv = math.tan(math.radians(d)) / self.vehicle.wheelbase_m / scale
             ground = ds
-        pose = arc_step(self.pose, ground, curv)
+        if gyro_rad is not None:
+            # The gyroscope measures the turn itself, whatever the wheels' slip: the arc of the
+            # wheels' (ground-scaled) length that turns by it.
+            if abs(ground) > 1e-9:
+                pose = arc_step(self.pose, ground, gyro_rad / ground)
+            else:
+                pose = Pose2D(self.pose.x_m, self.pose.y_m, self.pose.heading_rad + gyro_rad)
+        else:
+            pose = arc_step(self.pose, ground, curv)
         crab = self.edge.crab_rad if self.config.edge.crab_odometry and self.edge.crab_active else 0.0
         if crab:
             # Side slip: the vehicle creeps sideways (to the same side forward or back) by the
@@ -647,7 +693,8 @@ class Navigator:
     # ------------------------------------------------------------------ main step
     def step(self, t_s: float, obs: Any = None, frame_t_s: float | None = None,
              odometry: Odometry | None = None, actuator: ActuatorState = ActuatorState.READY,
-             gps_xy: tuple[float, float] | None = None, frame_digest: int | None = None) -> DriveCommand:
+             gps_xy: tuple[float, float] | None = None, frame_digest: int | None = None,
+             yaw_rate: YawRate | None = None) -> DriveCommand:
         """Advance the navigator to time ``t_s`` and return the command to send.
 
         Parameters
@@ -666,10 +713,13 @@ class Navigator:
             Content digest of the frame behind ``obs`` (`wheatnav.camera.digest.frame_digest`,
             computed by the frame source): ``safety.frozen_frames`` equal digests in a row are a
             frozen camera. None: unknown (the frozen check is off for this frame).
+        yaw_rate : YawRate, optional
+            The phone gyroscope's latest sample (`wheatnav.interfaces.YawRateSource.read`); None:
+            no new sample. With fresh samples the heading is integrated from them ([gyro]).
         """
         self.edge.crab_active = self.slip_detected()
         self.edge.odometry_crab = self.edge.crab_active and self.config.edge.crab_odometry
-        self._integrate(t_s, odometry)
+        self._integrate(t_s, odometry, yaw_rate)
         self._odo_steer = None if odometry is None else odometry.steering_deg
         if self._start_t is None:
             self._start_t = t_s
@@ -1219,10 +1269,23 @@ class Navigator:
                 if measured is None or abs(measured - seg.steer_deg) <= tol or t_s - tx.phase_t_s > 3.0:
                     tx.phase = "drive"
                     tx.start_odo_m = self.odo_m
+                    tx.start_heading_rad = self.pose.heading_rad
                     tx.phase_t_s = t_s
                 else:
                     return DriveCommand(seg.steer_deg, 0.0, cutter_on=False)
             remaining = abs(seg.distance_m) * self.odo_scale - (self.odo_m - tx.start_odo_m)
+            g = self.config.gyro
+            if g.turn_by_heading and seg.steer_deg != 0.0 and self.gyro_active(t_s):
+                # An arc ends on the heading change the gyroscope measures: the wheels over-read
+                # under slip, so by their distance a 90 deg turn at 10 % slip turns ~8 deg short
+                # (less what the learnt scale restores). Its wheel distance to go is the heading
+                # to go over the arc's curvature (ground metres, times the wheels' scale), never
+                # beyond turn_overrun times the arc's own.
+                k = abs(math.tan(math.radians(seg.steer_deg))) / self.vehicle.wheelbase_m
+                target = math.copysign(k * abs(seg.distance_m), seg.steer_deg * seg.distance_m)
+                left = (target - (self.pose.heading_rad - tx.start_heading_rad)) * math.copysign(1.0, target)
+                cap = g.turn_overrun * abs(seg.distance_m) * self.odo_scale - (self.odo_m - tx.start_odo_m)
+                remaining = min(left / k * self.odo_scale, cap)
             v_max = self.config.drive.turn_speed_mps
             a = self.vehicle.max_accel_mps2
             # Stop on the mark: a stop command acts after the actuator delay, so send it
@@ -1245,6 +1308,7 @@ class Navigator:
             self.log.turns[-1]["shifts_refused"] = tx.refused
             self.log.turns[-1]["final_edge_angle_deg"] = round(tx.final[0], 2) if tx.final else None
             self.log.turns[-1]["final_bar_error_m"] = round(tx.final[1], 3) if tx.final else None
+            self.log.turns[-1]["gyro_bias_dps"] = round(self.gyro_bias_dps, 4) if self.gyro_active(t_s) else None
             self.log.turns[-1]["odometry_end"] = [round(self.pose.x_m, 4), round(self.pose.y_m, 4),
                                                   round(self.pose.heading_rad, 5)]
         self.run_index += 1
@@ -1256,7 +1320,8 @@ class Navigator:
             d = self._reanchor(tx, t_s)
             if self.log.turns:
                 self.log.turns[-1]["reanchor_m"] = round(d, 3)
-        elif tx.aligns and tx.angles and self.config.steering.controller == "edge":
+        elif (tx.aligns and tx.angles and self.config.steering.controller == "edge"
+              and (self.config.gyro.reanchor_heading or not self.gyro_active(t_s))):
             a_last = tx.final[0] if tx.final is not None else tx.angles[-1]
             # The turn was off (slip): re-anchor the odometry heading on the new run's edge, as
             # the fallback edge is only as good as it. The edge's direction is the cut map's

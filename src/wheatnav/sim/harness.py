@@ -30,6 +30,7 @@ from wheatnav.nav.config import NavConfig, load_nav_config
 from wheatnav.nav.cutmap import corridor_end
 from wheatnav.nav.navigator import Navigator, NavState
 from wheatnav.nav.planner import RectSpiralPlanner, Run
+from wheatnav.sim.gyro import GyroParams, SimGyro
 from wheatnav.sim.vehicle import (
     Vehicle,
     VehicleParams,
@@ -445,6 +446,10 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
     gps = SimGps(float(_section_get(scn.gps, "error_m", 3.0)), float(_section_get(scn.gps, "rate_hz", 1.0)),
                  seed=int(scn.seed)) if gps_on else None
     fusion = PositionFilter(FusionParams(wheelbase_m=vp.wheelbase_m)) if gps_on else None
+    gsec = getattr(scn, "gyro", None)
+    gyro = SimGyro(GyroParams.from_section(gsec), seed=int(scn.seed)) if gsec is not None else None
+    if gyro is not None and not gyro.params.enabled:
+        gyro = None
 
     fsec = getattr(scn, "faults", None)
 
@@ -586,7 +591,8 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
         if lost_at is not None and t + 1e-9 >= lost_at and actuator.connected:
             actuator.lose_link(watchdog_s)
         n_eof = len(nav.log.eof_events)
-        cmd = nav.step(t, obs, frame_t, actuator.odometry(), actuator.state(), gps_xy, frame_digest=digest)
+        cmd = nav.step(t, obs, frame_t, actuator.odometry(), actuator.state(), gps_xy, frame_digest=digest,
+                       yaw_rate=gyro.read() if gyro is not None else None)
         if len(nav.log.eof_events) > n_eof:
             ev = nav.log.eof_events[-1]
             h = nav.run.heading_rad
@@ -607,6 +613,8 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
         actuator.step(dt)
         t += dt
         pose = vehicle.pose
+        if gyro is not None:
+            gyro.sense(t, pose.heading_rad - before.heading_rad, dt)
         if fault_at is not None:
             _track_fault(ftrack, fault_at, t, dt, before, vehicle)
         rec["t"].append(t)

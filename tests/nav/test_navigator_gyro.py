@@ -1,0 +1,152 @@
+"""Navigator with the phone gyroscope: heading from the yaw rate, bias learnt standing, turns by heading."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from navhelpers import Bench
+
+from wheatnav.camera.model import Pose2D
+from wheatnav.interfaces import ActuatorState, Odometry, YawRate
+from wheatnav.nav.navigator import NavState, _TurnExec
+from wheatnav.nav.planner import Manoeuvre, Segment
+from wheatnav.sim.gyro import GyroParams, SimGyro
+from wheatnav.sim.vehicle import Vehicle, VehicleParams, arc_step
+
+
+def _drive(nav, times, speed, steer, rate):
+    """Step the navigator at ``times`` with the wheels at ``speed`` / ``steer`` and a gyro
+    sample of ``rate`` deg/s (None: no sample) on every step."""
+    for t in times:
+        y = None if rate is None else YawRate(t, rate)
+        nav.step(t, None, None, Odometry(t, speed, steer), ActuatorState.READY, None, yaw_rate=y)
+
+
+def test_heading_is_integrated_from_the_yaw_rate_exactly():
+    nav = Bench(12.0, 8.0).nav
+    p0 = nav.pose
+    # 1 s at 0.5 m/s, wheels straight, the gyroscope reading 9 deg/s: the pose follows the one
+    # arc of 0.5 m that turns 9 deg (the wheels alone would have driven straight).
+    _drive(nav, [0.1 * i for i in range(11)], 0.5, 0.0, 9.0)
+    dth = math.radians(9.0)
+    want = arc_step(p0, 0.5, dth / 0.5)
+    assert nav.pose.heading_rad == pytest.approx(p0.heading_rad + dth, abs=1e-9)
+    assert (nav.pose.x_m, nav.pose.y_m) == pytest.approx((want.x_m, want.y_m), abs=1e-9)
+    assert nav.gyro_active()
+
+
+def test_without_samples_the_heading_comes_from_the_wheels():
+    nav = Bench(12.0, 8.0).nav
+    h0 = nav.pose.heading_rad
+    _drive(nav, [0.1 * i for i in range(11)], 0.5, 10.0, None)
+    k = math.tan(math.radians(10.0)) / nav.vehicle.wheelbase_m
+    assert nav.pose.heading_rad == pytest.approx(h0 + k * 0.5, abs=1e-9)
+    assert not nav.gyro_active()
+    # ... and the gyroscope's heading wins over the wheels' when it is there
+    nav2 = Bench(12.0, 8.0).nav
+    _drive(nav2, [0.1 * i for i in range(11)], 0.5, 10.0, 2.0)
+    assert nav2.pose.heading_rad == pytest.approx(h0 + math.radians(2.0), abs=1e-9)
+    # ... unless [gyro] is off
+    nav3 = Bench(12.0, 8.0, **{"gyro.enabled": False}).nav
+    _drive(nav3, [0.1 * i for i in range(11)], 0.5, 10.0, 2.0)
+    assert nav3.pose.heading_rad == pytest.approx(h0 + k * 0.5, abs=1e-9)
+
+
+def test_a_stale_gyro_falls_back_on_the_wheels_after_half_a_second():
+    nav = Bench(12.0, 8.0).nav
+    _drive(nav, [0.0, 0.1], 0.5, 0.0, 5.0)
+    h = nav.pose.heading_rad
+    _drive(nav, [0.2, 0.3, 0.4, 0.5], 0.5, 0.0, None)  # the last sample held up to 0.5 s old
+    assert nav.pose.heading_rad == pytest.approx(h + math.radians(5.0) * 0.4, abs=1e-9)
+    h2 = nav.pose.heading_rad
+    _drive(nav, [0.65, 0.75], 0.5, 0.0, None)  # then the wheels (straight)
+    assert nav.pose.heading_rad == pytest.approx(h2, abs=1e-12)
+    assert not nav.gyro_active()
+
+
+def test_bias_is_learnt_while_standing_and_removed_when_moving():
+    nav = Bench(12.0, 8.0).nav
+    h0 = nav.pose.heading_rad
+    # Standing 2 s with the gyroscope reading 0.3 deg/s: no rotation, the bias is that.
+    _drive(nav, [0.1 * i for i in range(21)], 0.0, 0.0, 0.3)
+    assert nav.pose.heading_rad == pytest.approx(h0, abs=1e-12)
+    assert nav.gyro_bias_dps == pytest.approx(0.3, abs=1e-9)
+    # Moving straight: the same reading is the bias, the heading stays.
+    _drive(nav, [2.0 + 0.1 * i for i in range(1, 11)], 0.5, 0.0, 0.3)
+    assert nav.pose.heading_rad == pytest.approx(h0, abs=1e-9)
+    # Without bias learning the bias turns the pose (0.3 deg/s for 1 s of driving; standing still
+    # the vehicle cannot turn either way).
+    nav2 = Bench(12.0, 8.0, **{"gyro.bias_learn": False}).nav
+    _drive(nav2, [0.1 * i for i in range(21)], 0.0, 0.0, 0.3)
+    _drive(nav2, [2.0 + 0.1 * i for i in range(1, 11)], 0.5, 0.0, 0.3)
+    assert nav2.gyro_bias_dps == 0.0
+    assert nav2.pose.heading_rad == pytest.approx(h0 + math.radians(0.3), abs=1e-9)
+
+
+def _arc_under_slip(turn_by_heading: bool) -> float:
+    """A turn's one 90 deg arc (30 deg steering) driven by the navigator on a vehicle slipping
+    10 %, with a perfect gyroscope: the vehicle's true heading change, degrees."""
+    b = Bench(12.0, 8.0, **{"gyro.turn_by_heading": turn_by_heading})
+    nav = b.nav
+    vp = VehicleParams(slip=0.1)
+    k = math.tan(math.radians(30.0)) / vp.wheelbase_m
+    seg = Segment(30.0, (math.pi / 2) / k, False)
+    veh = Vehicle(vp, Pose2D(2.0, 2.0, 0.0), seed=4)
+    gyro = SimGyro(GyroParams(bias_dps=0, bias_walk_dps=0, noise_dps=0, scale_error=0), seed=4)
+    nav.state = NavState.TURN_RIGHT
+    nav._turn = _TurnExec(Manoeuvre((seg,), Pose2D(0, 0, 0), True, 0.0, "test"), segs=[seg])
+    t, dt = 0.0, 0.05
+    while nav._turn is not None and nav._turn.index < 1 and t < 30.0:
+        cmd = nav.step(t, None, None, veh.odometry(), ActuatorState.READY, None, yaw_rate=gyro.read())
+        veh.command(cmd)
+        before = veh.pose
+        veh.step(dt)
+        t += dt
+        gyro.sense(t, veh.pose.heading_rad - before.heading_rad, dt)
+    for _ in range(20):  # the stop command's delay and the braking
+        cmd = nav.step(t, None, None, veh.odometry(), ActuatorState.READY, None, yaw_rate=gyro.read())
+        veh.command(cmd)
+        before = veh.pose
+        veh.step(dt)
+        t += dt
+        gyro.sense(t, veh.pose.heading_rad - before.heading_rad, dt)
+    assert nav.odo_scale == 1.0  # nothing learnt: the wheels' distance is the planned one
+    return math.degrees(veh.pose.heading_rad)
+
+
+def test_a_turn_arc_ends_on_the_gyro_heading_under_slip():
+    by_wheels = _arc_under_slip(False)
+    by_heading = _arc_under_slip(True)
+    # By the wheels' distance the arc turns short by the slip (seed 4: ~6 %).
+    assert by_wheels < 87.0
+    # By the gyroscope's heading it ends within half a degree (braking after the stop command).
+    assert by_heading == pytest.approx(90.0, abs=0.5)
+
+
+def _after_aligned_turn(reanchor_heading: bool) -> tuple[float, float]:
+    """A turn whose heading was corrected on vision (aligns) finishes with the gyroscope on:
+    (odometry heading before, after) the turn's end, radians."""
+    b = Bench(12.0, 8.0, **{"gyro.reanchor_heading": reanchor_heading})
+    nav = b.nav
+    _drive(nav, [0.0, 0.05], 0.0, 0.0, 0.0)
+    nav.state = NavState.TURN_RIGHT
+    nav.run_index = 0
+    nxt = nav.runs[1]
+    nav.pose = Pose2D(nav.pose.x_m, nav.pose.y_m, nxt.heading_rad + 0.01)
+    tx = _TurnExec(Manoeuvre((), Pose2D(0, 0, 0), True, 0.0, "test"), segs=[])
+    tx.aligns, tx.angles, tx.wait_t_s = 1, [5.0], -10.0  # the wait is over: the turn ends now
+    nav._turn = tx
+    h = nav.pose.heading_rad
+    _drive(nav, [0.1], 0.0, 0.0, 0.0)
+    assert nav.state is NavState.FOLLOW and nav.run_index == 1
+    return h, nav.pose.heading_rad
+
+
+def test_with_the_gyro_the_heading_is_not_re_anchored_on_the_edge_angle_after_a_turn():
+    before, after = _after_aligned_turn(False)
+    assert after == pytest.approx(before, abs=1e-12)
+    # the session-4 rule (reanchor_heading): the heading from the new run's edge angle
+    _, old = _after_aligned_turn(True)
+    b = Bench(12.0, 8.0)
+    assert old == pytest.approx(b.nav.runs[1].heading_rad - math.radians(5.0), abs=1e-9)
