@@ -150,3 +150,17 @@ def test_with_the_gyro_the_heading_is_not_re_anchored_on_the_edge_angle_after_a_
     _, old = _after_aligned_turn(True)
     b = Bench(12.0, 8.0)
     assert old == pytest.approx(b.nav.runs[1].heading_rad - math.radians(5.0), abs=1e-9)
+
+
+def test_gyro_follow_off_turns_the_pose_by_the_gyro_only_in_turns():
+    b = Bench(12.0, 8.0, **{"gyro.follow": False})
+    nav = b.nav
+    h0 = nav.pose.heading_rad
+    _drive(nav, [0.1 * i for i in range(11)], 0.5, 0.0, 9.0)  # not turning: the wheels (straight)
+    assert nav.state is not NavState.TURN_RIGHT
+    assert nav.pose.heading_rad == pytest.approx(h0, abs=1e-12)
+    nav.state = NavState.TURN_RIGHT
+    nav._turn = _TurnExec(Manoeuvre((), Pose2D(0, 0, 0), True, 0.0, "test"), segs=[Segment(0.0, 5.0, False)])
+    h1 = nav.pose.heading_rad
+    _drive(nav, [1.0 + 0.1 * i for i in range(1, 11)], 0.5, 0.0, 9.0)  # in the turn: the gyroscope
+    assert nav.pose.heading_rad == pytest.approx(h1 + math.radians(9.0), abs=1e-9)

@@ -172,6 +172,7 @@ class GyroConfig:
     """The phone gyroscope's yaw rate in the dead reckoning (see nav_default.toml [gyro])."""
 
     enabled: bool = True
+    follow: bool = True
     bias_learn: bool = True
     bias_tau_s: float = 20.0
     turn_by_heading: bool = True

@@ -610,7 +610,8 @@ class Navigator:
         less its learnt bias; None without a fresh sample. While the wheels stand at both ends
         of the tick the vehicle cannot turn (front steering, rear drive): the change is 0 and
         the sample teaches the bias instead (``gyro.bias_learn``: a running mean over the first
-        ``bias_tau_s`` standing seconds, then an exponential one)."""
+        ``bias_tau_s`` standing seconds, then an exponential one). With ``gyro.follow`` off the
+        gyroscope turns the pose only in TURN_RIGHT (None otherwise: the wheels' heading)."""
         if not self.gyro_active(t_s):
             return None
         rate = self._yaw.yaw_rate_dps
@@ -621,6 +622,8 @@ class Navigator:
                 w = dt / min(self._still_s, self.config.gyro.bias_tau_s)
                 self.gyro_bias_dps += w * (rate - self.gyro_bias_dps)
             return 0.0
+        if not self.config.gyro.follow and self.state is not NavState.TURN_RIGHT:
+            return None
         return math.radians(rate - self.gyro_bias_dps) * dt
 
     def _integrate(self, t_s: float, odo: Odometry | None, yaw_rate: YawRate | None = None) -> None:
