@@ -53,16 +53,28 @@ def test_without_samples_the_heading_comes_from_the_wheels():
     assert nav3.pose.heading_rad == pytest.approx(h0 + k * 0.5, abs=1e-9)
 
 
-def test_a_stale_gyro_falls_back_on_the_wheels_after_half_a_second():
+def test_a_sample_turns_the_pose_over_the_time_since_the_previous_one_and_a_stale_gyro_gives_way():
     nav = Bench(12.0, 8.0).nav
     _drive(nav, [0.0, 0.1], 0.5, 0.0, 5.0)
     h = nav.pose.heading_rad
-    _drive(nav, [0.2, 0.3, 0.4, 0.5], 0.5, 0.0, None)  # the last sample held up to 0.5 s old
-    assert nav.pose.heading_rad == pytest.approx(h + math.radians(5.0) * 0.4, abs=1e-9)
+    # Ticks without a sample: nothing yet (the next sample is the mean rate since this one) ...
+    _drive(nav, [0.2, 0.3], 0.5, 0.0, None)
+    assert nav.pose.heading_rad == pytest.approx(h, abs=1e-12) and nav.gyro_active()
+    # ... which turns the pose by its rate over the 0.3 s since the previous sample.
+    nav.step(0.4, None, None, Odometry(0.4, 0.5, 0.0), ActuatorState.READY, None, yaw_rate=YawRate(0.4, 5.0))
+    assert nav.pose.heading_rad == pytest.approx(h + math.radians(5.0) * 0.3, abs=1e-9)
     h2 = nav.pose.heading_rad
-    _drive(nav, [0.65, 0.75], 0.5, 0.0, None)  # then the wheels (straight)
-    assert nav.pose.heading_rad == pytest.approx(h2, abs=1e-12)
+    # No sample for more than 0.5 s: the wheels' heading (here straight) ...
+    _drive(nav, [0.5, 0.6, 0.7, 0.8, 0.95, 1.05], 0.5, 8.0, None)
     assert not nav.gyro_active()
+    k = math.tan(math.radians(8.0)) / nav.vehicle.wheelbase_m
+    assert nav.pose.heading_rad == pytest.approx(h2 + k * 0.5 * (1.05 - 0.8), abs=1e-9)  # from 0.8 (stale at 0.95)
+    # ... and a sample after a gap longer than 0.5 s covers no tick of it: the wheels take that tick.
+    h3 = nav.pose.heading_rad
+    nav.step(1.15, None, None, Odometry(1.15, 0.5, 0.0), ActuatorState.READY, None, yaw_rate=YawRate(1.15, 30.0))
+    assert nav.pose.heading_rad == pytest.approx(h3, abs=1e-9)
+    nav.step(1.25, None, None, Odometry(1.25, 0.5, 0.0), ActuatorState.READY, None, yaw_rate=YawRate(1.25, 30.0))
+    assert nav.pose.heading_rad == pytest.approx(h3 + math.radians(30.0) * 0.1, abs=1e-9)
 
 
 def test_bias_is_learnt_while_standing_and_removed_when_moving():

@@ -198,8 +198,9 @@ class Navigator:
         self._loc_along: list[float] = []  # along-track ones at cue-ended runs (m, + = odometry short)
         # The phone gyroscope ([gyro]): latest sample and when it came, the learnt bias (deg/s),
         # standing seconds it was learnt from, the wheel speed at the previous tick.
-        self._yaw: YawRate | None = None
-        self._yaw_t: float | None = None
+        self._yaw: YawRate | None = None  # the sample that came this tick (None: none new)
+        self._yaw_prev_t: float | None = None  # the previous sample's own time stamp
+        self._yaw_t: float | None = None  # the navigator's time when the last sample came
         self.gyro_bias_dps = 0.0
         self._still_s = 0.0
         self._prev_speed: float | None = None
@@ -606,15 +607,27 @@ class Navigator:
                 and t - self._yaw_t <= 0.5)
 
     def _gyro_turn_rad(self, t_s: float, dt: float, v: float) -> float | None:
-        """The heading change over the last ``dt`` seconds from the gyroscope (rad, CCW +),
-        less its learnt bias; None without a fresh sample. While the wheels stand at both ends
-        of the tick the vehicle cannot turn (front steering, rear drive): the change is 0 and
-        the sample teaches the bias instead (``gyro.bias_learn``: a running mean over the first
-        ``bias_tau_s`` standing seconds, then an exponential one). With ``gyro.follow`` off the
-        gyroscope turns the pose only in TURN_RIGHT (None otherwise: the wheels' heading)."""
+        """The heading change the gyroscope measured since its previous sample (rad, CCW +),
+        less its learnt bias; None when the gyroscope is not active (no sample for 0.5 s: the
+        wheels' heading). A sample is the mean rate since the previous one
+        (`wheatnav.interfaces.YawRate`), so it turns the pose by rate x the time between their
+        stamps; a tick without a new sample turns it by 0 (the next sample brings that time).
+        While the wheels stand at both ends of the tick the vehicle cannot turn (front
+        steering, rear drive): the change is 0 and the sample teaches the bias instead
+        (``gyro.bias_learn``: a running mean over the first ``bias_tau_s`` standing seconds, then
+        an exponential one). With ``gyro.follow`` off the gyroscope turns the pose only in
+        TURN_RIGHT (None otherwise: the wheels' heading)."""
         if not self.gyro_active(t_s):
             return None
-        rate = self._yaw.yaw_rate_dps
+        y = self._yaw
+        if y is None:
+            return 0.0
+        prev, self._yaw_prev_t = self._yaw_prev_t, y.t_s
+        span = dt if prev is None else y.t_s - prev
+        if not (0.0 < span <= 0.5):
+            return None  # a gap (or a clock step) the sample does not cover: the wheels' tick
+        dt = span
+        rate = y.yaw_rate_dps
         still = abs(v) < 1e-6 and self._prev_speed is not None and abs(self._prev_speed) < 1e-6
         if still:
             if self.config.gyro.bias_learn:
@@ -627,9 +640,12 @@ class Navigator:
         return math.radians(rate - self.gyro_bias_dps) * dt
 
     def _integrate(self, t_s: float, odo: Odometry | None, yaw_rate: YawRate | None = None) -> None:
-        if yaw_rate is not None and self.config.gyro.enabled:
-            self._yaw, self._yaw_t = yaw_rate, t_s
+        self._yaw = yaw_rate if self.config.gyro.enabled else None
+        if self._yaw is not None:
+            self._yaw_t = t_s
         if self._t is None:
+            if self._yaw is not None:
+                self._yaw_prev_t = self._yaw.t_s
             self._t = t_s
             self._history.append((t_s, self.pose))
             self._prev_speed = None if odo is None else odo.speed_mps
