@@ -7,7 +7,7 @@ import math
 import pytest
 
 from wheatnav.cli.main import main
-from wheatnav.cli.run import _Gyro, _takes_yaw_rate
+from wheatnav.cli.run import _Gyro
 from wheatnav.imu.gnsslogger import SensorSample, format_line
 from wheatnav.interfaces import Odometry
 
@@ -104,12 +104,3 @@ def test_run_gyro_standing_needs_the_command_too(tmp_path):
     assert g.source.bias.bias_dps == 0.0 and g.source.bias.updates == 0
     g.close()
 
-
-def test_takes_yaw_rate():
-    def old(t_s, obs=None, frame_digest=None):
-        pass
-
-    def new(t_s, obs=None, frame_digest=None, yaw_rate=None):
-        pass
-
-    assert not _takes_yaw_rate(old) and _takes_yaw_rate(new)
