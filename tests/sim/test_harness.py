@@ -139,7 +139,8 @@ def test_turn_closed_on_vision_edge_survives_10_percent_slip():
     # 1.5 deg, and the odometry heading stays within 2 deg of the truth.
     from wheatnav.nav.config import load_nav_config
 
-    scn = load_scenario(None, {**SMALL, "vehicle.slip": 0.1, "seed": 3})
+    # (without the phone gyroscope: with it the open-loop turn is right, see the next test)
+    scn = load_scenario(None, {**SMALL, "vehicle.slip": 0.1, "seed": 3, "gyro.enabled": False})
     # (the field ends as the confirmed cue placed them: with eof.predict_line the first run ends
     # nearer its line and this turn is only ~3.5 deg off open loop, no test of the closing)
     slip_on = {**SLIP_ON, "eof.predict_line": False}
@@ -157,6 +158,24 @@ def test_turn_closed_on_vision_edge_survives_10_percent_slip():
     assert closed.metrics["boundary_violations"] == 0
 
 
+def test_with_the_phone_gyro_the_open_loop_turn_under_10_percent_slip_ends_right():
+    # The same turn as above, open loop (no vision closing), wheel odometry against the default
+    # simulated gyroscope (bias, noise, scale error): its arcs end on the gyro's heading.
+    from wheatnav.nav.config import load_nav_config
+
+    cfg = load_nav_config(None, {**SLIP_ON, "eof.predict_line": False, "turn.align_iterations": 0,
+                                 "turn.shift_iterations": 0})
+    errs = {}
+    for on in (False, True):
+        scn = load_scenario(None, {**SMALL, "vehicle.slip": 0.1, "seed": 3, "gyro.enabled": on})
+        res = simulate(scn, observer="truth", stop_after_runs=2, nav_config=cfg)
+        errs[on] = _turn_heading_errors_deg(res)
+        assert len(errs[on]) == 2
+    assert abs(errs[False][1]) > 4.0
+    assert abs(errs[True][1]) < 1.5
+    assert max(abs(e) for e in errs[True]) < 1.5
+
+
 def _run_start_errors_cm(res, run: int) -> tuple[float, float]:
     """True bar error at the first frame of ``run`` and its largest value in the first 1.5 m, cm."""
     tr, tv, te = res.log["trace_run"], res.log["trace_travelled_m"], res.log["trace_err_m"]
@@ -171,7 +190,8 @@ def test_turn_end_is_re_placed_sideways_on_the_new_edge_at_10_percent_slip():
     # edge seen at the stop (reverse S + straight) starts the run within 4 cm of its line.
     from wheatnav.nav.config import load_nav_config
 
-    scn = load_scenario(None, {**SMALL, "vehicle.slip": 0.1, "seed": 2})
+    # (without the phone gyroscope: with it this open-loop turn ends 7 cm beside the line)
+    scn = load_scenario(None, {**SMALL, "vehicle.slip": 0.1, "seed": 2, "gyro.enabled": False})
     # (field ends as the confirmed cue placed them: with eof.predict_line this open-loop turn
     # ends 9 cm beside the line, too little to show the re-placement)
     slip_on = {**SLIP_ON, "eof.predict_line": False}
