@@ -104,3 +104,15 @@ def test_run_gyro_standing_needs_the_command_too(tmp_path):
     assert g.source.bias.bias_dps == 0.0 and g.source.bias.updates == 0
     g.close()
 
+
+
+def test_run_gyro_warns_when_the_loop_is_too_slow_for_it(tmp_path, capsys):
+    p = tmp_path / "g.txt"
+    p.write_bytes(flat_log([1.0] * 10))
+    args = ["run", "--camera", str(tmp_path / "no_camera.avi"), "--controller", "arduino:/dev/null",
+            "--field", "20x12", "--gyro", str(p)]
+    assert main(args + ["--fps", "1"]) == 2  # then the missing camera ends the run
+    err = capsys.readouterr().err
+    assert "--gyro with --fps 1 < 2" in err and "no_camera.avi" in err
+    assert main(args + ["--fps", "5"]) == 2
+    assert "--gyro with --fps" not in capsys.readouterr().err

@@ -122,6 +122,10 @@ and the measured speed is below this, m/s. (A GPS ground speed, as MAVLink rover
 is rarely exactly 0 at rest; the command guards against a slow start read as standing.)"""
 
 
+GYRO_MIN_FPS = 2.0
+"""Below this loop rate the navigator sees every gyro read as a gap (> 0.5 s apart)."""
+
+
 class _Gyro:
     """The phone gyroscope for the run loop: a `YawRateSource` with the standstill bias removed.
 
@@ -192,6 +196,11 @@ def cmd_run(args, yaw_source=None) -> int:
     profile = load_profile(args.profile)
     t0 = time.monotonic()
     gyro = _Gyro(args.gyro, lambda: time.monotonic() - t0) if args.gyro and yaw_source is None else None
+    if gyro is not None and args.fps < GYRO_MIN_FPS:
+        # Each read is the mean since the previous one; the navigator takes samples more than
+        # 0.5 s apart for a gap in the gyro and falls back on the wheels.
+        print(f"wheatnav run: --gyro with --fps {args.fps:g} < {GYRO_MIN_FPS:g}: reads more than 0.5 s apart "
+              "count as gyro gaps, the heading comes from the wheels", file=sys.stderr)
     cam_spec = int(args.camera) if args.camera.isdigit() else args.camera
     cap = cv2.VideoCapture(cam_spec)
     if not cap.isOpened():
