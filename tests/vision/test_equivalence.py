@@ -568,7 +568,7 @@ _GREEN_VARIANTS = (
     {"crop_green_group_rows": 2}, {"crop_green_group_rows": 2, "crop_green_rows_px": 1},
     {"crop_green_group_rows": 3, "crop_green_rows_px": 9}, {"crop_green_group_rows": 4},
     {"crop_green_noise": 0.0}, {"crop_green_spread": 0.0, "crop_green_margin_deg": 2.0},
-    {"greener_bands": 1}, {"greener_bands": 8},
+    {"greener_bands": 1}, {"greener_bands": 8}, {"crop_green_among_px": 3},
 )
 
 
@@ -597,6 +597,10 @@ def test_fast_green_among_crop_equals_the_reference(variant):
                 if ref is not None:
                     assert np.array_equal(got, ref), name
                     found += int(np.count_nonzero(ref) > 0)
+                # the region without them, as observe() takes it (one pass, no green image)
+                kept = fast.drop_green_among_crop(im, region, params)
+                assert np.array_equal(kept, stages.drop_green(region, ref)), name
+                assert (kept is region) == (ref is None), name
     assert found >= 4
 
 

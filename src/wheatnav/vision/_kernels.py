@@ -1431,7 +1431,7 @@ def green_groups(flat, region, g, d, rcp, avg, on, touch, steps):
 
 @njit(cache=True, nogil=True)
 def green_decide(hsv, on, touch, flat, clipped, band_of_row, nb, rot, steps, k, qs, margin_codes, spread, noise,
-                 c60, g, region, out):
+                 c60, g, region, out, drop=False):
     """`stages.green_among_crop` from `green_groups`' images, the HSV of ``avg`` and the
     working image's flat rows ``flat`` (`stages.unclipped_columns` of the ``k`` rows averaged
     at the pixels that pass the hue tests, ``clipped`` its bound): the
@@ -1442,7 +1442,8 @@ def green_decide(hsv, on, touch, flat, clipped, band_of_row, nb, rot, steps, k, 
     group that ``touch``-es the region, and its copy to the group's ``g`` rows (remainder rows:
     the last group's) within ``region`` into ``out`` (rows, cols) uint8. Returns False (the
     reference's None; ``out`` not written) when the region is empty or no hue lies above a
-    cut."""
+    cut. With ``drop``, ``out`` receives ``region`` without the green pixels instead
+    (`stages.drop_green` of the result)."""
     h2, w2 = on.shape
     hists = np.zeros((nb + 1, 256), np.int64)
     for y in range(h2):
@@ -1494,6 +1495,8 @@ def green_decide(hsv, on, touch, flat, clipped, band_of_row, nb, rot, steps, k, 
     up = (k - g) // 2
     c8 = np.uint8(clipped)
     dec = np.empty(w2, np.uint8)
+    # with ``drop`` the decision's bitwise_not (0 <-> 255) is copied
+    inv = np.uint8(255) if drop else np.uint8(0)
     for y in range(h2):
         b = band_of_row[y]
         m = med[b]
@@ -1523,5 +1526,5 @@ def green_decide(hsv, on, touch, flat, clipped, band_of_row, nb, rot, steps, k, 
         for r in range(g * y, last):
             rr, o = region[r], out[r]
             for x in range(cols):
-                o[x] = dec[x] & rr[x]
+                o[x] = (dec[x] ^ inv) & rr[x]
     return True

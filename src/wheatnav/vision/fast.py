@@ -28,11 +28,13 @@ def _half_kernel():
     return _kernels.half_bgr
 
 
-def bgr_to_work(image_bgr: np.ndarray, work_width_px: int) -> np.ndarray:
+def bgr_to_work(image_bgr: np.ndarray, work_width_px: int, *, checked: bool = False) -> np.ndarray:
     """`stages.bgr_to_work`: its exact 2x halvings (OpenCV's INTER_AREA at factor 2, the
     rounded 2x2 mean) compiled and prefetched, ~2x faster on a frame that is not in cache; the final
-    INTER_AREA resize, where one is left, is the reference's."""
-    stages._check_bgr(image_bgr, min_px=2)
+    INTER_AREA resize, where one is left, is the reference's. ``checked``: the caller has
+    already checked the image (``stages._check_bgr(image_bgr, min_px=2)``)."""
+    if not checked:
+        stages._check_bgr(image_bgr, min_px=2)
     rows, cols = image_bgr.shape[:2]
     if cols <= work_width_px:
         return image_bgr.copy()
@@ -373,6 +375,23 @@ def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourPar
     cvtColor: `_kernels.green_groups` (the row groups' column means, region groups and noise
     histogram), OpenCV's HSV of the means, and `_kernels.green_decide` (histograms,
     `stages.green_cuts`, the decision with the clipping test, its copy to the group's rows)."""
+    return _green_among_crop(work_bgr, region, params, False)
+
+
+def drop_green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourParams) -> np.ndarray:
+    """``stages.drop_green(region, stages.green_among_crop(work_bgr, region, params))`` (bit for
+    bit): with ``crop_green_among_px`` 0 the decision's copy to the rows writes the region
+    without the green pixels itself (no green image, no bitwise_not / bitwise_and passes);
+    ``region`` itself when nothing is green."""
+    if params.crop_green_among_px > 0:
+        return stages.drop_green(region, _green_among_crop(work_bgr, region, params, False))
+    out = _green_among_crop(work_bgr, region, params, True)
+    return region if out is None else out
+
+
+def _green_among_crop(work_bgr, region, params, drop):
+    # `green_among_crop`; with ``drop`` (only where between_crop is the identity) the region
+    # without the green pixels instead
     plan = stages.green_groups_plan(work_bgr, region, params)
     if plan is None:
         return None
@@ -389,9 +408,9 @@ def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourPar
     if not _kernels.green_decide(hsv, on, touch, flat, stages._CLIPPED, bands, len(edges) - 1, stages._HUE_ROT, steps, d,
                                  stages._GREEN_QS, params.crop_green_margin_deg * stages._CODES_PER_DEG,
                                  float(params.crop_green_spread), float(params.crop_green_noise),
-                                 60.0 * stages._CODES_PER_DEG, g, reg, out):
+                                 60.0 * stages._CODES_PER_DEG, g, reg, out, drop):
         return None
-    return stages.between_crop(out, reg, params.crop_green_among_px)
+    return out if drop else stages.between_crop(out, reg, params.crop_green_among_px)
 
 
 @lru_cache(maxsize=16)

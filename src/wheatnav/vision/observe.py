@@ -103,11 +103,12 @@ def _segment(image_bgr, camera, prof, debug, use_lines=True):
     stages._check_bgr(image_bgr, min_px=2)
     rows, cols = image_bgr.shape[:2]
     cam = camera if (camera.width, camera.height) == (cols, rows) else camera.scaled(cols, rows)
-    work = fast.bgr_to_work(image_bgr, prof.region.work_width_px)
+    work = fast.bgr_to_work(image_bgr, prof.region.work_width_px, checked=True)
     scale = work.shape[1] / cols
     if debug is not None:
         debug("work_image", work)
-    hsv = stages.bgr_to_hsv(work)
+    # (stages.bgr_to_hsv without its input check: the working image is a BGR uint8 image)
+    hsv = cv2.cvtColor(work, cv2.COLOR_BGR2HSV_FULL)
     colour, thr = fast.colour_mask(hsv, prof.colour, debug, work)
     limits = None
     if use_lines:
@@ -129,10 +130,11 @@ def _segment(image_bgr, camera, prof, debug, use_lines=True):
     region = fast.stand_region(colour, stalks, prof.region, scale, debug,
                                  limits if use_lines else None)
     # the final closing fills gaps between stalks, not green plants (unripe wheat, weeds)
-    region = stages.drop_green(region, stages.green_plants(hsv, prof.colour))
+    if prof.colour.green_max_deg > 0:
+        region = stages.drop_green(region, stages.green_plants(hsv, prof.colour))
     # green plants standing among the ripe crop (a patch's border, weeds in the stand), judged
     # against the ripe crop of the frame on the column-averaged colour
-    region = stages.drop_green(region, fast.green_among_crop(work, region, prof.colour))
+    region = fast.drop_green_among_crop(work, region, prof.colour)
     if debug is not None:
         debug("region", region)
     mask = fast.work_to_input(region, rows, cols)
