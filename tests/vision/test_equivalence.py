@@ -237,7 +237,13 @@ _REGION_VARIANTS = ({}, {"foot_margin": 0.5}, {"denoise_px": 3.0, "foot_width_px
                     {"stalk_seed_fraction": 1.0},
                     {"join_width_px": 0.0, "join_height_px": 0.0, "close_width_px": 0.0,
                      "close_height_px": 0.0, "min_area_fraction": 0.0, "min_seed_fraction": 0.3},
-                    {"min_stalk_density": 0.3}, {"min_stalk_density": 0.1, "density_window": 0.2})
+                    {"min_stalk_density": 0.3}, {"min_stalk_density": 0.1, "density_window": 0.2},
+                    # the final closing 3x3, 3x5, 5x3 (compiled) and 7x7 (OpenCV), the join 5x5
+                    {"close_width_px": 6.0, "close_height_px": 6.0},
+                    {"close_width_px": 6.0, "close_height_px": 10.0},
+                    {"close_width_px": 10.0, "close_height_px": 6.0},
+                    {"close_width_px": 14.0, "close_height_px": 14.0},
+                    {"join_width_px": 10.0, "join_height_px": 10.0})
 
 
 @pytest.mark.parametrize("variant", _REGION_VARIANTS, ids=lambda v: ",".join(v) or "default")
@@ -262,6 +268,24 @@ def test_fast_stand_region_equals_the_reference(variant):
         assert np.array_equal(fast.stand_region(colour, stalks, rp, scale, None, lim), ref)
         kept += int(np.count_nonzero(ref))
     assert kept > 1000
+
+
+@pytest.mark.parametrize("kw,kh", ((3, 3), (3, 5), (5, 3), (5, 5)))
+def test_compiled_rect_closing_equals_opencv(kw, kh):
+    # _kernels.rect_close: the dilation and erosion as flat max / min passes with clamped
+    # rows and columns, exactly OpenCV's closing with BORDER_REPLICATE, small images included
+    rng = np.random.default_rng(kw * 10 + kh)
+    kern = cv2.getStructuringElement(cv2.MORPH_RECT, (kw, kh))
+    changed = 0
+    for rows, cols in ((240, 320), (37, 23), (1, 7), (2, 6), (4, 9), (5, kw + 1)):
+        for dens in (0.3, 0.6, 0.97):
+            img = np.where(rng.random((rows, cols)) < dens, 255, 0).astype(np.uint8)
+            ref = cv2.morphologyEx(img, cv2.MORPH_CLOSE, kern, borderType=cv2.BORDER_REPLICATE)
+            out = np.empty_like(img)
+            _kernels.rect_close(img, kw // 2, kh // 2, out)
+            assert np.array_equal(out, ref), (rows, cols, dens)
+            changed += int(np.count_nonzero(ref != img))
+    assert changed > 1000        # the closing does fill gaps
 
 
 def test_mask_scan_equals_the_numpy_and_opencv_reference():

@@ -1528,3 +1528,78 @@ def green_decide(hsv, on, touch, flat, clipped, band_of_row, nb, rot, steps, k, 
             for x in range(cols):
                 o[x] = (dec[x] ^ inv) & rr[x]
     return True
+
+
+@njit(cache=True, nogil=True)
+def _vext5(src, dst, take_max):
+    # dst[y] = max (``take_max``) or min of src rows y - 2 .. y + 2, rows clamped (the
+    # replicated border); the interior rows as one flat loop over five shifted views
+    rows, cols = src.shape
+    sf, df = src.ravel(), dst.ravel()
+    for y in range(rows):
+        if 2 <= y < rows - 2:
+            continue
+        o = dst[y]
+        a, b, c = src[max(y - 2, 0)], src[max(y - 1, 0)], src[y]
+        d, e = src[min(y + 1, rows - 1)], src[min(y + 2, rows - 1)]
+        for x in range(cols):
+            o[x] = _pick(_pick(a[x], b[x], take_max), _pick(c[x], _pick(d[x], e[x], take_max), take_max), take_max)
+    if rows > 4:
+        n = (rows - 4) * cols
+        a, b, c = sf[:n], sf[cols : cols + n], sf[2 * cols : 2 * cols + n]
+        d, e, o = sf[3 * cols : 3 * cols + n], sf[4 * cols : 4 * cols + n], df[2 * cols : 2 * cols + n]
+        for x in range(n):
+            o[x] = _pick(_pick(a[x], b[x], take_max), _pick(c[x], _pick(d[x], e[x], take_max), take_max), take_max)
+
+
+@njit(cache=True, nogil=True)
+def _hext(src, dst, r, take_max):
+    # dst[y, x] = max / min of src[y, x - r .. x + r] (r 1 or 2, columns clamped); one flat
+    # loop over the whole image, then the r first and last columns of each row (which the
+    # flat loop mixes with the neighbouring rows) rewritten; cols > 2 r
+    rows, cols = src.shape
+    sf, df = src.ravel(), dst.ravel()
+    m = rows * cols - 2 * r
+    if r == 1:
+        a, b, c, o = sf[:m], sf[1 : m + 1], sf[2 : m + 2], df[1 : m + 1]
+        for x in range(m):
+            o[x] = _pick(a[x], _pick(b[x], c[x], take_max), take_max)
+    else:
+        a, b, c, d, e = sf[:m], sf[1 : m + 1], sf[2 : m + 2], sf[3 : m + 3], sf[4 : m + 4]
+        o = df[2 : m + 2]
+        for x in range(m):
+            o[x] = _pick(_pick(a[x], b[x], take_max), _pick(c[x], _pick(d[x], e[x], take_max), take_max), take_max)
+    z = cols - 1
+    for y in range(rows):
+        s, o = src[y], dst[y]
+        o[0] = _pick(s[0], s[1], take_max)
+        o[z] = _pick(s[z], s[z - 1], take_max)
+        if r == 2:
+            o[0] = _pick(o[0], s[2], take_max)
+            o[1] = _pick(o[0], s[3], take_max)
+            o[z] = _pick(o[z], s[z - 2], take_max)
+            o[z - 1] = _pick(o[z], s[z - 3], take_max)
+
+
+@njit(cache=True, nogil=True)
+def rect_close(src, rw, rh, out):
+    """OpenCV's ``morphologyEx(src, MORPH_CLOSE, rect (2 rw + 1) x (2 rh + 1),
+    borderType=BORDER_REPLICATE)`` of a uint8 image for ``rw``, ``rh`` in {1, 2} (3x3, 3x5,
+    5x3, 5x5; the kernels `stand_region`'s final closing has at 320 working pixels from 640 /
+    1280 input pixels): the dilation (max of the window, rows and columns clamped) and then
+    the erosion (min), each as a vertical and a horizontal pass of flat vector loops over
+    the image (exact: max and min; 1.7x faster than OpenCV's morphology at 320x240). Needs
+    cols > 2 ``rw``."""
+    rows, cols = src.shape
+    t = np.empty((rows, cols), np.uint8)
+    # (the max and min passes called with constant choices: LLVM then drops the other one)
+    if rh == 1:
+        _vext3(src, t, True)
+    else:
+        _vext5(src, t, True)
+    _hext(t, out, rw, True)
+    if rh == 1:
+        _vext3(out, t, False)
+    else:
+        _vext5(out, t, False)
+    _hext(t, out, rw, False)

@@ -257,6 +257,17 @@ def _region_plan(params: RegionParams, scale: float, cols: int):
             params.foot_margin > 0, params.foot_margin / 2.0, params.min_stalk_density > 0, dk, need)
 
 
+def _close(mask: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+    # cv2.morphologyEx(mask, MORPH_CLOSE, kernel, borderType=BORDER_REPLICATE) of a rectangle:
+    # compiled (`_kernels.rect_close`) for 3 and 5 wide and high, OpenCV's for other sizes
+    kh, kw = kernel.shape
+    if kw in (3, 5) and kh in (3, 5) and mask.shape[1] > kw:
+        out = np.empty_like(mask)
+        _kernels.rect_close(mask, kw // 2, kh // 2, out)
+        return out
+    return cv2.morphologyEx(mask, cv2.MORPH_CLOSE, kernel, borderType=cv2.BORDER_REPLICATE)
+
+
 def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, scale: float = 1.0,
                  debug=None, limits_px: np.ndarray | None = None) -> np.ndarray:
     """`stages.stand_region`: the decision after the labelling (stalk coverage per region, the
@@ -281,7 +292,7 @@ def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, s
         if kj is None:
             joined = solid.copy()
         else:
-            joined = cv2.morphologyEx(solid, cv2.MORPH_CLOSE, kj, borderType=cv2.BORDER_REPLICATE)
+            joined = _close(solid, kj)
         _kernels.region_halves(joined, stalks, small, seeds_small)
     # the labels only (the areas are counted in region_keep: 3x faster than with the stats)
     n, lab = cv2.connectedComponents(small, connectivity=8, ltype=cv2.CV_32S)
@@ -295,7 +306,7 @@ def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, s
     if debug is not None:
         debug("joined", joined)
     if kc is not None:
-        region = cv2.morphologyEx(region, cv2.MORPH_CLOSE, kc, borderType=cv2.BORDER_REPLICATE)
+        region = _close(region, kc)
     if not dens_on:
         return region
     if dk > 32767:
