@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from wheatnav.gps import nmea
 from wheatnav.gps.assembler import EpochAssembler
 from wheatnav.gps.fix import PositionState
+from wheatnav.textlog import next_eol
 
 _GNSSLOGGER_TAIL = re.compile(rb"(\*[0-9A-Fa-f]{2}),\d{9,16}$")
 _GNSSLOGGER_TAIL_NOCK = re.compile(rb",\d{12,16}$")
@@ -94,7 +95,7 @@ class NmeaReader:
         start = 0
         n = len(buf)
         while True:
-            cut = _next_eol(buf, start)
+            cut = next_eol(buf, start)
             if cut < 0:
                 break
             line = bytes(buf[start:cut])
@@ -166,16 +167,6 @@ class NmeaReader:
         if not sentence.has_checksum:
             stats.no_checksum += 1
         out.append(sentence)
-
-
-def _next_eol(buf: bytearray, start: int) -> int:
-    a = buf.find(b"\n", start)
-    b = buf.find(b"\r", start)
-    if a < 0:
-        return b
-    if b < 0:
-        return a
-    return min(a, b)
 
 
 class NmeaStream:

@@ -33,6 +33,7 @@ from pathlib import Path
 
 from wheatnav.gps.fix import Fix, NoFix, NoFixReason, PositionState
 from wheatnav.gps.reader import NmeaStream, ReaderStats
+from wheatnav.textlog import open_log
 
 CHUNK = 4096
 
@@ -52,12 +53,7 @@ class _Transport:
 class _FileTransport(_Transport):
     def __init__(self, path: Path):
         self.name = str(path)
-        try:
-            self._fh = open(path, "rb")  # noqa: SIM115 - closed in close()
-        except FileNotFoundError:
-            raise FileNotFoundError(f"{path}: no such file") from None
-        except IsADirectoryError:
-            raise IsADirectoryError(f"{path}: is a directory, not a log file") from None
+        self._fh = open_log(path, "a log file")
 
     def read(self, timeout_s: float) -> bytes | None:
         return self._fh.read(65536)

@@ -29,6 +29,8 @@ import re
 from collections import Counter
 from dataclasses import dataclass, field
 
+from wheatnav.textlog import next_eol
+
 MAX_LINE_BYTES = 4096
 """Longest line accepted. A GnssLogger ``Raw`` record is ~300 bytes; be generous but bounded."""
 
@@ -388,7 +390,7 @@ class SensorLogReader:
         start = 0
         buf = self._buf
         while True:
-            cut = _next_eol(buf, start)
+            cut = next_eol(buf, start)
             if cut < 0:
                 break
             line = bytes(buf[start:cut])
@@ -436,17 +438,6 @@ class SensorLogReader:
             return
         stats.records[record.kind] += 1
         out.append(record)
-
-
-def _next_eol(buf: bytearray, start: int) -> int:
-    # LF, CR LF or a bare CR (some streaming apps) all end a line; CR LF gives an empty line.
-    a = buf.find(b"\n", start)
-    b = buf.find(b"\r", start)
-    if a < 0:
-        return b
-    if b < 0:
-        return a
-    return min(a, b)
 
 
 def read_sensor_bytes(data: bytes, chunk: int = 65536) -> tuple[list[Record], SensorLogStats]:

@@ -35,6 +35,7 @@ from wheatnav.imu.bias import BiasParams, ZeroRateBias
 from wheatnav.imu.gnsslogger import SensorLogReader, SensorLogStats
 from wheatnav.imu.yaw import YawParams, YawRateEstimator
 from wheatnav.interfaces import YawRate
+from wheatnav.textlog import open_log
 
 CHUNK = 65536
 
@@ -132,12 +133,7 @@ class LogYawRateSource:
     def __init__(self, path, *, realtime: bool = False, clock: Callable[[], float] = time.monotonic,
                  t0_s: float = 0.0, params: YawParams | None = None):
         self.name = str(path)
-        try:
-            self._fh = open(path, "rb")  # noqa: SIM115 - closed in close()
-        except FileNotFoundError:
-            raise FileNotFoundError(f"{path}: no such file") from None
-        except IsADirectoryError:
-            raise IsADirectoryError(f"{path}: is a directory, not a sensor log") from None
+        self._fh = open_log(path, "a sensor log")
         self.realtime = realtime
         self.clock = clock
         self.t0_s = float(t0_s)
