@@ -155,7 +155,7 @@ def _after_aligned_turn(reanchor_heading: bool) -> tuple[float, float]:
     return h, nav.pose.heading_rad
 
 
-def test_with_the_gyro_the_heading_is_not_re_anchored_on_the_edge_angle_after_a_turn():
+def test_reanchor_heading_off_keeps_the_gyro_heading_after_a_vision_corrected_turn_on_sets_the_edge_angle():
     before, after = _after_aligned_turn(False)
     assert after == pytest.approx(before, abs=1e-12)
     # the session-4 rule (reanchor_heading): the heading from the new run's edge angle

@@ -177,7 +177,7 @@ class GyroConfig:
     bias_tau_s: float = 20.0
     turn_by_heading: bool = True
     turn_overrun: float = 1.5
-    reanchor_heading: bool = False
+    reanchor_heading: bool = True
 
 
 @dataclass(frozen=True)
