@@ -4,7 +4,9 @@ The simulator implements the same interfaces as the real robot (`wheatnav.interf
 `SimCamera` is a `CameraSource` that renders the world from the vehicle's pose, and
 `SimVehicleActuator` is an `Actuator` that drives the `Vehicle` model and harvests the crop
 under its cutter bar (`World.cut`). A simulated phone GPS (error 1-5 m, seeded) feeds the
-GPS/odometry filter of `wheatnav.gps.fusion` for the geofence.
+GPS/odometry filter of `wheatnav.gps.fusion` for the geofence. A simulated phone gyroscope
+(`wheatnav.sim.gyro.SimGyro`, scenario ``[gyro]``, on by default) measures each step's turn and
+goes to the navigator as ``yaw_rate`` (a `YawRateSource`, as the phone on the robot).
 
 `GroundTruthObserver` derives an observation straight from the world raster (no rendering):
 for fast tests and development only; the demo and the matrix use rendered frames and the
