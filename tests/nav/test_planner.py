@@ -8,7 +8,7 @@ from shapely.ops import unary_union
 
 from wheatnav.camera.model import Pose2D
 from wheatnav.nav.planner import RectSpiralPlanner, run_corridor
-from wheatnav.sim.vehicle import VehicleParams, arc_step, cutter_segment
+from wheatnav.sim.vehicle import VehicleParams, arc_step, cutter_segment, footprint
 
 VP = VehicleParams()
 
@@ -112,3 +112,92 @@ def test_shift_too_far_or_near_the_boundary():
     assert not p.shift(Pose2D(0.0, -0.3, 0.0), allowed).inside
     assert p.shift(Pose2D(0.0, 0.05, 0.0), allowed).inside
     assert p.allowed_in_frame(pose, 0.2).area < allowed.area
+
+
+def _planned_cut_twice(p):
+    """Field area under two or more planned bar corridors / field area (geometric, no loop)."""
+    polys = [Polygon(run_corridor(r, VP)).intersection(p.field) for r in p.runs()]
+    union = unary_union(polys)
+    # the plan covers the whole field but for the corner block a short gap leaves at the start
+    missed = p.start_inset_m * p.runs()[0].strip_m
+    assert p.field.difference(union).area == pytest.approx(missed, abs=1e-6)
+    return (sum(q.area for q in polys) - union.area) / p.field.area
+
+
+@pytest.mark.parametrize(("size", "old", "new"), [
+    ((30.0, 8.0), 0.1422, 0.0786),   # last strip 0.3 m: spread onto lap 1 (0.45 m overhang)
+    ((40.0, 6.0), 0.1485, 0.0772),   # last strip 0.5 m
+    ((20.0, 12.0), 0.0702, 0.0702),  # the demo field: last strip 1.0 m, plan unchanged
+    ((25.0, 9.5), 0.0935, 0.0935),   # 0.7 m: not a sliver, unchanged
+    ((15.0, 15.0), 0.0676, 0.0676),
+])
+def test_spreading_the_remainder_cuts_less_twice(size, old, new):
+    fixed = RectSpiralPlanner(*size, 2.0, VP, spread_remainder=False)
+    spread = RectSpiralPlanner(*size, 2.0, VP)
+    assert _planned_cut_twice(fixed) == pytest.approx(old, abs=5e-4)
+    assert _planned_cut_twice(spread) == pytest.approx(new, abs=5e-4)
+    if old == new:
+        assert spread.runs() == fixed.runs()  # bit for bit: the demo and the matrix unchanged
+        return
+    runs = spread.runs()
+    # Never less overlap into the crop than configured; the extra is only on lap 1's runs
+    # along the last strip's axis, the last strip one overlap narrower than a swath.
+    assert all(r.overlap_m >= 0.1 - 1e-12 for r in runs)
+    assert {r.side for r in runs if r.overlap_m > 0.1 + 1e-9} == {"south", "north"}
+    assert all(r.lap == 1 for r in runs if r.overlap_m > 0.1 + 1e-9)
+    assert runs[-1].strip_m == pytest.approx(1.0, abs=1e-9)
+    # The overhanging body stays inside the gap less the clearance (0.5 m body beside the
+    # bar's centre line, 0.4 m beyond its outer end).
+    assert all(r.overlap_m + 0.4 <= 2.0 - 0.3 + 1e-9 for r in runs)
+    assert spread.remaining_area_m2(len(runs) - 1) == 0.0
+    assert spread.remaining_area_m2(0) == pytest.approx(size[0] * (size[1] - (1.2 - runs[0].overlap_m)))
+
+
+def test_spreading_over_every_run_would_not_help():
+    # 30 x 8 m needs 8 strips across either way; a uniform 1.0 m swath moves the sliver's
+    # stubble into every run's overlap: 14.0 % against 14.2 %, 7.9 % with the first-lap overhang.
+    uniform = RectSpiralPlanner(30.0, 8.0, 2.0, VP, overlap_m=0.2, spread_remainder=False)
+    assert _planned_cut_twice(uniform) == pytest.approx(0.140, abs=5e-4)
+
+
+def test_spreading_is_limited_by_the_gap():
+    p = RectSpiralPlanner(30.0, 8.0, 1.5, VP)  # room: 1.5 - 0.3 - 0.4 = 0.8 m of overlap
+    assert p.runs()[0].overlap_m == pytest.approx(0.45)
+    p = RectSpiralPlanner(30.0, 8.0, 1.0, VP)  # room 0.3 m
+    assert p.runs()[0].overlap_m == pytest.approx(0.3)
+    assert _planned_cut_twice(p) == pytest.approx(0.1058, abs=5e-4)
+
+
+@pytest.mark.parametrize("gap", [1.0, 1.5, 1.7, 2.0, 4.0])
+def test_start_pose_is_inside_field_and_gap(gap):
+    p = RectSpiralPlanner(20.0, 12.0, gap, VP)
+    start = p.start_pose()
+    body = footprint(VP, start)
+    inner = p.allowed.buffer(-p.clearance_m + 1e-9, join_style="mitre")
+    assert inner.contains(body)
+    bar = cutter_segment(VP, start).mean(axis=0)
+    # The bar starts at the corner when the body behind it (1.7 m) fits the gap less the
+    # clearance, else that much into the crop; run 0 starts there.
+    inset = max(0.0, 1.7 - (gap - 0.3))
+    assert p.start_inset_m == pytest.approx(inset, abs=1e-9)
+    assert bar[0] == pytest.approx(20.0 - inset)
+    assert p.runs()[0].start_xy[0] == pytest.approx(20.0 - inset)
+    assert p.runs()[0].length_m == pytest.approx(20.0 - inset)
+
+
+def test_a_gap_too_narrow_for_the_turns_is_named_in_one_line():
+    msg = RectSpiralPlanner(20.0, 12.0, 1.0, VP).headland_problem()
+    assert msg is not None and "\n" not in msg
+    assert "1 m gap" in msg and "about 1.2 m" in msg and "by hand" in msg
+    assert RectSpiralPlanner(20.0, 12.0, 1.2, VP).headland_problem() is None
+    assert RectSpiralPlanner(20.0, 12.0, 2.0, VP).headland_problem() is None
+
+
+def test_a_turn_that_fits_beats_a_shorter_one_that_leaves():
+    # At 1.3 m the shortest full-lock turn leaves field + gap less clearance by 36 cm^2 and
+    # a wider one (R = 1.39 m) fits: the one that fits is taken.
+    p = RectSpiralPlanner(20.0, 12.0, 1.3, VP)
+    rs = p.runs()
+    for i in range(4):
+        m = p.turn(rs[i], rs[i + 1], VP.cutter_forward_m)
+        assert m.inside and m.outside_area_m2 == 0.0, (i, m.name)

@@ -137,10 +137,10 @@ class Navigator:
         self.log = NavLog()
         self.eof = EndOfFieldDetector(config.eof)
         self.camera = camera
-        self.edge = EdgeFollower(vehicle, config.edge, config.drive.overlap_m, camera.forward_m, camera.left_m)
+        # The run's own overlap: the planner gives first-lap runs more when it spreads a remainder.
+        self.edge = EdgeFollower(vehicle, config.edge, self.runs[0].overlap_m, camera.forward_m, camera.left_m)
         # The end-of-field cue is read straight ahead of the bar, well inside the crop.
-        hw = vehicle.cutter_width_m / 2.0
-        self._cue_band = (vehicle.cutter_left_m + hw - 0.3, vehicle.cutter_left_m - hw + 0.15)
+        self._cue_band = self._cue_band_for(self.runs[0])
         self.eof.expected_distance_m = self._expected_front_m(0.5 * (self._cue_band[0] + self._cue_band[1]))
         self.eof.reset()
         # Second opinion: vision's own straight-ahead cue (crop_distance_m, camera's centre line).
@@ -839,6 +839,16 @@ class Navigator:
                 self.fire(Event.READY, t_s)
         return DriveCommand(0.0, 0.0, cutter_on=False)
 
+    def _cue_band_for(self, run) -> tuple[float, float]:
+        """Lateral band (vehicle frame, + left, metres) of the end-of-field cue: from 0.3 m inside
+        the bar's outer end (0.2 m inside the crop edge; as much more as the run's overlap is
+        above the configured one, so the band never reads the gap beside an overhanging first
+        lap) to 0.15 m inside the bar's inner end."""
+        v = self.vehicle
+        hw = v.cutter_width_m / 2.0
+        more = max(0.0, run.overlap_m - self.config.drive.overlap_m)
+        return (v.cutter_left_m + hw - 0.3 - more, v.cutter_left_m - hw + 0.15)
+
     def _begin_run(self, t_s: float) -> None:
         self.run_start_odo_m = self.odo_m
         self._run_t0 = t_s
@@ -1241,6 +1251,8 @@ class Navigator:
                 end_ahead = (w_cue * end_ahead + w_map * end_map) / (w_cue + w_map)
         psi0 = self.heading_offset_rad()
         m = self.planner.turn(self.run, self.runs[self.run_index + 1], end_ahead, psi0)
+        self.edge.overlap_m = self.runs[self.run_index + 1].overlap_m  # the turn aligns on the next run's edge
+        self._cue_band = self._cue_band_for(self.runs[self.run_index + 1])
         self._turn = _TurnExec(m, start_odo_m=self.odo_m, phase_t_s=t_s, segs=list(m.segments))
         self.log.turns.append({"t_s": round(t_s, 3), "run": self.run_index, "name": m.name,
                                "heading_offset_deg": round(math.degrees(psi0), 2),

@@ -50,6 +50,10 @@ class Run:
         Planned length of crop along the run.
     strip_m : float
         Depth of crop this run cuts (the remaining depth if smaller than one swath).
+    overlap_m : float
+        How far the bar's outer end reaches beyond the crop edge on its left, metres: the
+        configured overlap, more on a first-lap run that takes a narrower bite (see
+        `RectSpiralPlanner`'s remainder spreading).
     """
 
     index: int
@@ -61,6 +65,7 @@ class Run:
     outer_edge: float
     length_m: float
     strip_m: float
+    overlap_m: float = 0.1
 
 
 @dataclass(frozen=True)
@@ -110,10 +115,27 @@ class RectSpiralPlanner:
         The next run starts with the bar this far back inside the strip just cut.
     clearance_m : float
         Keep the vehicle this far inside field + gap when choosing a turn.
+    spread_remainder : bool
+        When the fixed swath (``cutter_width - overlap_m``) leaves a last strip narrower than
+        half a swath, that strip's run re-cuts the rest of the bar's width of stubble along its
+        whole length (a 30 x 8 m field: 0.3 m of crop, 0.9 m of stubble over 22 m). Then the
+        spare width is given to the two first-lap runs along the same axis as overhang beyond
+        the field's edge (up to the gap less ``clearance_m`` for the body, and
+        ``max_first_lap_overlap_m``), so the last strip widens to one ``overlap_m`` less than a
+        swath (stubble on both its sides: a margin on each) and the bar's spare width cuts the
+        gap, not stubble. The overlap into uncut crop is never below ``overlap_m``. A last strip
+        of half a swath or more is left as it is (the 20 x 12 m demo field's plan is the
+        fixed-swath one). Spreading it over all runs instead does not help: every run's extra
+        overlap is stubble too (30 x 8 m, a 1.0 m swath everywhere: 14.0 % planned cut twice).
+    max_first_lap_overlap_m : float
+        Largest overlap (bar beyond the field's edge) a first-lap run gets from the spreading:
+        the navigator reads its end-of-field cue in a band from 0.3 m inside the bar's outer end
+        shifted inward by the extra overlap, and keeps that band at least ~0.35 m wide.
     """
 
     def __init__(self, length_m: float, width_m: float, gap_m: float, vehicle: VehicleParams,
-                 overlap_m: float = 0.1, margin_m: float = 0.15, clearance_m: float = 0.3) -> None:
+                 overlap_m: float = 0.1, margin_m: float = 0.15, clearance_m: float = 0.3,
+                 spread_remainder: bool = True, max_first_lap_overlap_m: float = 0.5) -> None:
         if length_m <= 0 or width_m <= 0:
             raise ValueError(f"field {length_m!r} x {width_m!r} m: both must be > 0")
         if overlap_m >= vehicle.cutter_width_m:
@@ -125,22 +147,58 @@ class RectSpiralPlanner:
         self.overlap_m = float(overlap_m)
         self.margin_m = float(margin_m)
         self.clearance_m = float(clearance_m)
+        self.spread_remainder = bool(spread_remainder)
+        self.max_first_lap_overlap_m = float(max_first_lap_overlap_m)
         self.field = box(0.0, 0.0, self.length_m, self.width_m)
         self.allowed = self.field.buffer(self.gap_m, join_style="mitre")
+        # The vehicle starts with the bar at the field's corner on run 0's line, the body behind
+        # it in the gap; a gap shorter than the body behind the bar (plus the clearance) puts the
+        # bar this far into the crop instead, so the start pose is inside field + gap. The corner
+        # block behind it (this long, one swath wide) is left standing: cut it by hand.
+        behind = vehicle.cutter_forward_m + vehicle.rear_overhang_m
+        inset = behind - (self.gap_m - self.clearance_m)
+        self.start_inset_m = inset if inset > 1e-6 else 0.0
         self._runs = self._plan()
 
     # ------------------------------------------------------------------ runs
     def _plan(self) -> tuple[Run, ...]:
+        """The spiral with the configured overlap; when its last strip is a sliver, the same
+        spiral again with the remainder spread onto the first lap (see the class docstring)."""
+        runs = self._spiral({})
         v = self.vehicle
         swath = v.cutter_width_m - self.overlap_m
+        last = runs[-1]
+        spare = swath - last.strip_m
+        if not self.spread_remainder or last.lap == 1 or spare <= 0.5 * swath:
+            return runs
+        # The last strip is cut by the run along the axis it belongs to; its spare width goes
+        # to that axis's two first-lap runs as overhang beyond the field's edge, where the bar
+        # cuts nothing twice. Their body must stay inside the gap less the clearance.
+        sides = ("south", "north") if last.side in ("south", "north") else ("west", "east")
+        body_beyond = max(0.0, v.width_m / 2.0 - (v.cutter_left_m + v.cutter_width_m / 2.0))
+        room = self.gap_m - self.clearance_m - body_beyond - self.overlap_m
+        # The last strip is left one overlap narrower than a swath: stubble on both its sides,
+        # the last run needs a margin on its inner side too (a full-swath last strip left slivers
+        # wherever the run before it had strayed: 30 x 8 m, 0.97 m^2 missed).
+        extra = min((spare - self.overlap_m) / 2.0, room, self.max_first_lap_overlap_m - self.overlap_m)
+        if extra <= 1e-3:
+            return runs
+        return self._spiral({side: self.overlap_m + extra for side in sides})
+
+    def _spiral(self, first_lap_overlap: dict[str, float]) -> tuple[Run, ...]:
+        """Runs of the clockwise inward spiral; ``first_lap_overlap`` maps a side to the bar's
+        overlap beyond the field's edge on its lap-1 run (others: ``overlap_m``)."""
+        v = self.vehicle
         x0, y0, x1, y1 = 0.0, 0.0, self.length_m, self.width_m
         runs: list[Run] = []
         k = 0
-        # Centre of the bar: outer end overlap beyond the edge, bar extends inward.
-        off = v.cutter_width_m / 2.0 - self.overlap_m
         while x1 - x0 > 1e-3 and y1 - y0 > 1e-3 and k < 10000:
             side = SIDES[k % 4]
             h = _HEADING[side]
+            ov = first_lap_overlap.get(side, self.overlap_m) if k < 4 else self.overlap_m
+            swath = v.cutter_width_m - ov
+            # Centre of the bar: outer end overlap beyond the edge, bar extends inward.
+            off = v.cutter_width_m / 2.0 - ov
             if side == "south":
                 edge, depth, c = y0, y1 - y0, y0 + off
                 s, e, length = (x1, c), (x0, c), x1 - x0
@@ -157,7 +215,11 @@ class RectSpiralPlanner:
                 edge, depth, c = x1, x1 - x0, x1 - off
                 s, e, length = (c, y1), (c, y0), y1 - y0
                 x1 -= swath
-            runs.append(Run(k, k // 4 + 1, side, h, s, e, edge, length, min(depth, swath)))
+            if k == 0 and self.start_inset_m > 0.0:
+                # run 0 starts where the start pose puts the bar (see __init__)
+                d = min(self.start_inset_m, length)
+                s, length = (s[0] - d, s[1]), length - d
+            runs.append(Run(k, k // 4 + 1, side, h, s, e, edge, length, min(depth, swath), ov))
             k += 1
         return tuple(runs)
 
@@ -169,6 +231,36 @@ class RectSpiralPlanner:
         r = self._runs[0]
         return self.pose_for_bar(r.start_xy, r.heading_rad)
 
+    def headland_problem(self, end_ahead_m: float | None = None) -> str | None:
+        """One line naming the gap and the headland the platform needs when a first-lap turn
+        (the tightest: the field's border is beyond the run's end) cannot stay inside field +
+        gap less ``clearance_m``; None when they all fit.
+
+        The turns checked are the nominal ones, the bar stopped on the run's end line
+        (``end_ahead_m``, default the bar's distance ahead of the rear axle). A real system
+        must not start with such a plan: its turns would leave the allowed area (the
+        farmer's way: cut a headland by hand first, then plan the rest with a wider gap).
+        """
+        ahead = self.vehicle.cutter_forward_m if end_ahead_m is None else float(end_ahead_m)
+
+        def fits(planner: RectSpiralPlanner) -> bool:
+            rs = planner.runs()
+            return all(planner.turn(rs[i], rs[i + 1], ahead).inside for i in range(min(4, len(rs) - 1)))
+
+        if fits(self):
+            return None
+        need = None
+        for k in range(1, 31):  # 0.1 m steps, up to 3 m more
+            g = self.gap_m + 0.1 * k
+            if fits(RectSpiralPlanner(self.length_m, self.width_m, g, self.vehicle, self.overlap_m,
+                                      self.margin_m, self.clearance_m, self.spread_remainder)):
+                need = g
+                break
+        need_txt = f"about {need:.1f} m" if need is not None else f"more than {self.gap_m + 3.0:.1f} m"
+        return (f"a {self.gap_m:g} m gap around the field is too narrow for this platform's first-lap turns "
+                f"(min radius {self.vehicle.min_turn_radius_m:.2f} m, {self.clearance_m:g} m clearance): they "
+                f"need a headland of {need_txt}; cut a headland by hand first (or widen the gap)")
+
     def pose_for_bar(self, bar_xy: tuple[float, float], heading_rad: float) -> Pose2D:
         """Rear-axle pose that puts the bar's centre at ``bar_xy`` with the given heading."""
         v = self.vehicle
@@ -179,9 +271,9 @@ class RectSpiralPlanner:
 
     def remaining_area_m2(self, after_run: int) -> float:
         """Crop area the plan leaves standing after run ``after_run`` (index) is done."""
-        swath = self.vehicle.cutter_width_m - self.overlap_m
         x0, y0, x1, y1 = 0.0, 0.0, self.length_m, self.width_m
         for r in self._runs[: after_run + 1]:
+            swath = self.vehicle.cutter_width_m - r.overlap_m
             if r.side == "south":
                 y0 += swath
             elif r.side == "west":
@@ -216,7 +308,8 @@ class RectSpiralPlanner:
         R_min = v.min_turn_radius_m
         psi0 = float(heading_offset_rad)
         # Target pose of the rear axle in the run frame (f along the run, l to its left).
-        f_bar = end_ahead_m + self.overlap_m - v.cutter_width_m / 2.0
+        # (the next run's bar reaches its overlap beyond this run's end line, its outer edge)
+        f_bar = end_ahead_m + next_run.overlap_m - v.cutter_width_m / 2.0
         f_run = f_bar - v.cutter_left_m
         l_bar_front = v.cutter_left_m - v.cutter_width_m / 2.0 + self.margin_m
         l_run = l_bar_front + v.cutter_forward_m
@@ -227,7 +320,7 @@ class RectSpiralPlanner:
         total = math.pi / 2 + psi0  # clockwise rotation still to do
         th_f = -total
         allowed_local = self._allowed_local(run, end_ahead_m, psi0)
-        best: tuple[float, Manoeuvre] | None = None
+        best: tuple[tuple[bool, float], Manoeuvre] | None = None
         for R in (R_min, 1.3 * R_min, 1.7 * R_min):
             steer = math.degrees(math.atan(v.wheelbase_m / R))
             for frac in np.linspace(0.0, 1.0, 7):
@@ -257,7 +350,9 @@ class RectSpiralPlanner:
                     length = sum(abs(s.distance_m) for s in segs)
                     reversals = sum(1 for a, b in zip(segs, segs[1:], strict=False)
                                     if (a.distance_m > 0) != (b.distance_m > 0))
-                    cost = length + 1.0 * reversals + 100.0 * outside
+                    # Any turn that stays inside beats every one that leaves (a small area
+                    # outside, cheaply weighted, once won over a longer turn that fitted).
+                    cost = (outside >= 1e-3, length + 1.0 * reversals + 100.0 * outside)
                     m = Manoeuvre(tuple(segs), Pose2D(f_t, l_t, th_f), outside < 1e-3,
                                   outside, f"R={R:.2f} split={frac:.2f} {order}")
                     if best is None or cost < best[0]:

@@ -436,6 +436,11 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
     L, W = (world.length_m, world.width_m) if field_size is None else field_size
     planner = RectSpiralPlanner(L, W, world.gap_m, vp, overlap_m=nav_config.drive.overlap_m,
                                 margin_m=nav_config.turn.margin_m, clearance_m=nav_config.turn.clearance_m)
+    # Refuse a field whose first-lap turns cannot stay inside field + gap: run anyway, every
+    # lap-1 turn would leave it (boundary violations) and the runs after start off their lines.
+    problem = planner.headland_problem()
+    if problem is not None:
+        raise ValueError(f"field.gap_m = {world.gap_m:g}: {problem}")
     nav = Navigator(planner, vp, nav_config, camera)
     vehicle = Vehicle(vp, planner.start_pose(), seed=int(scn.seed) + seed_offset)
     actuator = SimVehicleActuator(vehicle, world)
@@ -559,7 +564,7 @@ def simulate(scenario, *, nav_config: NavConfig | None = None, observer: str = "
                 bar = cutter_segment(vp, vehicle.pose).mean(axis=0)
                 s_bar = bar[0] * math.cos(h) + bar[1] * math.sin(h)
                 far_from_ends = (nav.travelled_m > 1.5 and end is not None and end - s_bar > 1.0)
-                target = vp.cutter_left_m + vp.cutter_width_m / 2 - nav_config.drive.overlap_m
+                target = vp.cutter_left_m + vp.cutter_width_m / 2 - nav.run.overlap_m
                 if np.isfinite(lats).sum() >= 3:
                     est = nav.edge.lateral_error_m(nav.pose) if nav_config.steering.controller == "edge" else None
                     trace["t"].append(t)
