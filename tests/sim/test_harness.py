@@ -241,3 +241,11 @@ def test_localisation_keeps_dead_reckoning_on_the_field_under_10_percent_slip():
     # this one seed the harvest no longer tells the two apart: the pose errors above do)
     assert on.metrics["harvested_fraction"] > 0.97
     assert on.metrics["boundary_violations"] == 0
+
+
+def test_a_gap_too_narrow_for_the_turns_is_refused_in_one_line():
+    # A 1 m path: lap 1's turns cannot stay inside field + gap (they need ~1.2 m with the 0.3 m
+    # clearance); running anyway gave 8 boundary violations. Refused before the first frame.
+    scn = load_scenario(None, {**SMALL, "field.gap_m": 1.0})
+    with pytest.raises(ValueError, match=r"field.gap_m = 1: a 1 m gap .* about 1.2 m; cut a headland by hand"):
+        simulate(scn, observer="truth", stop_after_runs=1)
