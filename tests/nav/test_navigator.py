@@ -270,7 +270,7 @@ def test_turn_after_an_odometry_end_starts_from_the_expected_end_line():
 def test_each_run_is_followed_with_its_planned_overlap():
     # 30 x 8 m: the planner gives lap 1's south and north runs a 0.45 m overhang beyond the
     # field's edge; the edge follower holds it and the cue band stays 0.2 m inside the crop.
-    b = Bench(length_m=30.0, width_m=8.0)
+    b = Bench(length_m=30.0, width_m=8.0, spread=True)
     runs = b.planner.runs()
     assert runs[0].overlap_m == pytest.approx(0.45) and runs[1].overlap_m == pytest.approx(0.1)
     assert b.nav.edge.overlap_m == pytest.approx(0.45)
@@ -281,4 +281,4 @@ def test_each_run_is_followed_with_its_planned_overlap():
     assert b.nav.edge.overlap_m == pytest.approx(0.1)  # the turn aligns on run 1's edge
     assert b.nav._cue_band == pytest.approx((0.1 - 0.3, -1.1 + 0.15))
     # The demo field's runs all keep the configured overlap.
-    assert Bench(length_m=20.0, width_m=12.0).nav.edge.overlap_m == 0.1
+    assert Bench(length_m=20.0, width_m=12.0, spread=True).nav.edge.overlap_m == 0.1
