@@ -73,3 +73,14 @@ def test_camera_thread_digests_noisy_and_frozen_video(tmp_path):
     th, takes = _drain(tmp_path / "frozen.avi")
     assert th.frames == 40
     assert len({d for _, _, d in takes}) == 1  # the frozen check's input: one digest
+
+
+def test_run_refuses_a_headland_too_narrow_before_opening_the_camera(capsys):
+    from wheatnav.cli.main import main
+
+    # The camera does not exist: had the check come after opening it, the error would name the camera.
+    rc = main(["run", "--camera", "/nonexistent/cam.mp4", "--controller", "sim", "--field", "20x12", "--gap", "1"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2
+    assert len(err) == 1
+    assert "--gap 1:" in err[0] and "headland" in err[0]

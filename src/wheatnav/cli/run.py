@@ -194,6 +194,12 @@ def cmd_run(args, yaw_source=None) -> int:
     if args.steering:
         cfg = cfg.with_values({"steering.controller": args.steering})
     profile = load_profile(args.profile)
+    planner = RectSpiralPlanner(L, W, args.gap, vp, cfg.drive.overlap_m, cfg.turn.margin_m, cfg.turn.clearance_m)
+    # Before anything starts: a field whose first-lap turns cannot stay inside field + gap would
+    # drive out of it at the first corner (the simulator refuses it the same way).
+    problem = planner.headland_problem()
+    if problem is not None:
+        raise ValueError(f"--gap {args.gap:g}: {problem}")
     t0 = time.monotonic()
     gyro = _Gyro(args.gyro, lambda: time.monotonic() - t0) if args.gyro and yaw_source is None else None
     if gyro is not None and args.fps < GYRO_MIN_FPS:
@@ -218,7 +224,6 @@ def cmd_run(args, yaw_source=None) -> int:
         gps = _GpsThread(args.gps, Origin(lat, lon, 0.0))
         gps.start()
     actuator = open_actuator(args.controller)
-    planner = RectSpiralPlanner(L, W, args.gap, vp, cfg.drive.overlap_m, cfg.turn.margin_m, cfg.turn.clearance_m)
     camera = None
     nav = None
     cmd = None
@@ -289,7 +294,9 @@ def register(sub) -> None:
     p.add_argument("--controller", required=True, metavar="SPEC",
                    help="motor controller, e.g. arduino:/dev/ttyUSB0 or mavlink:udpout:127.0.0.1:14550")
     p.add_argument("--field", required=True, metavar="LxW", help="field size in metres, e.g. 20x12")
-    p.add_argument("--gap", type=float, default=1.0, help="free strip around the field, metres (default 1)")
+    p.add_argument("--gap", type=float, default=2.0,
+                   help="free strip (path, bund) between the field and its neighbours, metres (default 2); "
+                        "the first lap turns in it")
     p.add_argument("--gps", metavar="SOURCE", help="GPS source (file, -, tcp://, udp://, gpsd://, serial)")
     p.add_argument("--origin", metavar="LAT,LON", help="geodetic position of the field's lower-left corner")
     p.add_argument("--gyro", metavar="SOURCE",
