@@ -952,6 +952,8 @@ class Navigator:
             ev_bar = self.eof.update(d, h, at, far_line_m=far)
             ev2 = self.eof_ahead.update(getattr(obs, "crop_distance_m", None),
                                         getattr(obs, "apparent_height_px", None), at)
+            if self.run.overlap_m > cfg.drive.overlap_m + 1e-9:
+                ev2 = None  # an overhanging run (planner): the camera's centre line looks at the gap
             if predict and cfg.eof.vision_flag:
                 self.eof_flag.note("vision_end" if getattr(obs, "end_of_field", False) else "", at)
             if (ev2 is not None and ev_bar is None and cfg.eof.ahead_needs_bar and not bar_cue
