@@ -190,3 +190,24 @@ def test_crop_beyond_nearer_than_the_neighbour_but_past_the_run_counts_as_none()
     assert det.predicted_line_m(past_run_m=11.0) == pytest.approx(on)
     assert det.predicted_line_m(past_run_m=11.5) is None  # the crop stands before that: a hole
     assert det.predicted_line_m() is None
+
+
+def test_solid_bottom_rows_keeps_only_runs_a_stand_could_make():
+    from wheatnav.camera.model import CameraModel
+    from wheatnav.nav.eof import _min_run_px, solid_bottom_rows
+
+    cam = CameraModel(forward_m=0.5).scaled(320, 240)
+    need = _min_run_px(cam, 240, 0.3, 15.5)  # px a 0.3 m plant spans with its foot at each row
+    n = lambda r: int(np.ceil(need[r]))  # noqa: E731
+    assert n(239) > 20 and n(100) > 5 and need[:5].max() == 0.0  # near: tall; the horizon: 0
+    m = np.zeros((240, 320), np.uint8)
+    m[:, 0:8] = 255  # stand from the image bottom to the top
+    m[240 - (n(239) - 3) :, 8:16] = 255  # a run too short for a plant there (a shadow outline) ...
+    m[101 - (n(100) + 2) : 101, 8:16] = 255  # ... under the crop beyond, foot at row 100
+    m[151 - (n(150) + 2) : 151, 16:24] = 255
+    m[140:142, 16:24] = 0  # a 2-row soil gap inside a stand is bridged: foot at row 150
+    m[121 - (n(120) - 3) : 121, 24:32] = 255  # only a short run: no stand in the column
+    rows = solid_bottom_rows(m, cam, 0, 31, 0.3)
+    assert rows.tolist() == [239] * 8 + [100] * 8 + [150] * 8 + [-1] * 8
+    # with a tiny height every run counts: the lowest crop pixel, as the column extents
+    assert solid_bottom_rows(m, cam, 0, 31, 1e-6).tolist() == [239] * 8 + [239] * 8 + [150] * 8 + [120] * 8

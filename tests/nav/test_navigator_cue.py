@@ -370,3 +370,55 @@ def test_crop_beyond_that_jumps_metres_from_frame_to_frame_is_no_patch():
     ev = _end_after(b, wild, max_steps=400)
     assert ev["travelled_m"] - line < -0.25 and ev["line_m"] - line < -0.8
     assert not [d for d in b.nav.log.deferred_eof if "patch_to_m" in d]
+
+
+# ---------------------------------------------------------------- the corridor's front is a stand, not a crop pixel
+@dataclass(frozen=True)
+class MaskObs(ColObs):
+    mask: np.ndarray | None = None
+
+
+def _mask_obs(mask: np.ndarray) -> MaskObs:
+    from wheatnav.vision.observe import column_extents
+
+    top, bot = column_extents(mask)
+    # vision's own straight-ahead front stays at the image bottom too (the probe's frames)
+    return MaskObs(bottom_rows=bot, top_rows=top, mask=mask)
+
+
+IN_CROP_MASK = _mask_obs(np.full((H, W), 255, np.uint8))
+
+
+def _beyond_with_shadow_outline(b: Bench, ahead_of_bar_m: float) -> MaskObs:
+    """Past the end on a wide headland path: the neighbouring field's stand ``ahead_of_bar_m``
+    in front of the bar (a solid block from its foot up to the image top, as vision's masks show a
+    far stand under the horizon), and 6 rows of false crop at the image
+    bottom (the outline of the vehicle's shadow on the bare path, a weed tuft): each column's
+    lowest crop pixel is at the image bottom."""
+    cam = b.nav.camera
+    row, _ = cam.ground_to_pixel(np.array([b.vp.cutter_forward_m + ahead_of_bar_m]), np.array([-0.5]))
+    r = int(round(float(row[0])))
+    assert 70 <= r < H - 40
+    m = np.zeros((H, W), np.uint8)
+    m[: r + 1] = 255
+    m[H - 6 :] = 255
+    return _mask_obs(m)
+
+
+@pytest.mark.parametrize("min_height_m", [0.3, 0.0])
+def test_false_crop_at_the_image_bottom_does_not_hide_the_crop_beyond(min_height_m):
+    # session 6 probe, 4 m gap: the shadow outline at the image bottom held the corridor's front
+    # at its in-crop baseline for 2.4 m past the real end (lowest crop pixel per column)
+    b = Bench(**{"eof.front_min_height_m": min_height_m}).to_follow()
+    line = b.nav.expected_run_m()
+    beyond = b.nav._beyond_end_m()
+    while b.nav.travelled_m < line - 1e-9:
+        b.step(IN_CROP_MASK, frames_every=FPS_EVERY)
+    ev = _end_after(b, lambda bb: _beyond_with_shadow_outline(bb, line - bb.nav.travelled_m + beyond),
+                    max_steps=2000)
+    late = ev["travelled_m"] - line
+    if min_height_m > 0:
+        assert ev["predicted"] and ev["reason"] == "distance_jump" and ev["source"] == "vision"
+        assert late < 0.15
+    else:
+        assert late > 0.5  # the behaviour this guards against: odometry's overrun ends it

@@ -15,16 +15,78 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from wheatnav.camera.model import CameraModel
 from wheatnav.nav.config import EofConfig
 
 
+def solid_bottom_rows(mask: np.ndarray, camera: CameraModel, c0: int, c1: int, min_height_m: float,
+                      gap_px: int = 2) -> np.ndarray:
+    """Per column ``c0..c1`` of a crop mask: the bottom row of the lowest crop run that stands
+    at least as tall as a plant of ``min_height_m`` would at that row's ground distance (or runs
+    up to the image's top row).
+
+    A standing crop front is a solid block in each column, from its foot up to its ears; the
+    outline of the vehicle's shadow on a bare path, a weed tuft or a clod segmented as crop is a
+    short run with soil above it. Taking the column's lowest crop pixel bridges such bits near
+    the image bottom to the crop far beyond (the cue then stays at its in-crop baseline past the
+    end: a wide headland shows the most path); this keeps only runs a real stand could make.
+
+    Parameters
+    ----------
+    mask : ndarray, (rows, cols) uint8 or bool
+        Crop mask (nonzero = crop) at ``camera``'s size.
+    camera : CameraModel
+    c0, c1 : int
+        Inclusive column range.
+    min_height_m : float
+        Lowest plant height that counts as a stand, metres (the run must be as many pixels as
+        ``camera.apparent_height_px(min_height_m, distance of its bottom row)``).
+    gap_px : int
+        Soil gaps up to this many rows inside a run are bridged.
+
+    Returns
+    -------
+    ndarray, (c1 - c0 + 1,) int32
+        Bottom row of that run per column, -1 where the column has none.
+    """
+    sub = (np.asarray(mask)[:, c0 : c1 + 1] > 0).astype(np.uint8)
+    rows = sub.shape[0]
+    if gap_px > 0:
+        sub = cv2.morphologyEx(sub, cv2.MORPH_CLOSE, np.ones((gap_px + 1, 1), np.uint8))
+    need = _min_run_px(camera, rows, float(min_height_m), 0.5 * (c0 + c1))
+    rr = np.arange(rows)[:, None]
+    # up[r] = length of the crop run ending at row r, counted from its top row down
+    soil_above = np.maximum.accumulate(np.where(sub == 0, rr, -1), axis=0)
+    up = rr - soil_above
+    last = np.zeros(sub.shape, dtype=bool)
+    last[:-1] = (sub[:-1] > 0) & (sub[1:] == 0)
+    last[-1] = sub[-1] > 0
+    ok = last & ((up >= need[:, None]) | (up == rr + 1))
+    return np.where(ok.any(axis=0), rows - 1 - np.argmax(ok[::-1], axis=0), -1).astype(np.int32)
+
+
+def _min_run_px(camera: CameraModel, rows: int, min_height_m: float, col: float) -> np.ndarray:
+    """Apparent height (px) of a ``min_height_m`` plant whose foot is at each row (0 at and above
+    the horizon, where every run counts)."""
+    r = np.arange(rows, dtype=float)
+    gx, gy = camera.pixel_to_ground(r, np.full(rows, col))
+    d = np.hypot(gx - camera.forward_m, gy - camera.left_m)
+    fin = np.isfinite(d) & (d > 0)
+    need = np.zeros(rows)
+    if fin.any():
+        need[fin] = np.asarray(camera.apparent_height_px(min_height_m, d[fin]), dtype=float)
+    return np.nan_to_num(need, nan=0.0, posinf=0.0)
+
+
 def _band_front(obs, camera: CameraModel, lat_from_m: float, lat_to_m: float, ahead_m: float,
-                min_share: float):
+                min_share: float, min_height_m: float = 0.0):
     """The band's crop front as (row, column, height px, camera at the mask's size); "none" when the
-    band holds no crop, None when the observation has no per-column extents."""
+    band holds no crop, None when the observation has no per-column extents. With
+    ``min_height_m`` > 0 and the observation's mask, a column's front is its lowest crop run as
+    tall as such a plant (`solid_bottom_rows`), not its lowest crop pixel."""
     bottom = getattr(obs, "bottom_rows", None)
     top = getattr(obs, "top_rows", None)
     if bottom is None or top is None:
@@ -41,14 +103,18 @@ def _band_front(obs, camera: CameraModel, lat_from_m: float, lat_to_m: float, ah
     c1 = int(np.clip(np.ceil(cols.max()), 0, bottom.size - 1))
     b = bottom[c0 : c1 + 1].astype(float)
     t = top[c0 : c1 + 1].astype(float)
-    have = b >= 0
+    mask = getattr(obs, "mask", None)
+    if min_height_m > 0 and mask is not None and np.shape(mask)[1:] == (bottom.size,):
+        b = solid_bottom_rows(mask, cam, c0, c1, min_height_m).astype(float)
+    have = (b >= 0) & (t >= 0)
     if have.mean() < min_share:
         return "none"
     return float(np.median(b[have])), float((c0 + c1) / 2.0), float(np.median(b[have] - t[have] + 1.0)), cam
 
 
 def bar_front_signal(obs, camera: CameraModel, lat_from_m: float, lat_to_m: float,
-                     ahead_m: float = 1.5, min_share: float = 0.3) -> tuple[float | None, float | None]:
+                     ahead_m: float = 1.5, min_share: float = 0.3,
+                     min_height_m: float = 0.0) -> tuple[float | None, float | None]:
     """The paper's cue measured straight ahead of the cutter bar from the crop mask's columns.
 
     Parameters
@@ -64,6 +130,9 @@ def bar_front_signal(obs, camera: CameraModel, lat_from_m: float, lat_to_m: floa
         camera projects.
     min_share : float
         Fewer columns than this share holding crop means no crop ahead (None).
+    min_height_m : float
+        > 0: a column's crop front is its lowest crop run as tall as a plant of this height
+        (`solid_bottom_rows`, needs ``obs.mask``); 0: its lowest crop pixel.
 
     Returns
     -------
@@ -71,7 +140,7 @@ def bar_front_signal(obs, camera: CameraModel, lat_from_m: float, lat_to_m: floa
         Ground distance camera -> foot of the nearest crop in the band (the image bottom's
         distance when the crop reaches it); median crop height in the band, pixels.
     """
-    f = _band_front(obs, camera, lat_from_m, lat_to_m, ahead_m, min_share)
+    f = _band_front(obs, camera, lat_from_m, lat_to_m, ahead_m, min_share, min_height_m)
     if f is None:
         return getattr(obs, "crop_distance_m", None), getattr(obs, "apparent_height_px", None)
     if f == "none":
@@ -83,11 +152,11 @@ def bar_front_signal(obs, camera: CameraModel, lat_from_m: float, lat_to_m: floa
 
 
 def bar_front_forward_m(obs, camera: CameraModel, lat_from_m: float, lat_to_m: float,
-                        ahead_m: float = 1.5, min_share: float = 0.3) -> float | None:
+                        ahead_m: float = 1.5, min_share: float = 0.3, min_height_m: float = 0.0) -> float | None:
     """Where the crop front of `bar_front_signal` lies along the vehicle, metres ahead of the
     vehicle's reference point (the camera's frame: ``camera.forward_m`` is the camera); None
     without per-column extents, without crop in the band or above the horizon."""
-    f = _band_front(obs, camera, lat_from_m, lat_to_m, ahead_m, min_share)
+    f = _band_front(obs, camera, lat_from_m, lat_to_m, ahead_m, min_share, min_height_m)
     if f is None or f == "none":
         return None
     r, c, _, cam = f

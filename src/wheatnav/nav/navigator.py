@@ -942,7 +942,8 @@ class Navigator:
                 step = self.odo_m - self._frame_odo_m
                 self._frame_step_m = step if self._frame_step_m is None else 0.8 * self._frame_step_m + 0.2 * step
             self._frame_odo_m = self.odo_m
-            d, h = bar_front_signal(obs, self.camera, *self._cue_band)
+            d, h = bar_front_signal(obs, self.camera, *self._cue_band,
+                                    min_height_m=cfg.eof.front_min_height_m)
             self.last_cue = (d, h)
             # where the frame was taken (the cue measures the end line there)
             lag = 0.0 if frame_t_s is None or not predict else max(0.0, t_s - frame_t_s) * abs(self._last_cmd.speed_mps)
@@ -1127,7 +1128,8 @@ class Navigator:
         the field's end (distance driven, odometry metres): the plan knows how far beyond the
         run's end line that is (the strips already cut between it and the field's border, then
         the gap). None without the mask's column extents or crop in the corridor."""
-        fwd = bar_front_forward_m(obs, self.camera, *self._cue_band)
+        fwd = bar_front_forward_m(obs, self.camera, *self._cue_band,
+                                  min_height_m=self.config.eof.front_min_height_m)
         if fwd is None:
             return None
         ahead = fwd - self.vehicle.cutter_forward_m - self._beyond_end_m()
