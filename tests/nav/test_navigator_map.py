@@ -182,8 +182,10 @@ def test_untrusted_map_end_before_the_plan_also_opens_the_cue_window():
 
 def test_trusted_map_end_far_from_the_plan_is_not_the_expected_end():
     # a trusted map whose end line lies 7 m before the plan's (some other cut in the corridor:
-    # a turn's sweep, an overrun) does not make the expected end; one 0.8 m off does
-    b = _trusted(Bench(20.0, 8.0, **{"eof.map_end_near_plan": True}).to_follow())  # off in the packaged config
+    # a turn's sweep, an overrun, an earlier run's swerve into it) does not make the expected end;
+    # one 0.8 m off does. On in the packaged config (session 6: a field with no neighbour, the
+    # lap-1 west run swerved into lap 2's corridor and its cut ended lap 2's run 1.8 m early)
+    b = _trusted(Bench(20.0, 8.0).to_follow())
     b.step(Obs())
     nav = b.nav
     plan = nav.plan_run_m()

@@ -100,7 +100,7 @@ class EofConfig:
     patch_to_expected: bool = False
     consistent_window_m: float = 0.0
     leftover_margin_m: float = -1.0
-    map_end_near_plan: bool = False
+    map_end_near_plan: bool = True
     front_min_height_m: float = 0.3
 
 
