@@ -1,6 +1,6 @@
 import pytest
 
-from wheatnav.textlog import next_eol, open_log
+from wheatnav.textlog import host_port, next_eol, open_log
 
 
 @pytest.mark.parametrize(("data", "start", "want"), [
@@ -20,3 +20,18 @@ def test_open_log_errors_name_the_path(tmp_path):
     p.write_bytes(b"$GPGGA\r\n")
     with open_log(p, "a log file") as fh:
         assert fh.read() == b"$GPGGA\r\n"
+
+
+@pytest.mark.parametrize(("spec", "default", "want"), [
+    ("tcp://10.0.0.2:5000", None, ("10.0.0.2", 5000)), ("tcp://:5000", None, ("", 5000)),
+    ("gpsd://phone", 2947, ("phone", 2947)),
+])
+def test_host_port(spec, default, want):
+    assert host_port(spec, default) == want
+
+
+def test_host_port_errors_name_the_spec():
+    with pytest.raises(ValueError, match=r"tcp://h:99999: port is not a number"):
+        host_port("tcp://h:99999")
+    with pytest.raises(ValueError, match=r"tcp://h: needs a port, e.g. tcp://h:5000"):
+        host_port("tcp://h", example_port=5000)

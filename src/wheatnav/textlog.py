@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import urllib.parse
 from typing import BinaryIO
 
 
@@ -35,3 +36,24 @@ def open_log(path, what: str) -> BinaryIO:
         raise FileNotFoundError(f"{path}: no such file") from None
     except IsADirectoryError:
         raise IsADirectoryError(f"{path}: is a directory, not {what}") from None
+
+
+def host_port(spec: str, default_port: int | None = None, example_port: int = 10110) -> tuple[str, int]:
+    """``(host, port)`` of a ``scheme://HOST:PORT`` spec (host "" for ``scheme://:PORT``, listen).
+
+    Raises
+    ------
+    ValueError
+        One line naming the spec: a port that is not a number in 0-65535, or no port and no
+        ``default_port`` (the message shows ``example_port``).
+    """
+    parsed = urllib.parse.urlsplit(spec)
+    try:
+        port = parsed.port
+    except ValueError:
+        raise ValueError(f"{spec}: port is not a number in 0-65535") from None
+    if port is None:
+        if default_port is None:
+            raise ValueError(f"{spec}: needs a port, e.g. {parsed.scheme}://{parsed.hostname or ''}:{example_port}")
+        port = default_port
+    return parsed.hostname or "", port

@@ -33,7 +33,7 @@ from pathlib import Path
 
 from wheatnav.gps.fix import Fix, NoFix, NoFixReason, PositionState
 from wheatnav.gps.reader import NmeaStream, ReaderStats
-from wheatnav.textlog import open_log
+from wheatnav.textlog import host_port, open_log
 
 CHUNK = 4096
 
@@ -388,19 +388,6 @@ class GpsdSource:
 Source = NmeaSource | GpsdSource
 
 
-def _host_port(spec: str, default_port: int | None = None) -> tuple[str, int]:
-    parsed = urllib.parse.urlsplit(spec)
-    try:
-        port = parsed.port
-    except ValueError:
-        raise ValueError(f"{spec}: port is not a number in 0-65535") from None
-    if port is None:
-        if default_port is None:
-            raise ValueError(f"{spec}: needs a port, e.g. {parsed.scheme}://{parsed.hostname or ''}:10110")
-        port = default_port
-    return parsed.hostname or "", port
-
-
 def open_source(spec: str, *, baud: int = 4800, require_checksum: bool = False,
                 listen_once: bool = False) -> Source:
     """Open a fix source from its spec string (see the module docstring).
@@ -416,15 +403,15 @@ def open_source(spec: str, *, baud: int = 4800, require_checksum: bool = False,
         raise ValueError(f"GPS source {spec!r} is empty")
     scheme = spec.split("://", 1)[0].lower() if "://" in spec else ""
     if scheme == "gpsd":
-        host, port = _host_port(spec, 2947)
+        host, port = host_port(spec, 2947)
         return GpsdSource(host or "127.0.0.1", port)
     if scheme == "tcp":
-        host, port = _host_port(spec)
+        host, port = host_port(spec)
         if not host:
             return NmeaSource(_TcpServerTransport("", port, once=listen_once), require_checksum)
         return NmeaSource(_TcpClientTransport(host, port), require_checksum)
     if scheme == "udp":
-        host, port = _host_port(spec)
+        host, port = host_port(spec)
         return NmeaSource(_UdpTransport(host, port), require_checksum)
     if scheme == "serial":
         parsed = urllib.parse.urlsplit(spec)

@@ -35,7 +35,7 @@ from wheatnav.imu.bias import BiasParams, ZeroRateBias
 from wheatnav.imu.gnsslogger import SensorLogReader, SensorLogStats
 from wheatnav.imu.yaw import YawParams, YawRateEstimator
 from wheatnav.interfaces import YawRate
-from wheatnav.textlog import open_log
+from wheatnav.textlog import host_port, open_log
 
 CHUNK = 65536
 
@@ -420,12 +420,6 @@ def open_yaw_source(spec: str, *, clock: Callable[[], float] = time.monotonic, r
                                     params=params)
         if scheme != "tcp":
             raise ValueError(f"gyro source {spec!r}: unknown scheme {scheme!r} (use a file or tcp://HOST:PORT)")
-        parsed = urllib.parse.urlsplit(spec)
-        try:
-            port = parsed.port
-        except ValueError:
-            raise ValueError(f"{spec}: port is not a number in 0-65535") from None
-        if port is None:
-            raise ValueError(f"{spec}: needs a port, e.g. tcp://192.168.1.20:5000")
-        return TcpYawRateSource(parsed.hostname or "", port, clock=clock, params=params)
+        host, port = host_port(spec, example_port=5000)
+        return TcpYawRateSource(host, port, clock=clock, params=params)
     return LogYawRateSource(Path(spec), realtime=realtime, clock=clock, params=params)
