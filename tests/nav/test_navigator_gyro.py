@@ -109,20 +109,18 @@ def _arc_under_slip(turn_by_heading: bool) -> float:
     nav.state = NavState.TURN_RIGHT
     nav._turn = _TurnExec(Manoeuvre((seg,), Pose2D(0, 0, 0), True, 0.0, "test"), segs=[seg])
     t, dt = 0.0, 0.05
+
+    def tick(t):
+        veh.command(nav.step(t, None, None, veh.odometry(), ActuatorState.READY, None, yaw_rate=gyro.read()))
+        before = veh.pose
+        veh.step(dt)
+        gyro.sense(t + dt, veh.pose.heading_rad - before.heading_rad, dt)
+        return t + dt
+
     while nav._turn is not None and nav._turn.index < 1 and t < 30.0:
-        cmd = nav.step(t, None, None, veh.odometry(), ActuatorState.READY, None, yaw_rate=gyro.read())
-        veh.command(cmd)
-        before = veh.pose
-        veh.step(dt)
-        t += dt
-        gyro.sense(t, veh.pose.heading_rad - before.heading_rad, dt)
+        t = tick(t)
     for _ in range(20):  # the stop command's delay and the braking
-        cmd = nav.step(t, None, None, veh.odometry(), ActuatorState.READY, None, yaw_rate=gyro.read())
-        veh.command(cmd)
-        before = veh.pose
-        veh.step(dt)
-        t += dt
-        gyro.sense(t, veh.pose.heading_rad - before.heading_rad, dt)
+        t = tick(t)
     assert nav.odo_scale == 1.0  # nothing learnt: the wheels' distance is the planned one
     return math.degrees(veh.pose.heading_rad)
 
