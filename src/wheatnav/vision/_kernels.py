@@ -695,6 +695,22 @@ def _tap_sums(p, k, n, o):
             j += 1
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _tap_sums7x2(p, u, n, o, v, p2, u2):
+    # `_tap_sums` at k = 7 of two rows in the same loops: pair sums p2[x] = p[x] + p[x + 1],
+    # then o[x] = p2[x] + p2[x + 2] + p2[x + 4] + p[x + 6] (the same for u, u2 and v)
+    a, b, c, d = p[: n + 4], p[1 : n + 5], u[: n + 4], u[1 : n + 5]
+    q, r = p2[: n + 4], u2[: n + 4]
+    for x in range(n + 4):
+        q[x] = a[x] + b[x]
+        r[x] = c[x] + d[x]
+    q0, q2, q4, p6 = p2[:n], p2[2 : n + 2], p2[4 : n + 4], p[6 : n + 6]
+    r0, r2, r4, u6 = u2[:n], u2[2 : n + 2], u2[4 : n + 4], u[6 : n + 6]
+    for x in range(n):
+        o[x] = q0[x] + q2[x] + q4[x] + p6[x]
+        v[x] = r0[x] + r2[x] + r4[x] + u6[x]
+
+
 @njit(cache=True, nogil=True)
 def textured_gate(stalks, hsv, k, ratio, out, hs, hd):
     """`wheatnav.vision.shadow.textured_stalks` of a {0, 255} stalk mask and the V plane of ``hsv``.
@@ -727,7 +743,9 @@ def textured_gate(stalks, hsv, k, ratio, out, hs, hd):
     for j in range(w):
         xi[j] = _reflect(j - r, cols)
     # k-row column sums of the value (vertical running sum, reflected rows), <= 255 k
-    acc = np.zeros(cols, np.int16)
+    # (kept in the padded row's middle itself, which the horizontal boxes read)
+    cpad = np.zeros(w, np.int16)
+    acc = cpad[r : r + cols]
     for dy in range(-r, r + 1):
         va = val[_reflect(dy, rows)]
         for x in range(cols):
@@ -736,10 +754,10 @@ def textured_gate(stalks, hsv, k, ratio, out, hs, hd):
     # vertical sum of row y adds row y + r and drops row y - r - 1 (reflected rows fold into
     # max(0, y - r - 1) .. min(rows - 1, y + r))
     m = k + 1
-    cpad = np.empty(w, np.int16)
     spad = np.empty(w, np.int16)
     num = np.empty(cols, np.int32)
-    cmid, smid = cpad[r : r + cols], spad[r : r + cols]
+    smid = spad[r : r + cols]
+    s2, c2 = np.empty(w, np.int16), np.empty(w, np.int16)
     acc1 = acc[1:]
     kept = 0
     total = 0
@@ -752,8 +770,6 @@ def textured_gate(stalks, hsv, k, ratio, out, hs, hd):
             for x in range(cols - 1):
                 smid[x] = abs(acc1[x] - acc[x])
             smid[cols - 1] = smid[cols - 2] if cols >= 2 else 0
-            for x in range(cols):
-                cmid[x] = acc[x]
             for j in range(r):
                 cpad[j] = cpad[r + xi[j]]
                 spad[j] = spad[r + xi[j]]
@@ -763,8 +779,13 @@ def textured_gate(stalks, hsv, k, ratio, out, hs, hd):
             # four loops per row and sum, where sums over 2^q columns took seven); exact
             # integers in any order
             hsy, hdy = hs[t % m], hd[t % m]
-            _tap_sums(spad, k, cols, hsy)
-            _tap_sums(cpad, k, cols, hdy)
+            if k == 7:
+                # (the default window) pair sums first, then three of them and the last tap:
+                # 4 adds per column and sum in two loops instead of 6 in four
+                _tap_sums7x2(spad, cpad, cols, hsy, hdy, s2, c2)
+            else:
+                _tap_sums(spad, k, cols, hsy)
+                _tap_sums(cpad, k, cols, hdy)
         y = t - r
         if y < 0:
             continue
@@ -1389,9 +1410,10 @@ def green_groups(flat, region, g, d, rcp, avg, on, touch, steps):
     (running uint16 column sums, ``d * 255`` < 65536; the division as a float32 product
     ``(sum + d // 2) * rcp`` truncated, a reciprocal `fast._mean_rcp` has checked exact for
     every sum); ``on`` and ``touch`` the minimum and
-    maximum of the group's ``region`` pixels down each column; and ``steps`` (256,) int64
-    (added to): the absolute steps of G between rows ``g i`` and ``g i + 1`` where both lie
-    in the region. ng = rows // g (the rows of a remainder are read by the means only).
+    maximum of the group's ``region`` pixels down each column (not written for ``g`` 1: the
+    groups are the region's rows); and ``steps`` (256,) int64 (added to): the absolute steps
+    of G between rows ``g i`` and ``g i + 1`` where both lie in the region. ng = rows // g (the
+    rows of a remainder are read by the means only).
     """
     rows, n = flat.shape
     ng, cols = on.shape
@@ -1399,6 +1421,12 @@ def green_groups(flat, region, g, d, rcp, avg, on, touch, steps):
     # float32 lanes: twice as many per vector as the integer multiply-shift's 64-bit ones
     hf, r32 = np.float32(d // 2), np.float32(rcp)
     acc = np.zeros(n, np.uint16)
+    # the steps' histogram as four interleaved copies (neighbouring pixels' steps are alike and
+    # would wait for each other's increment), a pixel not in both rows counted in one of 64
+    # spare bins of its copy (no branch, no chain through one spare bin)
+    part = np.zeros((4, 320), np.int32)
+    p0, p1, p2, p3 = part[0], part[1], part[2], part[3]
+    code = np.empty(cols + 3, np.uint16)
     for j in range(-up, d - up):
         src = flat[min(max(j, 0), rows - 1)]
         for x in range(n):
@@ -1407,26 +1435,40 @@ def green_groups(flat, region, g, d, rcp, avg, on, touch, steps):
         dst = avg[i]
         for x in range(n):
             dst[x] = np.uint8(np.int32((np.float32(acc[x]) + hf) * r32))
-        o, t, r0 = on[i], touch[i], region[g * i]
-        for x in range(cols):
-            o[x] = r0[x]
-            t[x] = r0[x]
-        for j in range(1, g):
-            rj = region[g * i + j]
+        if g > 1:
+            o, t, r0 = on[i], touch[i], region[g * i]
             for x in range(cols):
-                o[x] = min(o[x], rj[x])
-                t[x] = max(t[x], rj[x])
+                o[x] = r0[x]
+                t[x] = r0[x]
+            for j in range(1, g):
+                rj = region[g * i + j]
+                for x in range(cols):
+                    o[x] = min(o[x], rj[x])
+                    t[x] = max(t[x], rj[x])
         if g * i + 1 < rows:
-            g0, g1, q0, q1 = flat[g * i], flat[g * i + 1], region[g * i], region[g * i + 1]
+            g0, g1, q0, q1 = flat[g * i].ravel(), flat[g * i + 1].ravel(), region[g * i], region[g * i + 1]
             for x in range(cols):
-                if q0[x] != 0 and q1[x] != 0:
-                    steps[abs(np.int64(g1[3 * x + 1]) - np.int64(g0[3 * x + 1]))] += 1
+                st = np.uint16(abs(np.int16(g1[3 * x + 1]) - np.int16(g0[3 * x + 1])))
+                spare = np.uint16(256) | (np.uint16(x >> 2) & np.uint16(63))
+                code[x] = spare if (q0[x] & q1[x]) == 0 else st
+            x = 0
+            while x + 4 <= cols:
+                p0[np.uint64(code[x])] += 1
+                p1[np.uint64(code[x + 1])] += 1
+                p2[np.uint64(code[x + 2])] += 1
+                p3[np.uint64(code[x + 3])] += 1
+                x += 4
+            while x < cols:
+                p0[np.uint64(code[x])] += 1
+                x += 1
         # the window moves down by the group
         lo = g * i - up
         for j in range(g):
             add, sub = flat[min(lo + d + j, rows - 1)], flat[max(lo + j, 0)]
             for x in range(n):
                 acc[x] = acc[x] + np.uint16(add[x]) - np.uint16(sub[x])
+    for i in range(256):
+        steps[i] += p0[i] + p1[i] + p2[i] + p3[i]
 
 
 @njit(cache=True, nogil=True)
@@ -1505,10 +1547,13 @@ def green_decide(hsv, on, touch, flat, clipped, band_of_row, nb, rot, steps, k, 
         first = np.int32(m + np.int64(np.floor(step[b])) + 1)
         hr, tr = hsv[y].ravel(), touch[y]
         r32 = np.int32(rot)
+        anyc = np.uint8(0)
         for x in range(w2):
             code = (np.int32(hr[3 * x]) + r32) & np.int32(255)
             dec[x] = np.uint8(255) * np.uint8((code >= first) & (tr[x] != 0))
-        for x in range(w2):
+            anyc |= dec[x]
+        # (candidates are rare: most rows have none)
+        for x in range(w2 if anyc else 0):
             if dec[x] == 0:
                 continue
             dh = ((np.int64(hr[3 * x]) + rot) & 255) - m

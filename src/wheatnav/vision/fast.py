@@ -408,10 +408,12 @@ def _green_among_crop(work_bgr, region, params, drop):
         return None
     rows, cols, g, ng, d = plan
     avg = np.empty((ng, cols, 3), np.uint8)
-    on, touch = np.empty((ng, cols), np.uint8), np.empty((ng, cols), np.uint8)
-    steps = np.zeros(256, np.int64)
     flat = np.ascontiguousarray(work_bgr).reshape(rows, cols * 3)
     reg = np.ascontiguousarray(region)
+    # groups of one row: the group lies in the region (statistics) and touches it (decision)
+    # where the row does
+    on, touch = (reg, reg) if g == 1 else (np.empty((ng, cols), np.uint8), np.empty((ng, cols), np.uint8))
+    steps = np.zeros(256, np.int64)
     _kernels.green_groups(flat, reg, g, d, _mean_rcp(d), avg.reshape(ng, cols * 3), on, touch, steps)
     hsv = cv2.cvtColor(avg, cv2.COLOR_BGR2HSV_FULL)
     edges, bands = _green_bands(ng, int(params.greener_bands))
