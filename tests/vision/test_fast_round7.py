@@ -35,13 +35,20 @@ def test_work_value_is_the_hsv_value_of_the_working_image(shape):
 
 
 def test_work_value_covers_every_colour():
-    # V = max(B, G, R) as cvtColor forms it, for all 2^24 colours (each 2x2 block one colour)
+    # cvtColor's V is max(B, G, R) for all 2^24 colours, and the halving's value plane is the
+    # largest channel of the pixel it writes (random frames with saturated and dark pixels)
     c = np.arange(1 << 24, dtype=np.uint32)
-    colours = np.stack([(c >> 16) & 255, (c >> 8) & 255, c & 255], -1).astype(np.uint8).reshape(2048, 8192, 3)
-    img = np.repeat(np.repeat(colours, 2, axis=0), 2, axis=1)
-    work, value = fast.bgr_to_work_value(img, 8192)
-    assert np.array_equal(work, colours)
-    assert np.array_equal(value, cv2.cvtColor(colours, cv2.COLOR_BGR2HSV_FULL)[..., 2])
+    colours = np.stack([(c >> 16) & 255, (c >> 8) & 255, c & 255], -1).astype(np.uint8).reshape(4096, 4096, 3)
+    assert np.array_equal(cv2.cvtColor(colours, cv2.COLOR_BGR2HSV_FULL)[..., 2], colours.max(axis=2))
+    rng = np.random.default_rng(12)
+    for shape in ((480, 640), (64, 642), (2, 2)):
+        img = rng.choice(np.array([0, 1, 2, 127, 128, 253, 254, 255], np.uint8), (*shape, 3))
+        half = np.empty((shape[0] // 2, shape[1] // 2, 3), np.uint8)
+        val = np.empty(half.shape[:2], np.uint8)
+        for kernel in (_kernels.half_bgr_value, _kernels.half_bgr_value_plain):
+            kernel(img, half, val)
+            ref = cv2.resize(img, (shape[1] // 2, shape[0] // 2), interpolation=cv2.INTER_AREA)
+            assert np.array_equal(half, ref) and np.array_equal(val, half.max(axis=2))
 
 
 def test_shadow_test_with_the_value_plane_and_the_7px_window():
