@@ -1,12 +1,11 @@
-"""Speed round 7 of the fast path: the working image's HSV value from the resampling pass, the
-shadow test's 7-px boxes as pair sums, the green stage's interleaved noise histogram and its
-candidate-free rows, each bit for bit what the reference computes."""
+"""Speed round 7 of the fast path: the shadow test's 7-px boxes as pair sums, the green stage's
+interleaved noise histogram and its candidate-free rows, each bit for bit what the reference
+computes."""
 
 from __future__ import annotations
 
 from dataclasses import replace
 
-import cv2
 import numpy as np
 import pytest
 
@@ -15,45 +14,9 @@ from wheatnav.vision.profile import load_profile
 from wheatnav.vision.shadow import textured_stalks
 
 
-@pytest.mark.parametrize("shape", [(480, 640), (720, 1280), (960, 1280), (240, 320), (482, 642), (481, 640),
-                                   (200, 300), (6, 8), (2, 642)])
-def test_work_value_is_the_hsv_value_of_the_working_image(shape):
-    # the value plane comes from the last 2x halving, where the halvings alone make the
-    # working image; None where a final INTER_AREA resize or no resampling does
-    rng = np.random.default_rng(shape[0] * 7 + shape[1])
-    img = rng.integers(0, 256, (*shape, 3), dtype=np.uint8)
-    work, value = fast.bgr_to_work_value(img, 320)
-    ref = stages.bgr_to_work(img, 320)
-    assert work.dtype == np.uint8 and np.array_equal(work, ref)
-    halvings_only = shape[1] > 320 and all(
-        n % (shape[1] // 320) == 0 and n // (shape[1] // 320) == m
-        for n, m in zip(shape, stages.work_size(*shape, 320)[::-1], strict=True))
-    assert (value is not None) == halvings_only
-    if value is not None:
-        assert value.shape == ref.shape[:2] and value.flags.c_contiguous
-        assert np.array_equal(value, cv2.cvtColor(ref, cv2.COLOR_BGR2HSV_FULL)[..., 2])
-
-
-def test_work_value_covers_every_colour():
-    # cvtColor's V is max(B, G, R) for all 2^24 colours, and the halving's value plane is the
-    # largest channel of the pixel it writes (random frames with saturated and dark pixels)
-    c = np.arange(1 << 24, dtype=np.uint32)
-    colours = np.stack([(c >> 16) & 255, (c >> 8) & 255, c & 255], -1).astype(np.uint8).reshape(4096, 4096, 3)
-    assert np.array_equal(cv2.cvtColor(colours, cv2.COLOR_BGR2HSV_FULL)[..., 2], colours.max(axis=2))
-    rng = np.random.default_rng(12)
-    for shape in ((480, 640), (64, 642), (2, 2)):
-        img = rng.choice(np.array([0, 1, 2, 127, 128, 253, 254, 255], np.uint8), (*shape, 3))
-        half = np.empty((shape[0] // 2, shape[1] // 2, 3), np.uint8)
-        val = np.empty(half.shape[:2], np.uint8)
-        for kernel in (_kernels.half_bgr_value, _kernels.half_bgr_value_plain):
-            kernel(img, half, val)
-            ref = cv2.resize(img, (shape[1] // 2, shape[0] // 2), interpolation=cv2.INTER_AREA)
-            assert np.array_equal(half, ref) and np.array_equal(val, half.max(axis=2))
-
-
-def test_shadow_test_with_the_value_plane_and_the_7px_window():
-    # the default window (7 px: pair sums) and any other, with and without the caller's value
-    # plane, against the reference's OpenCV box filters
+def test_shadow_test_with_the_7px_window():
+    # the default window (7 px: pair sums) and any other against the reference's OpenCV box
+    # filters
     rng = np.random.default_rng(77)
     removed = kept = 0
     for i in range(120):
@@ -67,18 +30,9 @@ def test_shadow_test_with_the_value_plane_and_the_7px_window():
         v = np.ascontiguousarray(hsv[..., 2])
         ref = textured_stalks(stalks, v, mc, w)
         assert np.array_equal(fast.textured_stalks(stalks, hsv, mc, w), ref), (i, rows, cols, mc, w)
-        assert np.array_equal(fast.textured_stalks(stalks, hsv, mc, w, v), ref), (i, rows, cols, mc, w)
         removed += int(np.count_nonzero(stalks) - np.count_nonzero(ref))
         kept += int(np.count_nonzero(ref))
     assert removed > 1000 and kept > 1000
-
-
-def test_value_plane_kernel_is_the_third_channel():
-    rng = np.random.default_rng(5)
-    hsv = rng.integers(0, 256, (37, 53, 3), dtype=np.uint8)
-    out = np.empty((37, 53), np.uint8)
-    _kernels.value_plane(hsv, out)
-    assert np.array_equal(out, hsv[..., 2])
 
 
 @pytest.mark.parametrize("g", (1, 2))

@@ -660,16 +660,6 @@ def otsu_rows(hists, codes, seps):
         seps[i] = best / var_t if var_t > 1e-12 else 0.0
 
 
-@njit(cache=True, nogil=True)
-def value_plane(hsv, val):
-    """``val`` (rows, cols) uint8 = the V plane of the C-contiguous ``hsv`` (rows, cols, 3): one
-    flat loop (LLVM turns the stride-3 read into byte shuffles: 2.5x faster than a loop per
-    row of ``hsv[y][x, 2]``)."""
-    hf, vf = hsv.ravel(), val.ravel()
-    for x in range(vf.size):
-        vf[x] = hf[3 * x + 2]
-
-
 @njit(cache=True, nogil=True, inline="always")
 def _reflect(p, n):
     # OpenCV's borderInterpolate for BORDER_REFLECT (fedcba|abcdefgh|hgfedcba)
@@ -722,8 +712,8 @@ def _tap_sums7x2(p, u, n, o, v, p2, u2):
 
 
 @njit(cache=True, nogil=True)
-def textured_gate(stalks, val, k, ratio, out, hs, hd):
-    """`wheatnav.vision.shadow.textured_stalks` of a {0, 255} stalk mask and the value ``val``.
+def textured_gate(stalks, hsv, k, ratio, out, hs, hd):
+    """`wheatnav.vision.shadow.textured_stalks` of a {0, 255} stalk mask and the V plane of ``hsv``.
 
     The same integer box sums as the reference's ``cv2.boxFilter`` calls (BORDER_REFLECT):
     ``col`` the k-row column sums of the value, ``step`` their forward column-to-column
@@ -734,7 +724,7 @@ def textured_gate(stalks, val, k, ratio, out, hs, hd):
     integers in any order. ``out`` (rows, cols) uint8 receives the kept stalks (255/0).
     ``hs``, ``hd`` (k + 1, cols): scratch rows of the horizontal box sums, int16 when
     ``255 k^2 <= 32767`` (k <= 11: twice the vector width), else int32; k <= 127 (the column
-    sums are int16) and cols < 65536. ``val`` (rows, cols) uint8 C-contiguous. Returns
+    sums are int16) and cols < 65536. ``hsv`` (rows, cols, 3) uint8 C-contiguous. Returns
     the number of stalk pixels removed.
     """
     rows, cols = stalks.shape
@@ -742,6 +732,12 @@ def textured_gate(stalks, val, k, ratio, out, hs, hd):
     w = cols + 2 * r
     # (every inner loop indexes a view with the bare loop variable: an offset index such as
     # a[x + j] keeps numba's negative-index wraparound check and LLVM from vectorising)
+    # the V plane, contiguous: one flat loop over the C-contiguous ``hsv`` (LLVM turns the
+    # stride-3 read into byte shuffles: 2.5x faster than a loop per row of ``hsv[y][x, 2]``)
+    val = np.empty((rows, cols), np.uint8)
+    hf, vf = hsv.ravel(), val.ravel()
+    for x in range(rows * cols):
+        vf[x] = hf[3 * x + 2]
     # reflected column of every padded position (r columns each side)
     xi = np.empty(w, np.int64)
     for j in range(w):
@@ -1327,48 +1323,6 @@ def half_bgr(img, out):
             o[3 * j] = mean[6 * j]
             o[3 * j + 1] = mean[6 * j + 1]
             o[3 * j + 2] = mean[6 * j + 2]
-
-
-@njit(cache=True, nogil=True)
-def half_bgr_value(img, out, val):
-    """`half_bgr`, and ``val`` (h, w) uint8 the largest channel of each output pixel (HSV's
-    value, as `cv2.cvtColor` computes it: the shadow test's brightness), written from the
-    row just formed (in L1) instead of read back from the HSV image later."""
-    h2, w2 = out.shape[0], out.shape[1]
-    n = 6 * w2
-    colsum = np.empty(n, np.uint16)
-    mean = np.empty(n, np.uint8)
-    right = colsum[3:]
-    flat = img.ravel()
-    for i in range(h2):
-        ahead = (2 * i + 8) * n
-        if ahead + 2 * n <= flat.size:
-            for q in range(0, 2 * n, 64):
-                _prefetch(flat, ahead + q)
-        a, b = img[2 * i].ravel(), img[2 * i + 1].ravel()
-        for x in range(n):
-            colsum[x] = np.uint16(a[x]) + b[x]
-        for x in range(n - 3):
-            mean[x] = np.uint8((colsum[x] + right[x] + np.uint16(2)) >> 2)
-        o, v = out[i].ravel(), val[i]
-        for j in range(w2):
-            o[3 * j] = mean[6 * j]
-            o[3 * j + 1] = mean[6 * j + 1]
-            o[3 * j + 2] = mean[6 * j + 2]
-        for j in range(w2):
-            v[j] = max(o[3 * j], max(o[3 * j + 1], o[3 * j + 2]))
-
-
-@njit(cache=True, nogil=True)
-def half_bgr_value_plain(img, out, val):
-    """`half_bgr_value` without the prefetch (where numba cannot compile the intrinsic)."""
-    colsum = np.empty(6 * out.shape[1], np.uint16)
-    mean = np.empty(6 * out.shape[1], np.uint8)
-    for i in range(out.shape[0]):
-        _half_row(img, out, i, colsum, mean)
-        o, v = out[i].ravel(), val[i]
-        for j in range(out.shape[1]):
-            v[j] = max(o[3 * j], max(o[3 * j + 1], o[3 * j + 2]))
 
 
 @njit(cache=True, nogil=True)

@@ -28,42 +28,6 @@ def _half_kernel():
     return _kernels.half_bgr
 
 
-@lru_cache(maxsize=1)
-def _half_value_kernel():
-    # `_kernels.half_bgr_value`, or its plain loop (see `_half_kernel`)
-    try:
-        _kernels.half_bgr_value(np.zeros((2, 2, 3), np.uint8), np.empty((1, 1, 3), np.uint8), np.empty((1, 1), np.uint8))
-    except Exception:  # noqa: BLE001 -- any compile error: fall back to the plain loop
-        return _kernels.half_bgr_value_plain
-    return _kernels.half_bgr_value
-
-
-def bgr_to_work_value(image_bgr: np.ndarray, work_width_px: int, *,
-                      checked: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
-    """`bgr_to_work` and the working image's HSV value (its largest channel: the V plane of
-    ``cv2.cvtColor(work, COLOR_BGR2HSV_FULL)``), formed by the last 2x halving itself; None
-    where no halving makes the working image (a final INTER_AREA resize, or no resampling)."""
-    if not checked:
-        stages._check_bgr(image_bgr, min_px=2)
-    rows, cols = image_bgr.shape[:2]
-    if cols <= work_width_px:
-        return image_bgr.copy(), None
-    w, h = stages.work_size(rows, cols, work_width_px)
-    img = image_bgr
-    while img.shape[1] >= 2 * w and img.shape[0] >= 2 * h and img.shape[1] % 2 == 0 and img.shape[0] % 2 == 0:
-        hh, ww = img.shape[0] // 2, img.shape[1] // 2
-        half = np.empty((hh, ww, 3), np.uint8)
-        if (hh, ww) == (h, w):
-            val = np.empty((hh, ww), np.uint8)
-            _half_value_kernel()(np.ascontiguousarray(img), half, val)
-            return half, val
-        _half_kernel()(np.ascontiguousarray(img), half)
-        img = half
-    if img.shape[:2] != (h, w):
-        img = cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
-    return img, None
-
-
 def bgr_to_work(image_bgr: np.ndarray, work_width_px: int, *, checked: bool = False) -> np.ndarray:
     """`stages.bgr_to_work`: its exact 2x halvings (OpenCV's INTER_AREA at factor 2, the
     rounded 2x2 mean) compiled and prefetched, ~2x faster on a frame that is not in cache; the final
@@ -353,12 +317,10 @@ def stand_region(colour: np.ndarray, stalks: np.ndarray, params: RegionParams, s
     return out
 
 
-def textured_stalks(stalks: np.ndarray, hsv: np.ndarray, min_contrast: float, window_px: int,
-                    value: np.ndarray | None = None) -> np.ndarray:
+def textured_stalks(stalks: np.ndarray, hsv: np.ndarray, min_contrast: float, window_px: int) -> np.ndarray:
     """`wheatnav.vision.shadow.textured_stalks` of the V plane of ``hsv`` in one compiled call
-    (the same integer box sums and float32 comparison). ``value``: that V plane where the
-    caller has it ((rows, cols) uint8, C-contiguous; `bgr_to_work_value`). Returns ``stalks``
-    itself when nothing is removed."""
+    (the same integer box sums and float32 comparison). Returns ``stalks`` itself when
+    nothing is removed."""
     if not 0.0 <= float(min_contrast) <= 1.0:
         raise ValueError(f"min_contrast={min_contrast}: must be in [0, 1]")
     if min_contrast <= 0:
@@ -371,14 +333,11 @@ def textured_stalks(stalks: np.ndarray, hsv: np.ndarray, min_contrast: float, wi
     if k > 127 or stalks.shape[1] >= 65536:
         # the kernel's column sums are int16, its row counts uint16
         return shadow.textured_stalks(stalks, cv2.extractChannel(hsv, 2), min_contrast, window_px)
-    if value is None or value.shape != stalks.shape or value.dtype != np.uint8 or not value.flags.c_contiguous:
-        value = np.empty(stalks.shape, np.uint8)
-        _kernels.value_plane(np.ascontiguousarray(hsv), value)
     out = np.empty_like(stalks)
     # the horizontal box sums (<= 255 k^2) in int16 where they fit
     sums_t = np.int16 if 255 * k * k <= 32767 else np.int32
     hs, hd = np.empty((k + 1, stalks.shape[1]), sums_t), np.empty((k + 1, stalks.shape[1]), sums_t)
-    removed = _kernels.textured_gate(stalks, value, k, np.float32(min_contrast * k), out, hs, hd)
+    removed = _kernels.textured_gate(stalks, np.ascontiguousarray(hsv), k, np.float32(min_contrast * k), out, hs, hd)
     return out if removed else stalks
 
 

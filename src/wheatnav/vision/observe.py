@@ -103,8 +103,7 @@ def _segment(image_bgr, camera, prof, debug, use_lines=True):
     stages._check_bgr(image_bgr, min_px=2)
     rows, cols = image_bgr.shape[:2]
     cam = camera if (camera.width, camera.height) == (cols, rows) else camera.scaled(cols, rows)
-    # (the working image's HSV value from the resampling pass itself, for the shadow test)
-    work, value = fast.bgr_to_work_value(image_bgr, prof.region.work_width_px, checked=True)
+    work = fast.bgr_to_work(image_bgr, prof.region.work_width_px, checked=True)
     scale = work.shape[1] / cols
     if debug is not None:
         debug("work_image", work)
@@ -123,7 +122,7 @@ def _segment(image_bgr, camera, prof, debug, use_lines=True):
             k = max(1, int(prof.lines.texture_reach_px) | 1)
             tex = cv2.dilate(tex, cv2.getStructuringElement(cv2.MORPH_RECT, (k, k)))
             stalks = cv2.bitwise_and(stalks, tex)
-        stalks = fast.textured_stalks(stalks, hsv, prof.lines.min_contrast, prof.lines.contrast_window_px, value)
+        stalks = fast.textured_stalks(stalks, hsv, prof.lines.min_contrast, prof.lines.contrast_window_px)
     else:
         stalks = colour
     if debug is not None:
