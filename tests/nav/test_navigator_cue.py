@@ -214,16 +214,69 @@ def test_crop_beyond_that_moves_with_the_vehicle_does_not_hold_the_run_on():
     assert -0.2 <= ev["travelled_m"] - line < 0.2
 
 
+def _window_start(b: Bench) -> float:
+    expected = b.nav.expected_run_m()
+    return b.nav._window_expected_m(expected) - b.nav._end_windows(expected)[0]
+
+
 def test_a_cue_onset_far_behind_the_bar_is_no_end_line_for_the_turn():
-    # the corridor shows no crop from 2 m before the expected end on (rejected as early, then
-    # accepted in the window): its onset is no end line; the turn takes the bar to be the
-    # confirmation's latency past it, as without the measurement
+    # the corridor shows no crop from 2 m before the expected end on, nothing beyond (rejected as
+    # early, then confirmed in the window): its onset is no end line; the run goes on to the
+    # expected line and ends there, which is where the turn starts (eof.held_line_to_window)
     b = Bench(12.0, 8.0).to_follow()
     line = b.nav.expected_run_m()
     _to_line(b, line - 2.0)
     ev = _end_after(b, lambda _: FIELD_END, max_steps=400)
-    assert ev["line_m"] < ev["travelled_m"] - 1.0  # the onset, long behind
-    assert b.nav._eof_offset_m == pytest.approx(b.cfg.eof.fire_offset_m)
+    held = [d for d in b.nav.log.deferred_eof if "patch_to_m" in d]
+    assert held and held[0]["patch_to_m"] == pytest.approx(line, abs=1e-3)
+    assert not ev["measured"] and ev["line_m"] == pytest.approx(line, abs=1e-3)
+    assert 0.0 <= ev["travelled_m"] - line < 0.04
+    assert b.nav._eof_offset_m == pytest.approx(ev["travelled_m"] - line, abs=1e-3)
+
+
+@pytest.mark.parametrize("held", [True, False])
+def test_no_crop_beyond_a_cue_held_from_a_patch_before_the_window_moves_nothing(held):
+    # No neighbouring field: the corridor loses its crop 0.3 m before the early window opens (a
+    # weed / unripe patch at the corner) and nothing stands beyond. The cue is rejected as early
+    # and holds; confirmed in the window, its onset 0.4 m behind the bar is no measurement of
+    # the end line: the run goes on to the expected line and ends there; the frame is not moved
+    # along the run, the map's agreement and the odometry scale learn nothing (before: the run
+    # ended at the window's start, the bar taken to be 0.4 m past the line, the frame moved
+    # ~0.45 m: sideways for the next run).
+    b = Bench(12.0, 8.0, **{"eof.held_line_to_window": held}).to_follow()
+    line = b.nav.expected_run_m()
+    start = _window_start(b)
+    _to_line(b, start - 0.3)
+    onset = b.nav.travelled_m
+    ev = _end_after(b, lambda _: FIELD_END, max_steps=400)
+    assert b.nav.log.rejected_eof  # rejected as early first
+    if held:
+        assert not ev["measured"]
+        assert 0.0 <= ev["travelled_m"] - line < 0.04
+        assert b.nav._eof_offset_m < 0.04
+        assert b.nav._loc_along == [] and b.nav._odo_ratios == []
+    else:
+        assert ev["measured"] and ev["line_m"] == pytest.approx(onset, abs=0.13)
+        assert start <= ev["travelled_m"] < start + 0.5
+        assert b.nav._eof_offset_m == pytest.approx(ev["travelled_m"] - ev["line_m"], abs=1e-6)
+        assert b.nav._eof_offset_m > 0.35
+        assert b.nav._loc_along and b.nav._loc_along[-1] < -0.8  # the bar read 0.4 m past the line
+
+
+def test_crop_again_after_a_held_cue_cancels_the_run_to_the_expected_line():
+    # the corridor's crop comes back behind a patch: the held cue is cancelled and the real end
+    # (past the expected line here) ends the run on its own measured line
+    b = Bench(12.0, 8.0).to_follow()
+    line = b.nav.expected_run_m()
+    _to_line(b, _window_start(b) - 0.3)
+    while b.nav.travelled_m < line - 0.06:
+        b.step(FIELD_END, frames_every=FPS_EVERY)
+    assert b.nav.state is NavState.FOLLOW
+    assert b.nav._patch_line_m == pytest.approx(line) and b.nav._patch_held
+    _to_line(b, line + 0.3)  # crop again: the patch is behind
+    assert b.nav._patch_line_m is None and b.nav.state is NavState.FOLLOW
+    ev = _end_after(b, lambda _: FIELD_END)
+    assert ev["measured"] and ev["travelled_m"] > line + 0.3
 
 
 # ---------------------------------------------------------------- a patch before the end (eof.patch_to_expected)
@@ -232,9 +285,10 @@ def test_a_patch_before_the_window_with_the_crop_beyond_farther_ends_the_run_at_
     # crop beyond is the neighbouring field, 0.9 m farther than the plan puts it for the cue's
     # onset, its front blurred so that it moves with the vehicle (no steady far line); the
     # confirmed cue comes inside the window but its line lies before it
+    # (eof.held_line_to_window off: it would take the "off" case to the expected line too, below)
     ends = {}
     for on in (True, False):
-        b = Bench(12.0, 8.0, **{"eof.patch_to_expected": on}).to_follow()
+        b = Bench(12.0, 8.0, **{"eof.patch_to_expected": on, "eof.held_line_to_window": False}).to_follow()
         line = b.nav.expected_run_m()
         beyond = b.nav._beyond_end_m()
         _to_line(b, line - 0.9)
@@ -245,6 +299,14 @@ def test_a_patch_before_the_window_with_the_crop_beyond_farther_ends_the_run_at_
             assert [d for d in b.nav.log.deferred_eof if "patch_to_m" in d]
     assert 0.0 <= ends[True][0] < 0.05 and ends[True][1] == pytest.approx(0.0, abs=1e-6)
     assert ends[False][0] < -0.25 and ends[False][1] < -0.8  # ended at the window's start, on the onset
+    # the packaged config: the crop beyond does not confirm the onset, so the held cue's run goes
+    # on to the expected line as well, and nothing learns from its end
+    b = Bench(12.0, 8.0).to_follow()
+    line = b.nav.expected_run_m()
+    beyond = b.nav._beyond_end_m()
+    _to_line(b, line - 0.9)
+    ev = _end_after(b, lambda bb: _front_at(bb, beyond + 0.9), max_steps=400)
+    assert 0.0 <= ev["travelled_m"] - line < 0.05 and not ev["measured"]
 
 
 def test_a_cue_before_the_window_with_the_crop_beyond_where_the_plan_puts_it_is_not_a_patch():
@@ -258,6 +320,7 @@ def test_a_cue_before_the_window_with_the_crop_beyond_where_the_plan_puts_it_is_
     ev = _end_after(b, lambda bb: _front_at(bb, at - bb.nav.travelled_m + beyond), max_steps=400)
     assert ev["travelled_m"] - line < -0.25
     assert ev["line_m"] == pytest.approx(at, abs=0.1)
+    assert ev["measured"]  # the crop beyond confirms the onset: a measured end line
     assert not [d for d in b.nav.log.deferred_eof if "patch_to_m" in d]
 
 
@@ -358,8 +421,10 @@ def test_the_run_end_bound_is_the_expected_line_plus_the_margin_where_the_crop_b
 
 def test_crop_beyond_that_jumps_metres_from_frame_to_frame_is_no_patch():
     # the same early cue, but the "crop beyond" jumps about by 1.5 m from frame to frame (no
-    # fixed thing): the confirmed cue ends the run on its own line, as before
-    b = Bench(12.0, 8.0, **EOF_S5).to_follow()
+    # fixed thing): the confirmed cue ends the run on its own line, as before (with
+    # eof.held_line_to_window, packaged, such crop beyond confirms nothing: the run goes on to
+    # the expected line, test_no_crop_beyond_...)
+    b = Bench(12.0, 8.0, **EOF_S5, **{"eof.held_line_to_window": False}).to_follow()
     line = b.nav.expected_run_m()
     beyond = b.nav._beyond_end_m()
     _to_line(b, line - 0.9)

@@ -98,7 +98,10 @@ def test_localisation_off_leaves_dead_reckoning_alone():
 def test_cue_ended_run_moves_the_frame_along_by_the_part_beyond_the_cue_scatter():
     # The wheels read 0.8 m less than the ground covered (a cue 0.8 m "late" by odometry is the
     # same as odometry 0.8 m short): the frame moves along by along_gain * (0.8 - deadband).
-    b = Bench(12.0, 8.0).to_follow()
+    # (The cue's line is taken as measured: with eof.held_line_to_window, packaged, a cue held
+    # from before the early window with no crop beyond confirming it moves nothing -- a patch
+    # before the end, or the end, vision cannot tell: test_navigator_cue.py.)
+    b = Bench(12.0, 8.0, **{"eof.held_line_to_window": False}).to_follow()
     nav = b.nav
     b.drive_to_end(extra_m=-0.8)  # the field ends (the cue begins) 0.8 m early by odometry
     h = nav.run.heading_rad

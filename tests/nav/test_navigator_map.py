@@ -197,3 +197,31 @@ def test_trusted_map_end_far_from_the_plan_is_not_the_expected_end():
     off.step(Obs())
     off.nav._map_end_m = plan - 7.0
     assert off.nav.expected_run_m() == pytest.approx(plan - 7.0)
+
+
+@pytest.mark.parametrize("turn_guard", [True, False])
+def test_a_map_end_refused_for_the_run_does_not_place_the_turn(turn_guard):
+    # the trusted map's end line 7 m before the plan's is refused for the run's end
+    # (map_end_near_plan): odometry ends the run at the plan's line; the turn is placed from that
+    # line too (eof.map_end_turn), not from the map's 7 m back (before: the turn planned
+    # outside the field, end_ahead -6 m; no neighbour, seed 2: the next run 70 cm RMS)
+    b = _trusted(Bench(20.0, 8.0, **{"eof.map_end_turn": turn_guard}).to_follow())
+    b.step(Obs())
+    nav = b.nav
+    plan = nav.plan_run_m()
+    while nav.travelled_m < plan - 6.9:
+        b.step(Obs())
+    nav._map_end_m = plan - 7.0  # frozen: the bar is past it
+    assert nav.expected_run_m() == pytest.approx(plan)
+    assert b.until(NavState.END_OF_FIELD, Obs(), max_steps=4000)
+    ev = nav.log.eof_events[-1]
+    assert ev["source"] == "odometry" and ev["travelled_m"] > plan
+    assert nav.map_trusted() and nav._map_end_m == pytest.approx(plan - 7.0)
+    assert b.until(NavState.TURN_RIGHT, FIELD_END, max_steps=400)
+    end_ahead = nav.log.turns[-1]["end_ahead_m"]
+    by_plan = b.vp.cutter_forward_m + (plan - nav.travelled_m) / nav.odo_scale
+    if turn_guard:
+        assert end_ahead == pytest.approx(by_plan, abs=0.01)
+        assert nav.log.turns[-1]["inside"]
+    else:
+        assert end_ahead == pytest.approx(by_plan - 7.0, abs=0.01)

@@ -102,6 +102,8 @@ class EofConfig:
     leftover_margin_m: float = -1.0
     map_end_near_plan: bool = True
     front_min_height_m: float = 0.0
+    held_line_to_window: bool = True
+    map_end_turn: bool = True
 
 
 @dataclass(frozen=True)

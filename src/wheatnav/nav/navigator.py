@@ -185,6 +185,7 @@ class Navigator:
                               cell_m=mc.cell_m) if mc.enabled else None)
         self._map_end_m: float | None = None  # travelled (odometry m) with the bar at the end line
         self._patch_line_m: float | None = None  # a patch's cue deferred: the run goes on to here
+        self._patch_held = False  # ... because the cue held from before the window (eof.held_line_to_window)
         self._map_resid: list[float] = []  # cue minus map at each end fired by the cue, metres
         self._map_edge: EdgeLine | None = None
         self._eof_source = "vision"
@@ -252,13 +253,23 @@ class Navigator:
 
         A trusted map's line far from the plan's is some other cut in the corridor (a turn's
         sweep, an overrun): taken, it ended a 13 m run by odometry after 6 m (5 % slip, seed 7)."""
-        plan = self.plan_run_m()
+        m = self._map_end_usable_m()
+        return self.plan_run_m() if m is None else m
+
+    def _map_end_usable_m(self) -> float | None:
+        """The cut map's end line (distance driven) where `expected_run_m` takes it -- the map
+        trusted, its line near the plan's (``eof.map_end_near_plan``) --, else None. The turn
+        is placed from the same line: a map line refused for the run's end but taken for the
+        turn planned it 11 m back, outside the field, after odometry had ended the run at the
+        plan's line (no neighbour, seed 2: the next run 70 cm RMS)."""
         m = self._map_end_m
-        if m is not None and self.map_trusted():
-            e = self.config.eof
-            if not e.map_end_near_plan or abs(m - plan) <= e.plan_overrun_frac * plan + e.plan_overrun_m:
-                return m
-        return plan
+        if m is None or not self.map_trusted():
+            return None
+        e = self.config.eof
+        plan = self.plan_run_m()
+        if e.map_end_near_plan and abs(m - plan) > e.plan_overrun_frac * plan + e.plan_overrun_m:
+            return None
+        return m
 
     def plan_run_m(self) -> float:
         """Planned distance from the run's start to its end line (bar travel), in odometry
@@ -861,6 +872,7 @@ class Navigator:
         self._map_end_m = None
         self._map_edge = None
         self._patch_line_m = None
+        self._patch_held = False
         if len(self._lat_diffs) >= 10:
             self._lat_stat.append(float(np.median(self._lat_diffs)))
         self._lat_diffs = []
@@ -992,8 +1004,18 @@ class Navigator:
                         self.edge.distrust(self.fallback_edge(), t_s)
                 else:
                     patch = self._patch_end_m(expected, early_w, late_w) if predict else None
+                    held = (patch is None and predict and ev is ev_bar and ev.line_m is not None
+                            and cfg.eof.held_line_to_window and not self._held_line_m(ev.line_m)[1])
+                    if held:
+                        # The corridor's cue held from before the early window, and no crop
+                        # beyond confirms its onset (nothing stands beyond the field): a patch
+                        # before the end or the end, vision cannot tell. The run goes on to the
+                        # expected line (the plan's, or the trusted map's), where the turn is
+                        # placed, unless crop comes back first (a patch, then the real cue).
+                        patch = max(expected, travelled)
                     if patch is None:
                         return self._end_detected(t_s, travelled, ev.reason, "vision", line_m=ev.line_m)
+                    self._patch_held = held
                     # The cue's line lies before the window and the crop beyond stands farther
                     # than the plan puts it for that line: a patch the corridor lost its crop
                     # to (unripe plants, weeds, bare ground) before the end, whose real line
@@ -1008,7 +1030,8 @@ class Navigator:
             self._patch_line_m = None  # crop in the corridor again: the patch is behind the bar
         if self._patch_line_m is not None and travelled >= self._patch_line_m:
             return self._end_detected(t_s, travelled, self.eof.track.reason or "patch", "vision",
-                                      line_m=self._patch_line_m, predicted=True)
+                                      line_m=self._patch_line_m, predicted=True,
+                                      measured=not self._patch_held)
         if predict and travelled >= min(cfg.eof.min_run_m, expected - early_w):
             # (a run shorter than the settling distance ends at its line too: the windows judge it)
             line, reason = self._predicted_line(expected, late_w)
@@ -1191,8 +1214,35 @@ class Navigator:
             return self.eof_flag.onset_line_m(), "vision_end"
         return None, ""
 
+    def _held_line_m(self, line_m: float) -> tuple[float, bool]:
+        """(end line, whether the cue measured it) for a run's ending cue whose line is
+        ``line_m`` (distance driven). A line before the early window (`_cue_early`) is the onset
+        of a cue that held from a stretch before the end -- a weed or unripe patch, a bare
+        strip: rejected as early there, then taken when the window opened --, no measurement of
+        the end line: the line is put at the window's start (where the run ended; the turn
+        starts from it) and the frame (`_localise_along`), the map's agreement and the odometry
+        scale learn nothing from it. Unless the crop beyond places the end line at that onset
+        too (the neighbouring field where the plan puts it: then the plan is what is off, as
+        under wheel slip), and inside the window, the line is the cue's, measured.
+
+        With nothing standing beyond the field no crop beyond can say so: the onset 0.66 m
+        behind the bar at the south-west corner's patch was read as the bar being that far past
+        the line, `_localise_along` moved the frame 0.46 m along the run, i.e. sideways for the
+        next one, and the trusted map then gated the real edge out and drove the next run
+        35-45 cm into the crop (no neighbour, ground-truth observer: 32.8 cm RMS)."""
+        expected = self.expected_run_m()
+        early_w, _ = self._end_windows(expected)
+        lo = self._window_expected_m(expected) - early_w
+        if self.config.eof.plan_window_m <= 0 or line_m >= lo:
+            return line_m, True
+        tr = self.eof.track
+        if tr.far and abs(tr.far[-1][1] - line_m) <= self.config.eof.far_tol_m:
+            return line_m, True
+        return lo, False
+
     def _end_detected(self, t_s: float, travelled: float, reason: str, source: str,
-                      line_m: float | None = None, predicted: bool = False) -> DriveCommand:
+                      line_m: float | None = None, predicted: bool = False,
+                      measured: bool = True) -> DriveCommand:
         self._eof_odo_m = self.odo_m
         self._eof_source = source
         self._eof_expected_m = self.expected_run_m()
@@ -1201,22 +1251,27 @@ class Navigator:
         # confirmation's typical latency. A measured line farther back than that latency plus the
         # early window is no end line: the cue held through rejections from a bare stretch or a
         # lost vehicle (under slip a turn planned from such an onset went 7 m back).
-        off = None if not e.predict_line or line_m is None else max(travelled - line_m, 0.0)
+        line = line_m
+        if measured and line is not None and source == "vision" and e.held_line_to_window:
+            line, measured = self._held_line_m(line)
+        off = None if not e.predict_line or line is None else max(travelled - line, 0.0)
         self._eof_offset_m = (off if off is not None and off <= e.fire_offset_m + e.plan_window_m
                               else e.fire_offset_m)
-        if source == "vision" and self.config.eof.learn_slip:
+        # A held cue's line is no measurement of the end: the turn starts from it, nothing learns from it.
+        learn = source == "vision" and measured
+        if learn and self.config.eof.learn_slip:
             self._learn_odo_scale(travelled)
         map_end = self._map_end_m
-        if source == "vision" and map_end is not None:
+        if learn and map_end is not None:
             self._map_resid.append(travelled - self._eof_offset_m - map_end)
-        if source == "vision":
+        if learn:
             self._localise_along()
         self.log.eof_events.append({"t_s": round(t_s, 3), "run": self.run_index, "lap": self.run.lap,
                                     "travelled_m": round(travelled, 3),
                                     "expected_m": round(self.expected_run_m(), 3),
                                     "reason": reason, "source": source,
                                     "line_m": None if line_m is None else round(line_m, 3),
-                                    "predicted": predicted,
+                                    "predicted": predicted, "measured": measured,
                                     "map_agreement_m": (None if self.map_agreement() is None
                                                         else [round(v, 3) for v in self.map_agreement()]),
                                     "pose": [round(self.pose.x_m, 3), round(self.pose.y_m, 3)]})
@@ -1243,8 +1298,10 @@ class Navigator:
         if self._eof_source != "vision":
             # No cue: the end line is where odometry expected it, not fire_offset behind the bar.
             end_ahead = self.vehicle.cutter_forward_m + (self._eof_expected_m - self.travelled_m) / self.odo_scale
-        if self._map_end_m is not None and self.map_trusted():
-            end_map = self.vehicle.cutter_forward_m + self._map_end_m - self.travelled_m
+        map_end = self._map_end_usable_m() if cfg.eof.map_end_turn else (
+            self._map_end_m if self.map_trusted() else None)
+        if map_end is not None:
+            end_map = self.vehicle.cutter_forward_m + map_end - self.travelled_m
             if self._eof_source != "vision":
                 end_ahead = end_map
             else:
