@@ -263,16 +263,38 @@ def test_no_crop_beyond_a_cue_held_from_a_patch_before_the_window_moves_nothing(
         assert b.nav._loc_along and b.nav._loc_along[-1] < -0.8  # the bar read 0.4 m past the line
 
 
-def test_crop_again_after_a_held_cue_cancels_the_run_to_the_expected_line():
-    # the corridor's crop comes back behind a patch: the held cue is cancelled and the real end
-    # (past the expected line here) ends the run on its own measured line
-    b = Bench(12.0, 8.0).to_follow()
+@pytest.mark.parametrize("clear_frames", [1, 3])
+def test_a_single_frame_of_crop_does_not_cancel_a_held_cue(clear_frames):
+    # the held cue's corridor shows crop on one frame (the thinning end of the stand): the run
+    # still goes on to the expected line, and a new onset inside the window is no end line then;
+    # crop on confirm_frames frames in a row cancels it (then the new cue's measured line counts);
+    # a 1 m early window leaves room for both before the expected line
+    b = Bench(12.0, 8.0, **{"eof.plan_window_m": 1.0}).to_follow()
     line = b.nav.expected_run_m()
     _to_line(b, _window_start(b) - 0.3)
-    while b.nav.travelled_m < line - 0.06:
+    while not b.nav._patch_held:
         b.step(FIELD_END, frames_every=FPS_EVERY)
-    assert b.nav.state is NavState.FOLLOW
-    assert b.nav._patch_line_m == pytest.approx(line) and b.nav._patch_held
+        assert b.nav.state is NavState.FOLLOW
+    for _ in range(clear_frames * FPS_EVERY):
+        b.step(IN_CROP, frames_every=FPS_EVERY)
+    ev = _end_after(b, lambda _: FIELD_END, max_steps=400)
+    if clear_frames == 1:
+        assert not ev["measured"] and 0.0 <= ev["travelled_m"] - line < 0.04
+    else:
+        assert ev["measured"] and ev["travelled_m"] - line < 0.0
+
+
+def test_crop_again_after_a_held_cue_cancels_the_run_to_the_expected_line():
+    # the corridor's crop comes back behind a patch: the held cue is cancelled and the real end
+    # (past the expected line here) ends the run on its own measured line; a 1 m early window
+    # leaves room for the confirm_frames frames of crop that cancel it before the expected line
+    b = Bench(12.0, 8.0, **{"eof.plan_window_m": 1.0}).to_follow()
+    line = b.nav.expected_run_m()
+    _to_line(b, _window_start(b) - 0.3)
+    while not b.nav._patch_held:
+        b.step(FIELD_END, frames_every=FPS_EVERY)
+    assert b.nav.state is NavState.FOLLOW and b.nav.travelled_m < line - 0.5
+    assert b.nav._patch_line_m == pytest.approx(line)
     _to_line(b, line + 0.3)  # crop again: the patch is behind
     assert b.nav._patch_line_m is None and b.nav.state is NavState.FOLLOW
     ev = _end_after(b, lambda _: FIELD_END)

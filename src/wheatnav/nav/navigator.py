@@ -186,6 +186,7 @@ class Navigator:
         self._map_end_m: float | None = None  # travelled (odometry m) with the bar at the end line
         self._patch_line_m: float | None = None  # a patch's cue deferred: the run goes on to here
         self._patch_held = False  # ... because the cue held from before the window (eof.held_line_to_window)
+        self._held_clear = 0  # frames in a row with crop in the corridor since then
         self._map_resid: list[float] = []  # cue minus map at each end fired by the cue, metres
         self._map_edge: EdgeLine | None = None
         self._eof_source = "vision"
@@ -873,6 +874,7 @@ class Navigator:
         self._map_edge = None
         self._patch_line_m = None
         self._patch_held = False
+        self._held_clear = 0
         if len(self._lat_diffs) >= 10:
             self._lat_stat.append(float(np.median(self._lat_diffs)))
         self._lat_diffs = []
@@ -1004,8 +1006,8 @@ class Navigator:
                         self.edge.distrust(self.fallback_edge(), t_s)
                 else:
                     patch = self._patch_end_m(expected, early_w, late_w) if predict else None
-                    held = (patch is None and predict and ev is ev_bar and ev.line_m is not None
-                            and cfg.eof.held_line_to_window and not self._held_line_m(ev.line_m)[1])
+                    held = patch is None and predict and ev is ev_bar and cfg.eof.held_line_to_window and (
+                        self._patch_held or (ev.line_m is not None and not self._held_line_m(ev.line_m)[1]))
                     if held:
                         # The corridor's cue held from before the early window, and no crop
                         # beyond confirms its onset (nothing stands beyond the field): a patch
@@ -1027,12 +1029,22 @@ class Navigator:
                     self._patch_line_m = patch
                     (self.eof if ev is ev_bar else self.eof_ahead).defer()
         if self._patch_line_m is not None and self.eof.track.frames == 0:
-            self._patch_line_m = None  # crop in the corridor again: the patch is behind the bar
+            # crop in the corridor again: the patch is behind the bar -- for a held cue once it
+            # has stayed for as many frames as a cue needs to fire (a single frame of crop in the
+            # thinning end of the stand cancelled it, and the cue's next onset, 1.5 cm inside the
+            # early window, placed the first turn 0.5 m short: no neighbour, seed 1)
+            if obs is not None:
+                self._held_clear += 1
+            if not self._patch_held or self._held_clear >= cfg.eof.confirm_frames:
+                self._patch_line_m = None
+                self._patch_held = False
+        elif obs is not None:
+            self._held_clear = 0
         if self._patch_line_m is not None and travelled >= self._patch_line_m:
             return self._end_detected(t_s, travelled, self.eof.track.reason or "patch", "vision",
                                       line_m=self._patch_line_m, predicted=True,
                                       measured=not self._patch_held)
-        if predict and travelled >= min(cfg.eof.min_run_m, expected - early_w):
+        if predict and not self._patch_held and travelled >= min(cfg.eof.min_run_m, expected - early_w):
             # (a run shorter than the settling distance ends at its line too: the windows judge it)
             line, reason = self._predicted_line(expected, late_w)
             if line is not None and travelled >= line and self._line_in_windows(line, expected, early_w, late_w):
