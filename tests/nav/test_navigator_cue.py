@@ -263,12 +263,13 @@ def test_no_crop_beyond_a_cue_held_from_a_patch_before_the_window_moves_nothing(
         assert b.nav._loc_along and b.nav._loc_along[-1] < -0.8  # the bar read 0.4 m past the line
 
 
-@pytest.mark.parametrize("clear_frames", [1, 3])
-def test_a_single_frame_of_crop_does_not_cancel_a_held_cue(clear_frames):
+@pytest.mark.parametrize("clear_frames,clear_obs", [(1, IN_CROP), (1, AHEAD_JUMPS), (3, IN_CROP)])
+def test_a_single_frame_of_crop_does_not_cancel_a_held_cue(clear_frames, clear_obs):
     # the held cue's corridor shows crop on one frame (the thinning end of the stand): the run
-    # still goes on to the expected line, and a new onset inside the window is no end line then;
-    # crop on confirm_frames frames in a row cancels it (then the new cue's measured line counts);
-    # a 1 m early window leaves room for both before the expected line
+    # still goes on to the expected line, and a new onset inside the window -- the corridor's or
+    # the straight-ahead cue's (AHEAD_JUMPS: the camera's centre line cues on) -- is no end line
+    # then; crop on confirm_frames frames in a row cancels it (then the new cue's measured line
+    # counts); a 1 m early window leaves room for both before the expected line
     b = Bench(12.0, 8.0, **{"eof.plan_window_m": 1.0}).to_follow()
     line = b.nav.expected_run_m()
     _to_line(b, _window_start(b) - 0.3)
@@ -276,12 +277,33 @@ def test_a_single_frame_of_crop_does_not_cancel_a_held_cue(clear_frames):
         b.step(FIELD_END, frames_every=FPS_EVERY)
         assert b.nav.state is NavState.FOLLOW
     for _ in range(clear_frames * FPS_EVERY):
-        b.step(IN_CROP, frames_every=FPS_EVERY)
+        b.step(clear_obs, frames_every=FPS_EVERY)
     ev = _end_after(b, lambda _: FIELD_END, max_steps=400)
     if clear_frames == 1:
         assert not ev["measured"] and 0.0 <= ev["travelled_m"] - line < 0.04
     else:
         assert ev["measured"] and ev["travelled_m"] - line < 0.0
+
+
+def test_a_straight_ahead_cue_confirmed_while_a_cue_holds_does_not_end_the_run():
+    # the corridor empties first (its cue holds from before the window), the camera's centre line
+    # a few frames later: its cue is confirmed after the corridor's, inside the window, on a
+    # frame where the corridor cues again after one frame of crop; its onset is no end line
+    # either (before: it ended the field's first run 0.5 m early: no neighbour, seed 1)
+    corridor_only = ColObs(**_cols(False))  # the camera's centre line still on the stand
+    b = Bench(12.0, 8.0, **{"eof.plan_window_m": 1.0}).to_follow()
+    line = b.nav.expected_run_m()
+    _to_line(b, _window_start(b) - 0.3)
+    while not b.nav._patch_held:
+        b.step(corridor_only, frames_every=FPS_EVERY)
+        assert b.nav.state is NavState.FOLLOW
+    assert b.nav.eof_ahead.fired is None
+    for obs in (FIELD_END, FIELD_END, AHEAD_JUMPS):  # the corridor clear for a frame, the centre line not
+        for _ in range(FPS_EVERY):
+            b.step(obs, frames_every=FPS_EVERY)
+    assert b.nav.state is NavState.FOLLOW
+    ev = _end_after(b, lambda _: FIELD_END, max_steps=400)
+    assert not ev["measured"] and 0.0 <= ev["travelled_m"] - line < 0.04
 
 
 def test_crop_again_after_a_held_cue_cancels_the_run_to_the_expected_line():

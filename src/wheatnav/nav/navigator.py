@@ -1006,8 +1006,9 @@ class Navigator:
                         self.edge.distrust(self.fallback_edge(), t_s)
                 else:
                     patch = self._patch_end_m(expected, early_w, late_w) if predict else None
-                    held = patch is None and predict and ev is ev_bar and cfg.eof.held_line_to_window and (
-                        self._patch_held or (ev.line_m is not None and not self._held_line_m(ev.line_m)[1]))
+                    held = patch is None and predict and cfg.eof.held_line_to_window and (
+                        self._patch_held  # (the straight-ahead cue's line as well: no neighbour, seed 1)
+                        or (ev is ev_bar and ev.line_m is not None and not self._held_line_m(ev.line_m)[1]))
                     if held:
                         # The corridor's cue held from before the early window, and no crop
                         # beyond confirms its onset (nothing stands beyond the field): a patch
