@@ -150,6 +150,7 @@ class Navigator:
         self.centroid = CentroidController(config.centroid)
         h = min(config.edge.crop_height_m, 0.9 * camera.height_m)
         self._top_view_factor = camera.height_m / (camera.height_m - h) if h > 0 else 1.0
+        self._mask_camera: CameraModel | None = None  # the camera at the vision mask's size
         self.stop_reason = ""
         self._t: float | None = None
         self._history: deque[tuple[float, Pose2D]] = deque(maxlen=200)
@@ -907,9 +908,42 @@ class Navigator:
         band = self.config.edge.top_view_band_m
         if off <= band:
             return off / k, ang
+        if self.config.edge.top_view_far and self._crop_under_view(obs, off, ang):
+            # Crop stands between the camera's foot and the boundary seen: the camera looks
+            # down on the stand, so the boundary is its top, however far out (a run that
+            # starts with the bar 0.2-0.7 m inside the crop, after a turn under slip or an
+            # early end, read the edge 2.5-3 x too far: refused as far from the plan, or
+            # locked and steered at at full approach, overshooting into a wave the next laps
+            # followed). A heap or a weed line on the ground left of the edge has stubble there.
+            return off / k, ang
         # tapered back to the raw offset at twice the band: a jump to something on the ground
         # far left (a straw heap beside the edge) meets the follower's outlier gate as before
         return (off if off >= 2.0 * band else band / k + (off - band) * (2.0 - 1.0 / k)), ang
+
+    def _crop_under_view(self, obs, off_m: float, ang_deg: float) -> bool:
+        """Whether ``obs.mask`` shows crop on the ground between the camera's foot line and the
+        edge seen at ``off_m`` / ``ang_deg`` (at 15-45 % of the way, 1.2-1.8 m ahead of the
+        camera; at least 8 of those 9 points): then the edge is the top of a stand the camera
+        looks down on. False without a mask or with points outside the image."""
+        mask = getattr(obs, "mask", None)
+        if mask is None or np.ndim(mask) != 2:
+            return False
+        rows_px, cols_px = np.shape(mask)
+        cam = self._mask_camera
+        if cam is None or (cam.width, cam.height) != (cols_px, rows_px):
+            cam = self.camera if (self.camera.width, self.camera.height) == (cols_px, rows_px) \
+                else self.camera.scaled(cols_px, rows_px)
+            self._mask_camera = cam
+        ahead = np.array([1.2, 1.5, 1.8])[:, None]
+        frac = np.array([0.15, 0.3, 0.45])[None, :]
+        lat = frac * (off_m + ahead * math.tan(math.radians(ang_deg)))
+        r, c = cam.ground_to_pixel(cam.forward_m + np.broadcast_to(ahead, lat.shape), cam.left_m + lat)
+        if not (np.isfinite(r).all() and np.isfinite(c).all()):
+            return False
+        ri, ci = np.rint(r).astype(int), np.rint(c).astype(int)
+        if ri.min() < 0 or ci.min() < 0 or ri.max() >= rows_px or ci.max() >= cols_px:
+            return False
+        return int((np.asarray(mask)[ri, ci] > 0).sum()) >= ri.size - 1
 
     def _steering(self, t_s: float, obs, frame_t_s: float | None, measure: bool = True) -> float:
         dt = 0.0 if self._history is None or len(self._history) < 2 else (

@@ -1,0 +1,58 @@
+"""An edge far left of the camera's foot: the crop's top, read from the mask (`edge.top_view_far`).
+
+When a run starts with the bar 0.2-0.7 m inside the crop (a turn under slip, an early end), the
+camera looks down on the stand and vision's edge is the stand's top, projected H / (H - h) =
+2-3.5 x as far out. Beyond ``edge.top_view_band_m`` the navigator used to keep that raw offset
+(for straw lying on the ground); now it divides it too when the mask shows crop between the
+camera's foot and the boundary seen. Same ray-cast crop block as tests/nav/test_edge_view.py.
+"""
+
+import numpy as np
+import pytest
+from test_edge_view import CAM, _at_bar, _block_mask, _nav
+
+from wheatnav.vision.observe import observation_from_mask
+
+
+def _measure(nav, mask):
+    obs = observation_from_mask(mask, CAM)
+    assert obs.edge_offset_m is not None
+    raw = _at_bar(obs.edge_offset_m, obs.edge_angle_deg)
+    off, ang = nav.edge_measurement(obs)
+    return raw, _at_bar(off, ang)
+
+
+@pytest.mark.parametrize("crop_h", [0.7, 0.85])
+@pytest.mark.parametrize("edge_y", [0.2, 0.3, 0.5, 0.7])
+def test_far_edge_left_of_the_camera_is_the_crops_top(edge_y, crop_h):
+    raw, fixed = _measure(_nav(), _block_mask(edge_y, crop_h))
+    assert raw >= 1.8 * edge_y  # vision over-reads it ~2-2.6 x
+    # factor 2.0 (crop_height_m 0.7): exact for 0.7 m wheat, 26 % long at most for 0.85 m
+    assert abs(fixed - edge_y) <= 0.3 * edge_y
+    # switched off, the raw offset stays (the old behaviour beyond twice the band)
+    _, off_raw = _measure(_nav(**{"edge.top_view_far": False}), _block_mask(edge_y, crop_h))
+    assert off_raw == pytest.approx(raw)
+
+
+def _ground_strip(lo_m, hi_m):
+    rows, cols = np.mgrid[0:CAM.height, 0:CAM.width]
+    gx, gy = CAM.pixel_to_ground(rows.ravel().astype(float), cols.ravel().astype(float))
+    strip = (gx >= 1.4) & (gy >= lo_m) & (gy <= hi_m)
+    return (strip.reshape(CAM.height, CAM.width) * 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("lo,hi", [(0.2, 0.4), (0.25, 0.5), (0.3, 0.7)])
+def test_a_heap_on_the_ground_beside_the_edge_keeps_its_offset(lo, hi):
+    # The stand's edge 5 cm right of the camera (its foot is seen), a crop-coloured heap lying on
+    # the ground 0.2-0.7 m left of it: stubble lies between, so it stays where the follower's
+    # outlier gate finds it.
+    mask = np.maximum(_block_mask(-0.05, 0.85), _ground_strip(lo, hi))
+    raw, fixed = _measure(_nav(), mask)
+    assert raw > 2 * 0.1  # beyond the taper
+    assert fixed == pytest.approx(raw)
+
+
+def test_without_a_mask_the_taper_holds():
+    obs = observation_from_mask(_block_mask(0.5, 0.7), CAM)
+    bare = type("O", (), {"edge_offset_m": obs.edge_offset_m, "edge_angle_deg": obs.edge_angle_deg})()
+    assert _nav().edge_measurement(bare) == (obs.edge_offset_m, obs.edge_angle_deg)
