@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 from test_edge_view import CAM, _at_bar, _block_mask, _nav
 
+from wheatnav.interfaces import ActuatorState, Odometry
+from wheatnav.nav.navigator import NavState
 from wheatnav.vision.observe import observation_from_mask
 
 
@@ -29,6 +31,9 @@ def test_far_edge_left_of_the_camera_is_the_crops_top(edge_y, crop_h):
     assert raw >= 1.8 * edge_y  # vision over-reads it ~2-2.6 x
     # factor 2.0 (crop_height_m 0.7): exact for 0.7 m wheat, 26 % long at most for 0.85 m
     assert abs(fixed - edge_y) <= 0.3 * edge_y
+    # never read farther than it is (the follower would overshoot it into the cut strip); too
+    # near only slows the approach (top_view_far_height_m 0.9: 25 % near for 0.7 m wheat)
+    assert fixed <= 1.05 * edge_y
     # switched off, the raw offset stays (the old behaviour beyond twice the band)
     _, off_raw = _measure(_nav(**{"edge.top_view_far": False}), _block_mask(edge_y, crop_h))
     assert off_raw == pytest.approx(raw)
@@ -56,3 +61,37 @@ def test_without_a_mask_the_taper_holds():
     obs = observation_from_mask(_block_mask(0.5, 0.7), CAM)
     bare = type("O", (), {"edge_offset_m": obs.edge_offset_m, "edge_angle_deg": obs.edge_angle_deg})()
     assert _nav().edge_measurement(bare) == (obs.edge_offset_m, obs.edge_angle_deg)
+
+
+def _follow_block(nav, edges_m, crop_h=0.7, steps=60):
+    """Step ``nav`` at 20 Hz in FOLLOW with ray-cast frames of a stand whose edge lies
+    ``edges_m[i % len]`` left of the camera (jitter: the crop's heads are ragged); returns the
+    time the first line was locked (None: never)."""
+    obs = [observation_from_mask(_block_mask(e, crop_h), CAM) for e in edges_m]
+    cmd, t, locked = None, 0.0, None
+    for i in range(steps):
+        odo = None if cmd is None else Odometry(t, cmd.speed_mps, cmd.steering_deg)
+        cmd = nav.step(t, obs[i % len(obs)], t, odo, ActuatorState.READY, None)
+        if locked is None and nav.edge.line is not None:
+            locked = t
+        t += 0.05
+    assert nav.state is NavState.FOLLOW
+    return locked
+
+
+def test_a_far_stand_reaching_the_cameras_foot_is_locked_beyond_the_plan_gate():
+    # A run that starts with the bar ~1.1 m inside the crop (an early end before the turn, the
+    # frame placed with it): the planned edge is where the bar is, the real one 1.1 m left, read
+    # 2-2.4 m out; corrected (for 0.9 m wheat: this one is 0.7 m) ~0.65 m off the plan, beyond
+    # localise.plan_gate_m. Its frames
+    # jump about by 0.2 m (never a persistent line), yet its crop reaches the camera's foot: it
+    # is this run's stand, locked after edge.hold_s of patience.
+    edges = [1.0, 1.2]
+    nav = _nav()
+    t_lock = _follow_block(nav, edges)
+    assert t_lock is not None and t_lock <= nav.config.edge.hold_s + 0.5
+    est = nav.edge.lateral_error_m(nav.pose)
+    assert 0.5 <= est <= 1.0  # edge far left: the bar leaves crop, so steer to it
+    # the plan gate holds it back without the switch (the old behaviour: the planned edge followed)
+    off = _nav(**{"edge.top_view_over_plan": False})
+    assert _follow_block(off, edges) is None

@@ -62,6 +62,8 @@ class EdgeConfig:
     crop_height_m: float = 0.7
     top_view_band_m: float = 0.1
     top_view_far: bool = True
+    top_view_far_height_m: float = 0.9
+    top_view_over_plan: bool = True
     max_approach_deg: float = 12.0
     relock_over_prior: bool = False
     first_lock_over_prior: bool = False
@@ -252,6 +254,8 @@ class NavConfig:
             raise NavConfigError(f"edge.lookahead_m = {self.edge.lookahead_m!r}: must be > 0.1 m")
         if not (0.0 <= self.edge.crop_height_m <= 3.0):
             raise NavConfigError(f"edge.crop_height_m = {self.edge.crop_height_m!r}: must be in [0, 3] m")
+        if not (0.0 <= self.edge.top_view_far_height_m <= 3.0):
+            raise NavConfigError(f"edge.top_view_far_height_m = {self.edge.top_view_far_height_m!r}: must be in [0, 3] m")
         if self.edge.top_view_band_m < 0.0:
             raise NavConfigError(f"edge.top_view_band_m = {self.edge.top_view_band_m!r}: must be >= 0 m")
         if not (0.1 <= self.gyro.bias_tau_s <= 3600.0):

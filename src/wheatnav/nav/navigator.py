@@ -150,6 +150,8 @@ class Navigator:
         self.centroid = CentroidController(config.centroid)
         h = min(config.edge.crop_height_m, 0.9 * camera.height_m)
         self._top_view_factor = camera.height_m / (camera.height_m - h) if h > 0 else 1.0
+        hf = min(max(config.edge.top_view_far_height_m, h), 0.9 * camera.height_m) if h > 0 else 0.0
+        self._top_view_far_factor = camera.height_m / (camera.height_m - hf) if hf > 0 else 1.0
         self._mask_camera: CameraModel | None = None  # the camera at the vision mask's size
         self.stop_reason = ""
         self._t: float | None = None
@@ -908,17 +910,30 @@ class Navigator:
         band = self.config.edge.top_view_band_m
         if off <= band:
             return off / k, ang
-        if self.config.edge.top_view_far and self._crop_under_view(obs, off, ang):
+        if self._top_view_far_seen(obs):
             # Crop stands between the camera's foot and the boundary seen: the camera looks
             # down on the stand, so the boundary is its top, however far out (a run that
             # starts with the bar 0.2-0.7 m inside the crop, after a turn under slip or an
             # early end, read the edge 2.5-3 x too far: refused as far from the plan, or
             # locked and steered at at full approach, overshooting into a wave the next laps
             # followed). A heap or a weed line on the ground left of the edge has stubble there.
-            return off / k, ang
+            # Beyond the band the near rows no longer dilute the far rows' factor: that part is
+            # undone for the taller `top_view_far_height_m` (reading an edge too near only slows
+            # the approach; too far, the follower overshoots it into the cut strip).
+            return band / k + (off - band) / self._top_view_far_factor, ang
         # tapered back to the raw offset at twice the band: a jump to something on the ground
         # far left (a straw heap beside the edge) meets the follower's outlier gate as before
         return (off if off >= 2.0 * band else band / k + (off - band) * (2.0 - 1.0 / k)), ang
+
+    def _top_view_far_seen(self, obs) -> bool:
+        """Whether `edge_measurement` reads ``obs``'s edge as the top of a stand beyond the
+        top-view band (`edge.top_view_far`: crop between the camera's foot and the edge)."""
+        off = getattr(obs, "edge_offset_m", None)
+        ang = getattr(obs, "edge_angle_deg", None)
+        if (not self.config.edge.top_view_far or off is None or ang is None or self._top_view_factor <= 1.0
+                or not math.isfinite(off) or off <= self.config.edge.top_view_band_m):
+            return False
+        return self._crop_under_view(obs, off, ang)
 
     def _crop_under_view(self, obs, off_m: float, ang_deg: float) -> bool:
         """Whether ``obs.mask`` shows crop on the ground between the camera's foot line and the
@@ -958,9 +973,14 @@ class Navigator:
                 off, ang = self.edge_measurement(obs)
                 if not self._edge_in_field(pose, off, ang):
                     off = ang = None  # the neighbouring field's edge or the gap's, not this crop's
+                # A far edge whose crop reaches the camera's foot is this run's stand (the gap's far
+                # crop, a neighbour or an earlier lap's straw line have ground between): the frame is
+                # off (an early end, side slip in the turn), not the line, so the plan does not gate it.
+                gate = self.config.localise.enabled and not (
+                    self.config.edge.top_view_over_plan and self._top_view_far_seen(obs))
                 used = self.edge.measure(pose, off, ang, t_s,
                                          prior=prior, prior_gate_m=self.config.map.edge_gate_m,
-                                         plan=self.planned_edge() if self.config.localise.enabled else None,
+                                         plan=self.planned_edge() if gate else None,
                                          plan_gate_m=self.config.localise.plan_gate_m)
                 if used and t_s >= self.edge.distrust_until_t:
                     self._localise_lateral()
