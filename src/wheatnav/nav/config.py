@@ -61,7 +61,7 @@ class EdgeConfig:
     crab_detect_deg: float = 1.0
     crop_height_m: float = 0.7
     top_view_band_m: float = 0.1
-    top_view_far: bool = True
+    top_view_far: bool = False
     top_view_far_height_m: float = 0.9
     top_view_over_plan: bool = True
     max_approach_deg: float = 12.0

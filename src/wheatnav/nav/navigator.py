@@ -884,7 +884,7 @@ class Navigator:
         self._update_map()
 
     # ------------------------------------------------------------------ FOLLOW
-    def edge_measurement(self, obs) -> tuple[float | None, float | None]:
+    def edge_measurement(self, obs, far: bool = True) -> tuple[float | None, float | None]:
         """Vision's edge as (offset at the camera's foot point, m, + left; angle, deg, + CCW).
 
         Vision takes every crop pixel for a ground point. That holds for the foot of the
@@ -900,7 +900,8 @@ class Navigator:
         tapered back to the raw offset at twice that: a straw heap, a straw line or the gap's
         weeds lying on the ground a decimetre or more to the left stay where the follower's
         outlier gate and the map's gate find them (halved, a heap beside the edge was fused
-        and followed: seed 3).
+        and followed: seed 3). Beyond the band, with ``far`` and ``edge.top_view_far``, an edge
+        whose stand reaches the camera's foot in the mask is undone too (`_top_view_far_seen`).
         """
         off = getattr(obs, "edge_offset_m", None)
         ang = getattr(obs, "edge_angle_deg", None)
@@ -910,7 +911,7 @@ class Navigator:
         band = self.config.edge.top_view_band_m
         if off <= band:
             return off / k, ang
-        if self._top_view_far_seen(obs):
+        if far and self._top_view_far_seen(obs):
             # Crop stands between the camera's foot and the boundary seen: the camera looks
             # down on the stand, so the boundary is its top, however far out (a run that
             # starts with the bar 0.2-0.7 m inside the crop, after a turn under slip or an
@@ -927,11 +928,13 @@ class Navigator:
 
     def _top_view_far_seen(self, obs) -> bool:
         """Whether `edge_measurement` reads ``obs``'s edge as the top of a stand beyond the
-        top-view band (`edge.top_view_far`: crop between the camera's foot and the edge)."""
+        top-view band (`edge.top_view_far`: crop between the camera's foot and the edge, the
+        edge within ``edge.max_initial_angle_deg`` of the heading: a steeper one is a corner's)."""
         off = getattr(obs, "edge_offset_m", None)
         ang = getattr(obs, "edge_angle_deg", None)
         if (not self.config.edge.top_view_far or off is None or ang is None or self._top_view_factor <= 1.0
-                or not math.isfinite(off) or off <= self.config.edge.top_view_band_m):
+                or not math.isfinite(off) or off <= self.config.edge.top_view_band_m
+                or not math.isfinite(ang) or abs(ang) > self.config.edge.max_initial_angle_deg):
             return False
         return self._crop_under_view(obs, off, ang)
 
@@ -982,6 +985,15 @@ class Navigator:
                                          prior=prior, prior_gate_m=self.config.map.edge_gate_m,
                                          plan=self.planned_edge() if gate else None,
                                          plan_gate_m=self.config.localise.plan_gate_m)
+                if (used and not gate and self.config.localise.enabled and self.edge._tracked_m == 0.0
+                        and not self.edge._near(self.edge.line, pose, self.planned_edge(),
+                                                self.config.localise.plan_gate_m)):
+                    # Locked that far from the plan: the frame is off by as much (as for a line
+                    # seen steadily), so localisation may move it that far. Left within max_offset_m,
+                    # the frame stayed 0.55-0.7 m off after the run converged on the stand, and
+                    # the next turns and ends were placed from it (12:00 10 % slip: 3 boundary
+                    # violations).
+                    self.edge.off_plan = True
                 if used and t_s >= self.edge.distrust_until_t:
                     self._localise_lateral()
                 if used and self._map_edge is not None and self.edge.line is not None:
@@ -1620,7 +1632,9 @@ class Navigator:
         settle = tx.wait_t_s + self.vehicle.delay_s + 0.2
         xb = self.vehicle.cutter_forward_m
         if obs is not None and (frame_t_s if frame_t_s is not None else t_s) >= settle:
-            off, a = self.edge_measurement(obs)
+            # (not the far crop-top reading: it let stop frames of a corner's stand pass the
+            # offset gate below, and the heading was re-anchored on their angle)
+            off, a = self.edge_measurement(obs, far=False)
             if (a is not None and off is not None and math.isfinite(a) and math.isfinite(off)
                     and abs(a) <= c.align_max_deg):
                 # The turn put the bar near its target: an edge far from it is something else
