@@ -211,3 +211,37 @@ def test_solid_bottom_rows_keeps_only_runs_a_stand_could_make():
     assert rows.tolist() == [239] * 8 + [100] * 8 + [150] * 8 + [-1] * 8
     # with a tiny height every run counts: the lowest crop pixel, as the column extents
     assert solid_bottom_rows(m, cam, 0, 31, 1e-6).tolist() == [239] * 8 + [239] * 8 + [150] * 8 + [120] * 8
+
+
+def test_stand_rule_moves_the_foot_not_the_height():
+    # The vehicle's shadow on the stand ahead is segmented as no crop with slivers left at the
+    # image bottom: the stand rule puts the foot above the shadow, but the crop's height stays the
+    # column's extent (lowest crop pixel to top), as without the rule. Taken from the lifted foot,
+    # the height dropped in the crop and, with nothing beyond the field, confirmed a height-drop
+    # end 0.3 m early (bare neighbours).
+    from dataclasses import dataclass
+
+    from wheatnav.camera.model import CameraModel
+    from wheatnav.nav.eof import _min_run_px, bar_front_signal
+    from wheatnav.vision.observe import column_extents
+
+    @dataclass(frozen=True)
+    class MaskObs:
+        mask: np.ndarray
+        bottom_rows: np.ndarray
+        top_rows: np.ndarray
+
+    cam = CameraModel(forward_m=0.5).scaled(320, 240)
+    need = _min_run_px(cam, 240, 0.3, 160.0)
+    m = np.zeros((240, 320), np.uint8)
+    m[40:181] = 255  # the stand, foot at row 180 (its shadow-free part)
+    top, bot = column_extents(m)
+    d_stand, h_stand = bar_front_signal(MaskObs(m, bot, top), cam, -1.0, -0.2, min_height_m=0.3)
+    assert h_stand == 141.0
+    m[240 - int(need[239]) // 2 :] = 255  # slivers in the shadow: a run too short for a plant
+    top, bot = column_extents(m)
+    obs = MaskObs(m, bot, top)
+    d_rule, h_rule = bar_front_signal(obs, cam, -1.0, -0.2, min_height_m=0.3)
+    d_px, h_px = bar_front_signal(obs, cam, -1.0, -0.2, min_height_m=0.0)
+    assert d_rule == d_stand and d_px < d_stand - 0.3  # the foot: above the slivers
+    assert h_rule == h_px == 200.0  # the height: rows 40..239, the column's extent either way

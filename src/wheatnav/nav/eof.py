@@ -101,7 +101,8 @@ def _band_front(obs, camera: CameraModel, lat_from_m: float, lat_to_m: float, ah
         return None
     c0 = int(np.clip(np.floor(cols.min()), 0, bottom.size - 1))
     c1 = int(np.clip(np.ceil(cols.max()), 0, bottom.size - 1))
-    b = bottom[c0 : c1 + 1].astype(float)
+    extent = bottom[c0 : c1 + 1].astype(float)
+    b = extent
     t = top[c0 : c1 + 1].astype(float)
     mask = getattr(obs, "mask", None)
     if min_height_m > 0 and mask is not None and np.shape(mask)[1:] == (bottom.size,):
@@ -109,7 +110,13 @@ def _band_front(obs, camera: CameraModel, lat_from_m: float, lat_to_m: float, ah
     have = (b >= 0) & (t >= 0)
     if have.mean() < min_share:
         return "none"
-    return float(np.median(b[have])), float((c0 + c1) / 2.0), float(np.median(b[have] - t[have] + 1.0)), cam
+    # The height stays the column's crop extent (lowest crop pixel to top): the stand rule moves
+    # only the foot. In the crop, the vehicle's own shadow on the stand ahead (segmented as no
+    # crop, with slivers left) lifts the stand's foot by a few rows; taken for the height too, it
+    # shortened the in-crop height, and on a field with nothing beyond -- where the crop's far
+    # end comes down the image as the bar nears the end line -- the height drop confirmed 0.3 m
+    # before the end (bare neighbours, seed 1: 99.61 -> 97.44 %).
+    return float(np.median(b[have])), float((c0 + c1) / 2.0), float(np.median(extent[have] - t[have] + 1.0)), cam
 
 
 def bar_front_signal(obs, camera: CameraModel, lat_from_m: float, lat_to_m: float,
