@@ -197,20 +197,26 @@ def test_solid_bottom_rows_keeps_only_runs_a_stand_could_make():
     from wheatnav.nav.eof import _min_run_px, solid_bottom_rows
 
     cam = CameraModel(forward_m=0.5).scaled(320, 240)
-    need = _min_run_px(cam, 240, 0.3, 15.5)  # px a 0.3 m plant spans with its foot at each row
+    need = _min_run_px(cam, 240, 0.3, 19.5)  # px a 0.3 m plant spans with its foot at each row
     n = lambda r: int(np.ceil(need[r]))  # noqa: E731
     assert n(239) > 20 and n(100) > 5 and need[:5].max() == 0.0  # near: tall; the horizon: 0
     m = np.zeros((240, 320), np.uint8)
     m[:, 0:8] = 255  # stand from the image bottom to the top
-    m[240 - (n(239) - 3) :, 8:16] = 255  # a run too short for a plant there (a shadow outline) ...
+    m[240 - n(239) // 3 :, 8:16] = 255  # a run a third of a plant there (a shadow outline) ...
     m[101 - (n(100) + 2) : 101, 8:16] = 255  # ... under the crop beyond, foot at row 100
     m[151 - (n(150) + 2) : 151, 16:24] = 255
-    m[140:142, 16:24] = 0  # a 2-row soil gap inside a stand is bridged: foot at row 150
-    m[121 - (n(120) - 3) : 121, 24:32] = 255  # only a short run: no stand in the column
-    rows = solid_bottom_rows(m, cam, 0, 31, 0.3)
-    assert rows.tolist() == [239] * 8 + [100] * 8 + [150] * 8 + [-1] * 8
-    # with a tiny height every run counts: the lowest crop pixel, as the column extents
-    assert solid_bottom_rows(m, cam, 0, 31, 1e-6).tolist() == [239] * 8 + [239] * 8 + [150] * 8 + [120] * 8
+    m[140:142, 16:24] = 0  # soil rows inside a stand: foot at row 150
+    m[121 - n(120) // 3 : 121, 24:32] = 255  # only a short run: no stand in the column
+    r = np.arange(60, 240)
+    m[r[(239 - r) % 7 < 4], 32:40] = 255  # a fragmented stand (4 crop rows, 3 soil): 57 % crop
+    rows = solid_bottom_rows(m, cam, 0, 39, 0.3)
+    assert rows.tolist() == [239] * 8 + [100] * 8 + [150] * 8 + [-1] * 8 + [239] * 8
+    # an unbroken run only: the fragmented stand has no foot
+    assert solid_bottom_rows(m, cam, 0, 39, 0.3, min_fill=1.0)[32:].tolist() == [-1] * 8
+    # with a tiny height every crop pixel counts: the lowest crop pixel, as the column extents
+    assert solid_bottom_rows(m, cam, 0, 39, 1e-6).tolist() == [239] * 16 + [150] * 8 + [120] * 8 + [239] * 8
+    with pytest.raises(ValueError, match="min_fill"):
+        solid_bottom_rows(m, cam, 0, 39, 0.3, min_fill=0.0)
 
 
 def test_stand_rule_moves_the_foot_not_the_height():
@@ -238,7 +244,7 @@ def test_stand_rule_moves_the_foot_not_the_height():
     top, bot = column_extents(m)
     d_stand, h_stand = bar_front_signal(MaskObs(m, bot, top), cam, -1.0, -0.2, min_height_m=0.3)
     assert h_stand == 141.0
-    m[240 - int(need[239]) // 2 :] = 255  # slivers in the shadow: a run too short for a plant
+    m[240 - int(need[239]) // 3 :] = 255  # slivers in the shadow: a third of a plant there
     top, bot = column_extents(m)
     obs = MaskObs(m, bot, top)
     d_rule, h_rule = bar_front_signal(obs, cam, -1.0, -0.2, min_height_m=0.3)

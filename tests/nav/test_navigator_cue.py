@@ -514,12 +514,11 @@ def _beyond_with_shadow_outline(b: Bench, ahead_of_bar_m: float) -> MaskObs:
     return _mask_obs(m)
 
 
-@pytest.mark.parametrize("min_height_m", [None, 0.3, 0.0])
+@pytest.mark.parametrize("min_height_m", [0.3, 0.0])
 def test_false_crop_at_the_image_bottom_does_not_hide_the_crop_beyond(min_height_m):
     # session 6 probe, 4 m gap: the shadow outline at the image bottom held the corridor's front
-    # at its in-crop baseline for 2.4 m past the real end (lowest crop pixel per column).
-    # None = the packaged config, which has the stand rule on since session 7.
-    b = (Bench() if min_height_m is None else Bench(**{"eof.front_min_height_m": min_height_m})).to_follow()
+    # at its in-crop baseline for 2.4 m past the real end (lowest crop pixel per column)
+    b = Bench(**{"eof.front_min_height_m": min_height_m}).to_follow()
     line = b.nav.expected_run_m()
     beyond = b.nav._beyond_end_m()
     while b.nav.travelled_m < line - 1e-9:
@@ -527,7 +526,7 @@ def test_false_crop_at_the_image_bottom_does_not_hide_the_crop_beyond(min_height
     ev = _end_after(b, lambda bb: _beyond_with_shadow_outline(bb, line - bb.nav.travelled_m + beyond),
                     max_steps=2000)
     late = ev["travelled_m"] - line
-    if min_height_m is None or min_height_m > 0:
+    if min_height_m > 0:
         assert ev["predicted"] and ev["reason"] == "distance_jump" and ev["source"] == "vision"
         assert late < 0.15
     else:

@@ -104,7 +104,7 @@ class EofConfig:
     consistent_window_m: float = 0.0
     leftover_margin_m: float = -1.0
     map_end_near_plan: bool = True
-    front_min_height_m: float = 0.3
+    front_min_height_m: float = 0.0
     held_line_to_window: bool = True
     map_end_turn: bool = True
 

@@ -15,7 +15,6 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from wheatnav.camera.model import CameraModel
@@ -23,16 +22,20 @@ from wheatnav.nav.config import EofConfig
 
 
 def solid_bottom_rows(mask: np.ndarray, camera: CameraModel, c0: int, c1: int, min_height_m: float,
-                      gap_px: int = 2) -> np.ndarray:
-    """Per column ``c0..c1`` of a crop mask: the bottom row of the lowest crop run that stands
-    at least as tall as a plant of ``min_height_m`` would at that row's ground distance (or runs
-    up to the image's top row).
+                      min_fill: float = 0.5) -> np.ndarray:
+    """Per column ``c0..c1`` of a crop mask: the lowest crop row that can be a stand's foot --
+    at least ``min_fill`` of the rows a plant of ``min_height_m`` would span with its foot there
+    (at that row's ground distance) are crop.
 
-    A standing crop front is a solid block in each column, from its foot up to its ears; the
+    A standing crop front is a block of crop in each column, from its foot up to its ears; the
     outline of the vehicle's shadow on a bare path, a weed tuft or a clod segmented as crop is a
     short run with soil above it. Taking the column's lowest crop pixel bridges such bits near
     the image bottom to the crop far beyond (the cue then stays at its in-crop baseline past the
-    end: a wide headland shows the most path); this keeps only runs a real stand could make.
+    end: a wide headland shows the most path); this keeps only what a real stand could make. A
+    fill, not an unbroken run: a stand's block has holes (sensor noise, the vehicle's shadow on
+    it, unripe plants vision leaves out); demanding an unbroken run lifted the foot onto the
+    crop above a fragmented stretch and made an in-crop distance jump there (12:00, camera
+    noise 2, seed 2: a cue onset 0.4 m before the end, the next run 12.6 cm RMS).
 
     Parameters
     ----------
@@ -42,29 +45,27 @@ def solid_bottom_rows(mask: np.ndarray, camera: CameraModel, c0: int, c1: int, m
     c0, c1 : int
         Inclusive column range.
     min_height_m : float
-        Lowest plant height that counts as a stand, metres (the run must be as many pixels as
-        ``camera.apparent_height_px(min_height_m, distance of its bottom row)``).
-    gap_px : int
-        Soil gaps up to this many rows inside a run are bridged.
+        Lowest plant height that counts as a stand, metres (its window is
+        ``camera.apparent_height_px(min_height_m, distance of the row)`` rows, at least one;
+        clipped at the image top).
+    min_fill : float
+        Share of crop rows in that window, in (0, 1].
 
     Returns
     -------
     ndarray, (c1 - c0 + 1,) int32
-        Bottom row of that run per column, -1 where the column has none.
+        That row per column, -1 where the column has none.
     """
-    sub = (np.asarray(mask)[:, c0 : c1 + 1] > 0).astype(np.uint8)
+    if not 0.0 < min_fill <= 1.0:
+        raise ValueError(f"min_fill = {min_fill!r}: must be in (0, 1]")
+    sub = np.asarray(mask)[:, c0 : c1 + 1] > 0
     rows = sub.shape[0]
-    if gap_px > 0:
-        sub = cv2.morphologyEx(sub, cv2.MORPH_CLOSE, np.ones((gap_px + 1, 1), np.uint8))
-    need = _min_run_px(camera, rows, float(min_height_m), 0.5 * (c0 + c1))
-    rr = np.arange(rows)[:, None]
-    # up[r] = length of the crop run ending at row r, counted from its top row down
-    soil_above = np.maximum.accumulate(np.where(sub == 0, rr, -1), axis=0)
-    up = rr - soil_above
-    last = np.zeros(sub.shape, dtype=bool)
-    last[:-1] = (sub[:-1] > 0) & (sub[1:] == 0)
-    last[-1] = sub[-1] > 0
-    ok = last & ((up >= need[:, None]) | (up == rr + 1))
+    need = np.maximum(1, np.round(_min_run_px(camera, rows, float(min_height_m), 0.5 * (c0 + c1)))).astype(int)
+    rr = np.arange(rows)
+    top = np.maximum(0, rr - need + 1)  # the window of each row: rows top..r
+    cum = np.vstack([np.zeros((1, sub.shape[1]), np.int32), np.cumsum(sub, axis=0, dtype=np.int32)])
+    crop = cum[rr + 1] - cum[top]
+    ok = sub & (crop >= min_fill * (rr - top + 1)[:, None] - 1e-9)
     return np.where(ok.any(axis=0), rows - 1 - np.argmax(ok[::-1], axis=0), -1).astype(np.int32)
 
 
