@@ -263,6 +263,18 @@ def test_no_crop_beyond_a_cue_held_from_a_patch_before_the_window_moves_nothing(
         assert b.nav._loc_along and b.nav._loc_along[-1] < -0.8  # the bar read 0.4 m past the line
 
 
+def _bench_with_a_held_cue(obs):
+    # a 12 x 8 m field with a 1 m early window, driven 0.3 m short of it on ``obs`` until a
+    # cue holds (from before the window), still following; returns the bench and its expected line
+    b = Bench(12.0, 8.0, **{"eof.plan_window_m": 1.0}).to_follow()
+    line = b.nav.expected_run_m()
+    _to_line(b, _window_start(b) - 0.3)
+    while not b.nav._patch_held:
+        b.step(obs, frames_every=FPS_EVERY)
+        assert b.nav.state is NavState.FOLLOW
+    return b, line
+
+
 @pytest.mark.parametrize("clear_frames,clear_obs", [(1, IN_CROP), (1, AHEAD_JUMPS), (3, IN_CROP)])
 def test_a_single_frame_of_crop_does_not_cancel_a_held_cue(clear_frames, clear_obs):
     # the held cue's corridor shows crop on one frame (the thinning end of the stand): the run
@@ -270,12 +282,7 @@ def test_a_single_frame_of_crop_does_not_cancel_a_held_cue(clear_frames, clear_o
     # the straight-ahead cue's (AHEAD_JUMPS: the camera's centre line cues on) -- is no end line
     # then; crop on confirm_frames frames in a row cancels it (then the new cue's measured line
     # counts); a 1 m early window leaves room for both before the expected line
-    b = Bench(12.0, 8.0, **{"eof.plan_window_m": 1.0}).to_follow()
-    line = b.nav.expected_run_m()
-    _to_line(b, _window_start(b) - 0.3)
-    while not b.nav._patch_held:
-        b.step(FIELD_END, frames_every=FPS_EVERY)
-        assert b.nav.state is NavState.FOLLOW
+    b, line = _bench_with_a_held_cue(FIELD_END)
     for _ in range(clear_frames * FPS_EVERY):
         b.step(clear_obs, frames_every=FPS_EVERY)
     ev = _end_after(b, lambda _: FIELD_END, max_steps=400)
@@ -291,12 +298,7 @@ def test_a_straight_ahead_cue_confirmed_while_a_cue_holds_does_not_end_the_run()
     # frame where the corridor cues again after one frame of crop; its onset is no end line
     # either (before: it ended the field's first run 0.5 m early: no neighbour, seed 1)
     corridor_only = ColObs(**_cols(False))  # the camera's centre line still on the stand
-    b = Bench(12.0, 8.0, **{"eof.plan_window_m": 1.0}).to_follow()
-    line = b.nav.expected_run_m()
-    _to_line(b, _window_start(b) - 0.3)
-    while not b.nav._patch_held:
-        b.step(corridor_only, frames_every=FPS_EVERY)
-        assert b.nav.state is NavState.FOLLOW
+    b, line = _bench_with_a_held_cue(corridor_only)
     assert b.nav.eof_ahead.fired is None
     for obs in (FIELD_END, FIELD_END, AHEAD_JUMPS):  # the corridor clear for a frame, the centre line not
         for _ in range(FPS_EVERY):
