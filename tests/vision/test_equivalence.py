@@ -322,7 +322,9 @@ def test_fast_textured_stalks_equals_the_reference():
         if i % 2:   # vertical stripes (stalk texture) on a smooth ground
             hsv[..., 2] = (rng.integers(0, 2, (1, cols)) * rng.integers(5, 120) + rng.integers(0, 120)).astype(np.uint8)
         stalks = np.where(rng.random((rows, cols)) < 0.5, 255, 0).astype(np.uint8)
-        mc, w = float(rng.choice([0.0, 0.01, 0.02, 0.1, 0.5, 1.0])), int(rng.integers(1, 32))
+        mc = float(rng.choice([0.0, 0.01, 0.02, 0.1, 0.5, 1.0]))
+        # the default 7-px window (the kernel's pair-sum path) on two of three cases, any other else
+        w = 7 if i % 3 else int(rng.integers(1, 32))
         ref = textured_stalks(stalks, np.ascontiguousarray(hsv[..., 2]), mc, w)
         got = fast.textured_stalks(stalks, hsv, mc, w)
         assert np.array_equal(got, ref), (i, rows, cols, mc, w)

@@ -1,6 +1,6 @@
-"""Speed round 7 of the fast path: the shadow test's 7-px boxes as pair sums, the green stage's
-interleaved noise histogram and its candidate-free rows, each bit for bit what the reference
-computes."""
+"""Speed round 7 of the fast path: the green stage's interleaved noise histogram and its
+candidate-free rows, bit for bit what the reference computes (the shadow test's 7-px pair sums:
+``test_equivalence.test_fast_textured_stalks_equals_the_reference``)."""
 
 from __future__ import annotations
 
@@ -11,28 +11,6 @@ import pytest
 
 from wheatnav.vision import _kernels, fast, stages
 from wheatnav.vision.profile import load_profile
-from wheatnav.vision.shadow import textured_stalks
-
-
-def test_shadow_test_with_the_7px_window():
-    # the default window (7 px: pair sums) and any other against the reference's OpenCV box
-    # filters
-    rng = np.random.default_rng(77)
-    removed = kept = 0
-    for i in range(120):
-        rows, cols = int(rng.integers(1, 70)), int(rng.integers(1, 70))
-        hsv = rng.integers(0, 256, (rows, cols, 3), dtype=np.uint8)
-        if i % 2:   # vertical stripes (stalk texture) on a smooth ground
-            hsv[..., 2] = (rng.integers(0, 2, (1, cols)) * rng.integers(5, 120) + rng.integers(0, 120)).astype(np.uint8)
-        stalks = np.where(rng.random((rows, cols)) < 0.5, 255, 0).astype(np.uint8)
-        mc = float(rng.choice([0.01, 0.02, 0.05, 0.2]))
-        w = 7 if i % 3 else int(rng.integers(1, 16))
-        v = np.ascontiguousarray(hsv[..., 2])
-        ref = textured_stalks(stalks, v, mc, w)
-        assert np.array_equal(fast.textured_stalks(stalks, hsv, mc, w), ref), (i, rows, cols, mc, w)
-        removed += int(np.count_nonzero(stalks) - np.count_nonzero(ref))
-        kept += int(np.count_nonzero(ref))
-    assert removed > 1000 and kept > 1000
 
 
 @pytest.mark.parametrize("g", (1, 2))
