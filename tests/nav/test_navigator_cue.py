@@ -263,6 +263,49 @@ def test_no_crop_beyond_a_cue_held_from_a_patch_before_the_window_moves_nothing(
         assert b.nav._loc_along and b.nav._loc_along[-1] < -0.8  # the bar read 0.4 m past the line
 
 
+@pytest.mark.parametrize("plan_window", [True, False])
+def test_a_fresh_cue_inside_the_plan_window_but_before_a_narrowed_window_is_a_measurement(plan_window):
+    # A trusted cut map narrows the early window to 0.15 m (less than a cue's three-frame
+    # confirmation); the frame is 0.3 m off along the run, so the real end comes 0.3 m before
+    # the expected line. The cue starts there, is confirmed inside the narrowed window (never
+    # rejected as early) and nothing beyond confirms its onset (8 weed patches, lap 2 east:
+    # the straight-ahead cue's onset 4 cm from the real end). Its onset is the end line: the
+    # run ends on it, measured, and the frame is moved along the run by it. Without
+    # eof.held_before_plan_window the onset counted as held: the line was put at the narrowed
+    # window's start, nothing learnt, and the next run ran 36.9 cm RMS.
+    b = Bench(12.0, 8.0, **{"eof.held_before_plan_window": plan_window}).to_follow()
+    wide = b.nav._end_windows
+    b.nav._end_windows = lambda expected: (0.15, wide(expected)[1])  # what a trusted map earns
+    line = b.nav.expected_run_m()
+    win = _window_start(b) + 0.15  # the line the window counts back from (the untrusted map's)
+    assert abs(win - line) < 0.05
+    _to_line(b, win - 0.3)
+    onset = b.nav.travelled_m
+    ev = _end_after(b, lambda _: FIELD_END, max_steps=400)
+    assert not b.nav.log.rejected_eof  # confirmed inside the window: a fresh cue, not a held one
+    if plan_window:
+        assert ev["measured"] and ev["line_m"] == pytest.approx(onset, abs=0.13)
+        assert ev["travelled_m"] < line  # ended at once, not driven on to the expected line
+        assert b.nav._eof_offset_m == pytest.approx(ev["travelled_m"] - ev["line_m"], abs=1e-6)
+        assert b.nav._loc_along  # the frame learns from it
+    else:
+        assert not ev["measured"] and b.nav._loc_along == []
+
+
+def test_a_cue_before_the_plan_window_still_holds_under_a_narrowed_window():
+    # the same narrowed window, the corridor empty from 0.8 m before the expected line (a patch at
+    # the corner, nothing beyond): rejected as early, held, on to the expected line, unmeasured
+    b = Bench(12.0, 8.0).to_follow()
+    wide = b.nav._end_windows
+    b.nav._end_windows = lambda expected: (0.15, wide(expected)[1])
+    line = b.nav.expected_run_m()
+    _to_line(b, line - 0.8)
+    ev = _end_after(b, lambda _: FIELD_END, max_steps=400)
+    assert b.nav.log.rejected_eof
+    assert not ev["measured"] and 0.0 <= ev["travelled_m"] - line < 0.04
+    assert b.nav._loc_along == [] and b.nav._odo_ratios == []
+
+
 def _bench_with_a_held_cue(obs):
     # a 12 x 8 m field with a 1 m early window, driven 0.3 m short of it on ``obs`` until a
     # cue holds (from before the window), still following; returns the bench and its expected line

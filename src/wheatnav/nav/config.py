@@ -107,6 +107,7 @@ class EofConfig:
     front_min_height_m: float = 0.0
     held_line_to_window: bool = True
     map_end_turn: bool = True
+    held_before_plan_window: bool = True
 
 
 @dataclass(frozen=True)

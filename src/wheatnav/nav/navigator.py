@@ -1302,7 +1302,9 @@ class Navigator:
         starts from it) and the frame (`_localise_along`), the map's agreement and the odometry
         scale learn nothing from it. Unless the crop beyond places the end line at that onset
         too (the neighbouring field where the plan puts it: then the plan is what is off, as
-        under wheel slip), and inside the window, the line is the cue's, measured.
+        under wheel slip), and inside the window, the line is the cue's, measured. With
+        ``eof.held_before_plan_window`` "before the window" means before the plan's own window
+        (``eof.plan_window_m``), not before the one a trusted cut map narrowed.
 
         With nothing standing beyond the field no crop beyond can say so: the onset 0.66 m
         behind the bar at the south-west corner's patch was read as the bar being that far past
@@ -1311,8 +1313,15 @@ class Navigator:
         35-45 cm into the crop (no neighbour, ground-truth observer: 32.8 cm RMS)."""
         expected = self.expected_run_m()
         early_w, _ = self._end_windows(expected)
+        c = self.config.eof
         lo = self._window_expected_m(expected) - early_w
-        if self.config.eof.plan_window_m <= 0 or line_m >= lo:
+        if c.plan_window_m <= 0 or line_m >= lo:
+            return line_m, True
+        if c.held_before_plan_window and line_m >= self._window_expected_m(expected) - c.plan_window_m:
+            # Inside the plan's own window, before only the one a trusted map narrowed (0.15 m,
+            # less than the cue's own confirmation): a fresh cue at an end the frame has 0.3 m
+            # off is as likely as a patch. Not taken, the frame stayed 0.3 m off along the run
+            # and the next run ran 36.9 cm RMS (8 weed patches: the onset 4 cm from the end).
             return line_m, True
         tr = self.eof.track
         if tr.far and abs(tr.far[-1][1] - line_m) <= self.config.eof.far_tol_m:
