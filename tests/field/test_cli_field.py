@@ -63,3 +63,19 @@ def test_edge_recording_then_fence(tmp_path):
     assert r.returncode == 2 and b"nonsense" in r.stderr
     assert lines[0].split()[1] == "inside" and float(lines[0].split()[2]) == pytest.approx(10.0, abs=0.3)
     assert lines[1].split()[1] == "outside" and float(lines[1].split()[2]) == pytest.approx(-5.0, abs=0.3)
+
+
+def test_fence_nan_position_is_one_bad_item(tmp_path):
+    # "nan" parses as a float: it must be a bad item (one line, batch goes on), not a traceback
+    o = Origin(33.1, 115.1)
+    ring = [list(enu_to_geodetic(x, y, 0.0, o))[1::-1] for x, y in ((0, 0), (30, 0), (30, 20), (0, 20), (0, 0))]
+    path = tmp_path / "b.geojson"
+    path.write_text(json.dumps({"type": "Polygon", "coordinates": [[[float(a), float(b)] for a, b in ring]]}))
+    inside = enu_to_geodetic(15.0, 10.0, 0.0, o)
+    r = _run("field", "fence", str(path), input=f"nan,nan\n{inside[0]},{inside[1]}\n{inside[0]},nan\n".encode())
+    err = r.stderr.decode()
+    assert r.returncode == 2 and "Traceback" not in err
+    assert err.count("is not LAT,LON in degrees") == 2 and "'nan,nan'" in err
+    lines = r.stdout.decode().splitlines()
+    assert len(lines) == 1 and lines[0].split()[1] == "inside"
+    assert float(lines[0].split()[2]) == pytest.approx(10.0, abs=0.3)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 import threading
 import time
@@ -158,13 +159,16 @@ def _fence(args) -> int:
     for item in items:
         try:
             lat, lon = (float(v) for v in item.split(","))
+            if not (math.isfinite(lat) and math.isfinite(lon)):
+                raise ValueError(item)  # "nan" parses as a float but is no position
             e, n, _ = geodetic_to_enu(lat, lon, None, boundary.origin)
         except ValueError:
             print(f"wheatnav field fence: error: {item!r} is not LAT,LON in degrees", file=sys.stderr)
             bad += 1
             continue
         rep = fence.check(e, n)
-        print(f"{lat:.7f},{lon:.7f} {rep.state.value} {rep.distance_m:+.2f} m")
+        dist = "-" if rep.distance_m is None else f"{rep.distance_m:+.2f} m"
+        print(f"{lat:.7f},{lon:.7f} {rep.state.value} {dist}")
     return 2 if bad else 0
 
 
