@@ -207,6 +207,8 @@ _SECTIONS = {
     "localise": LocaliseConfig, "gyro": GyroConfig, "safety": SafetyConfig,
 }
 CONTROLLERS = ("edge", "centroid")
+# the keys that may be negative: centroid.setpoint (-1..1 across the image), eof.leftover_margin_m (< 0 = off)
+_SIGNED = frozenset({"centroid.setpoint", "eof.leftover_margin_m"})
 
 
 @dataclass(frozen=True)
@@ -225,6 +227,14 @@ class NavConfig:
     safety: SafetyConfig = SafetyConfig()
 
     def __post_init__(self) -> None:
+        for sec in _SECTIONS:
+            for f in fields(getattr(self, sec)):
+                v = getattr(getattr(self, sec), f.name)
+                # every count, distance, time, gain and angle limit is >= 0; a negative one
+                # (a typo's sign) would silently turn a gate or a wait into "always" / "never"
+                if (isinstance(v, int | float) and not isinstance(v, bool) and v < 0
+                        and f"{sec}.{f.name}" not in _SIGNED):
+                    raise NavConfigError(f"{sec}.{f.name} = {v!r}: must be >= 0")
         if self.steering.controller not in CONTROLLERS:
             raise NavConfigError(
                 f"steering.controller = {self.steering.controller!r}: must be one of {', '.join(CONTROLLERS)}")
@@ -287,9 +297,10 @@ def _apply(cfg: NavConfig, sec: str, values: dict[str, Any], source: str) -> Nav
     specs = {f.name: spec_of_default(getattr(current, f.name)) for f in fields(cls)}
     try:
         new = check_table(sec, values, specs, NavConfigError)
+        # the range checks run in NavConfig.__post_init__: their line names the file too
+        return replace(cfg, **{sec: replace(current, **new)})
     except NavConfigError as exc:
         raise NavConfigError(f"{source}: nav config {exc}") from None
-    return replace(cfg, **{sec: replace(current, **new)})
 
 
 def _from_doc(cfg: NavConfig, doc: dict[str, Any], source: str) -> NavConfig:
