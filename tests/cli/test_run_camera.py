@@ -84,3 +84,25 @@ def test_run_refuses_a_headland_too_narrow_before_opening_the_camera(capsys):
     assert rc == 2
     assert len(err) == 1
     assert "--gap 1:" in err[0] and "headland" in err[0]
+
+
+def test_run_bad_numbers_are_one_line_before_opening_anything(capsys):
+    import pytest
+
+    from wheatnav.cli.main import main
+
+    # --fps 0 divided by zero with the camera thread running (abort, exit 134); a NaN or
+    # infinite field size reached shapely (GEOSException traceback)
+    for flags, needle in ((["--field", "20x12", "--fps", "0"], "--fps 0: must be in (0, 120]"),
+                          (["--field", "20x12", "--fps", "nan"], "--fps nan"),
+                          (["--field", "nanxnan"], "--field 'nanxnan': both sides must be finite"),
+                          (["--field", "infx12"], "--field 'infx12': both sides must be finite"),
+                          (["--field", "20x12", "--max-time", "-5"], "--max-time -5: must be >= 0 s"),
+                          (["--field", "20x12", "--gap", "nan"], "--gap nan: must be a finite")):
+        rc = main(["run", "--camera", "/nonexistent/cam.mp4", "--controller", "sim", *flags])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert rc == 2, flags
+        assert len(err) == 1 and needle in err[0], (flags, err)
+    with pytest.raises(ValueError, match="--field"):
+        from wheatnav.cli.run import _parse_field
+        _parse_field("20xinf")

@@ -27,6 +27,7 @@ may pass any other `wheatnav.interfaces.YawRateSource` to `cmd_run` (``yaw_sourc
 
 from __future__ import annotations
 
+import math
 import sys
 import threading
 import time
@@ -38,9 +39,20 @@ def _parse_field(text: str) -> tuple[float, float]:
         a, b = (float(v) for v in text.lower().split("x"))
     except ValueError:
         raise ValueError(f"--field {text!r}: expected LENGTHxWIDTH in metres, e.g. 20x12") from None
-    if a <= 0 or b <= 0:
-        raise ValueError(f"--field {text!r}: both sides must be > 0 m")
+    if not (math.isfinite(a) and math.isfinite(b)) or a <= 0 or b <= 0:
+        raise ValueError(f"--field {text!r}: both sides must be finite and > 0 m")
     return a, b
+
+
+def _check_numbers(args) -> None:
+    """One line for a bad number flag, before any device is opened (``--fps 0`` divided by zero
+    with the camera thread running)."""
+    if not (math.isfinite(args.fps) and 0.0 < args.fps <= 120.0):
+        raise ValueError(f"--fps {args.fps:g}: must be in (0, 120] frames per second")
+    if not (math.isfinite(args.max_time) and args.max_time >= 0.0):
+        raise ValueError(f"--max-time {args.max_time:g}: must be >= 0 s (0: no limit)")
+    if not math.isfinite(args.gap):
+        raise ValueError(f"--gap {args.gap:g}: must be a finite number of metres")
 
 
 class _GpsThread(threading.Thread):
@@ -188,6 +200,7 @@ def cmd_run(args, yaw_source=None) -> int:
     from wheatnav.vision import load_profile, observe
 
     L, W = _parse_field(args.field)
+    _check_numbers(args)
     scn = load_scenario(args.scenario)
     vp = vehicle_params_from_scenario(scn)
     cfg = load_nav_config(args.nav_config)
