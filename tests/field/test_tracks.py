@@ -44,3 +44,23 @@ def test_real_track_field_count_and_area_match_labels():
     assert row["fields"] == row["label_fields"] == 5
     assert row["worked_area_ha"] == pytest.approx(row["label_area_ha"], rel=0.15)
     assert row["outages"] >= 5 and row["outage_err_median_m"] < 15.0
+
+
+def test_load_track_skips_rows_that_are_no_position_and_names_a_binary_file(tmp_path):
+    from wheatnav.field.tracks import load_track
+
+    head = "lon,lat,time,speed_kmh,heading_deg,alt,device_id,label\n"
+    good = [f"112.66{i:02d},33.1277,2021/06/06 00:27:{i:02d},4.0,90,,DEV,1\n" for i in range(10)]
+    # a junk row with an infinite longitude and year 3 sorted first and became the track's origin:
+    # the whole track failed with "origin 2.0, inf is not a WGS84 position"
+    junk = ["inf,2,3,4,5,,DEV,1\n", "112.66,nan,2021/06/06 00:28:00,4,90,,DEV,1\n",
+            "200.0,33.1,2021/06/06 00:28:01,4,90,,DEV,1\n", "112.66,33.1,2021/06/06 00:28:02,nan,90,,DEV,1\n"]
+    p = tmp_path / "t.csv"
+    p.write_text(head + "".join(good[:5] + junk + good[5:]))
+    tr = load_track(p)
+    assert len(tr.t_s) == 10 and tr.t_s[-1] == pytest.approx(9.0)
+    assert np.isfinite(tr.xy).all() and np.abs(tr.xy[:, 1]).max() < 1.0  # same latitude: y ~ 0 m
+    b = tmp_path / "bin.csv"
+    b.write_bytes(b"\xff\xfe\x00\x01")
+    with pytest.raises(ValueError, match=r"bin\.csv: not a UTF-8 CSV track"):
+        load_track(b)

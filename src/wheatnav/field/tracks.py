@@ -74,21 +74,30 @@ class Track:
 
 
 def load_track(path: str | Path) -> Track:
-    """Read one CSV track; rows with unreadable numbers are skipped."""
+    """Read one CSV track; rows with unreadable numbers or a position that is no WGS84
+    position (NaN, inf, beyond +-90/+-180 deg) are skipped. A file that is not UTF-8 CSV
+    raises ValueError naming it."""
     path = Path(path)
     cols: dict[str, list] = {k: [] for k in ("t", "lat", "lon", "speed", "heading", "label")}
-    with open(path, newline="", encoding="utf-8") as fh:
-        for r in csv.DictReader(fh):
-            try:
-                # "2021/06/05 12:00:01" -> numpy datetime64 (10x faster than strptime)
-                t = np.datetime64(r["time"].strip().replace("/", "-").replace(" ", "T"), "s")
-                row = (t, float(r["lat"]), float(r["lon"]), float(r.get("speed_kmh") or 0.0),
-                       float(r.get("heading_deg") or 0.0),
-                       int(r["label"]) if r.get("label", "").strip() in ("0", "1") else -1)
-            except (KeyError, ValueError, TypeError, AttributeError):
-                continue
-            for k, v in zip(cols, row, strict=True):
-                cols[k].append(v)
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            for r in csv.DictReader(fh):
+                try:
+                    # "2021/06/05 12:00:01" -> numpy datetime64 (10x faster than strptime)
+                    t = np.datetime64(r["time"].strip().replace("/", "-").replace(" ", "T"), "s")
+                    row = (t, float(r["lat"]), float(r["lon"]), float(r.get("speed_kmh") or 0.0),
+                           float(r.get("heading_deg") or 0.0),
+                           int(r["label"]) if r.get("label", "").strip() in ("0", "1") else -1)
+                except (KeyError, ValueError, TypeError, AttributeError):
+                    continue
+                # one junk row (an infinite longitude) became the origin and failed the whole track
+                if not (abs(row[1]) <= 90.0 and abs(row[2]) <= 180.0 and math.isfinite(row[3])
+                        and math.isfinite(row[4])):
+                    continue
+                for k, v in zip(cols, row, strict=True):
+                    cols[k].append(v)
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise ValueError(f"{path}: not a UTF-8 CSV track ({exc})") from None
     if len(cols["t"]) < 2:
         raise ValueError(f"{path}: fewer than 2 readable track points")
     t_abs = np.asarray(cols["t"], dtype="datetime64[s]").astype(np.int64).astype(float)
