@@ -200,3 +200,24 @@ def test_corrupt_file_gives_only_one_stderr_line(tmp_path, capfd):
     assert len(lines) == 2, lines
     assert "broken.png" in lines[0] and "cannot decode" in lines[0]
     assert "broken.mp4" in lines[1]
+
+
+def test_segment_folder_without_images_is_a_bad_input(tmp_path, capsys):
+    # a wrong folder used to give "segmented 0 frame(s)" and exit 0
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "notes").mkdir()
+    (tmp_path / "notes" / "readme.txt").write_text("no images here")
+    img, _ = stand_image(CAM, BOXES)
+    cv2.imwrite(str(tmp_path / "a.png"), img)
+    rc = main(["segment", str(tmp_path / "empty"), str(tmp_path / "notes"), str(tmp_path / "a.png")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 1
+    assert err[0] == f"wheatnav segment: error: {tmp_path / 'empty'}: folder holds no image or video"
+    assert err[1] == f"wheatnav segment: error: {tmp_path / 'notes'}: folder holds no image or video"
+    assert err[2] == "segmented 1 frame(s); 2 bad input(s)"
+
+
+def test_evaluate_without_labelled_frames_names_the_folder(tmp_path, capsys):
+    assert main(["evaluate", str(tmp_path)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == f"wheatnav evaluate: error: {tmp_path}: no labelled frames (<stem>.png with <stem>_mask.png) found"

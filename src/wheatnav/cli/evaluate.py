@@ -61,6 +61,7 @@ def run(args) -> int:
     else:
         print(markdown_table(summary))
     if not results:
-        print("wheatnav evaluate: error: no labelled frames found", file=sys.stderr)
+        print(f"wheatnav evaluate: error: {', '.join(map(str, args.datasets))}: no labelled frames "
+              "(<stem>.png with <stem>_mask.png) found", file=sys.stderr)
         return 1
     return 1 if bad else 0

@@ -84,6 +84,8 @@ def run(args) -> int:
         try:
             if kind == "missing":
                 raise vio.InputError(f"{path}: no such file or folder")
+            if kind == "empty":
+                raise vio.InputError(f"{path}: folder holds no image or video")
             if kind == "image":
                 img = vio.read_image(path)
                 rec = _process(img, str(path), path.stem, _camera_for(path, img.shape, args), prof, args)

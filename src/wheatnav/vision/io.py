@@ -105,21 +105,27 @@ def is_companion(path: Path) -> bool:
 
 
 def expand_inputs(inputs: list[str]) -> Iterator[tuple[Path, str]]:
-    """Expand INPUT arguments into (path, kind) with kind ``image``, ``video`` or ``missing``.
+    """Expand INPUT arguments into (path, kind) with kind ``image``, ``video``, ``missing`` or
+    ``empty`` (a folder holding no image or video: a wrong folder is a bad input, not 0 frames).
 
     Folders give their image and video files (sorted, recursively), without companion files.
     """
     for raw in inputs:
         p = Path(raw)
         if p.is_dir():
+            found = False
             for q in sorted(p.rglob("*")):
                 if not q.is_file() or is_companion(q):
                     continue
                 ext = q.suffix.lower()
                 if ext in IMAGE_EXTS:
+                    found = True
                     yield q, "image"
                 elif ext in VIDEO_EXTS:
+                    found = True
                     yield q, "video"
+            if not found:
+                yield p, "empty"
         elif p.is_file():
             yield p, ("video" if p.suffix.lower() in VIDEO_EXTS else "image")
         else:
