@@ -19,3 +19,24 @@ def test_bad_scenario_value_is_one_line(tmp_path, capsys):
     assert rc == 2 and len(err) == 1
     assert err[0].startswith("wheatnav simulate: error:") and "slip" in err[0] and "0.5" in err[0]
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+
+
+def test_report_folder_that_is_a_file_fails_before_simulating(tmp_path, capsys, monkeypatch):
+    from pathlib import Path
+
+    import wheatnav
+    import wheatnav.cli.simulate as sim
+
+    def no_sim(*a, **k):  # the check must come before the (minutes-long) simulation
+        raise AssertionError("simulated before checking --out")
+
+    monkeypatch.setattr(sim, "run_one", no_sim)
+    taken = tmp_path / "report.html"
+    taken.write_text("x")
+    for cmd in (["demo", "--out", str(taken)],
+                ["simulate", "--scenario", str(Path(wheatnav.__file__).parent / "data" / "scenario_default.toml"),
+                 "--out", str(taken)]):
+        rc = main(cmd)
+        err = capsys.readouterr().err.strip().splitlines()
+        assert rc == 2 and err == [f"wheatnav {cmd[0]}: error: --out {taken}: exists and is not a folder"]
+    assert taken.read_text() == "x"

@@ -97,6 +97,10 @@ def simulate_and_report(args, scenario_path: str | None, label: str) -> int:
 
     scn = load_scenario(scenario_path, parse_sets(args.set))
     out = Path(args.out)
+    # before minutes of simulation: a report folder that cannot be made failed only at the end
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out}: exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
     m = run_one(scn, out, args, label, "wheatnav " + " ".join(sys.argv[1:]))
     print(summary_line(m))
     print(f"report: {out / 'index.html'}")
