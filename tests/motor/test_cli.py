@@ -37,3 +37,10 @@ def test_cli_errors_are_one_line(capsys):
     assert err.startswith("wheatnav motor: error: arduino:/dev/nonexistent-tty: cannot open serial port")
     assert main(["motor", "status", "--controller", "serial:/dev/ttyUSB0"]) == 2
     assert "unknown kind 'serial'" in capsys.readouterr().err
+
+
+def test_cli_drive_refuses_a_nan_speed_or_angle_before_connecting(capsys):
+    # the controller does not exist: the flag check must come first, and NaN must never be sent
+    for flag in ("--speed", "--steer"):
+        assert main(["motor", "drive", "--controller", "arduino:/dev/nonexistent-tty", flag, "nan"]) == 2
+        assert capsys.readouterr().err.strip() == f"wheatnav motor: error: {flag} nan: must be a finite number"

@@ -429,3 +429,22 @@ def test_firmware_parser_agrees_with_the_host_parser(sim, seed):
     assert tel.bad_frames == ref.stats.length_errors
     assert tel.rx_overruns == 0
     port.close()
+
+
+@pytest.mark.parametrize("bad", [DriveCommand(steering_deg=float("nan"), speed_mps=float("nan")),
+                                 DriveCommand(steering_deg=0.0, speed_mps=float("inf")),
+                                 DriveCommand(steering_deg=float("-inf"), speed_mps=0.3)])
+def test_a_non_finite_command_stops_the_motors(sim, bad):
+    # clamped to the limits, NaN became full speed and full lock (min(vmax, nan) is vmax)
+    act = ArduinoActuator(sim.pty)
+    try:
+        act.send(DriveCommand(steering_deg=10.0, speed_mps=0.5, cutter_on=True))
+        sim.wait_for(lambda s: s["lduty"] > 0.49 and s["cutter"] == 1, what="forward PWM")
+        act.send(bad)
+        sim.wait_for(lambda s: s["lduty"] == 0 and s["rduty"] == 0 and s["cutter"] == 0, what="stop")
+        sim.wait_sim(0.2)
+        st = sim.status()
+        assert (st["lduty"], st["rduty"], st["cutter"]) == (0, 0, 0)
+        assert wait_until(lambda: act.telemetry().state == p.ControllerState.STOPPED, what="STOPPED")
+    finally:
+        act.close()

@@ -120,3 +120,14 @@ def test_mavlink_cutter_relay_follows_the_command():
     # closing switches the cutter off
     recv(vehicle, "COMMAND_LONG", where=lambda m: m.param2 == 0.0)
     vehicle.close()
+
+
+def test_mavlink_non_finite_command_is_neutral_and_cutter_off():
+    act = open_actuator(f"mavlink:udpout:127.0.0.1:{free_udp_port()}?max_speed=2.0&max_steer=25")
+    try:
+        # clamped, NaN was +1000: full throttle and full lock
+        assert act.manual_control_axes(DriveCommand(float("nan"), float("nan"))) == (0, 0)
+        assert act.manual_control_axes(DriveCommand(0.0, float("inf"))) == (0, 0)
+        assert act.manual_control_axes(DriveCommand(10.0, 1.0)) == (-400, 500)
+    finally:
+        act.close()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import time
 
 from wheatnav.interfaces import ActuatorState, DriveCommand
@@ -50,6 +51,10 @@ def _connect(args):
 def run(args) -> int:
     if args.motor_cmd == "drive" and not 0 < args.duration <= 600:
         raise ValueError(f"--duration {args.duration}: must be in (0, 600] s")
+    if args.motor_cmd == "drive":
+        for flag, v in (("--speed", args.speed), ("--steer", args.steer)):
+            if not math.isfinite(v):
+                raise ValueError(f"{flag} {v}: must be a finite number")
     act = _connect(args)
     try:
         return _ACTIONS[args.motor_cmd](act, args)

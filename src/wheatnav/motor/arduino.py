@@ -11,6 +11,7 @@ never raise out of :meth:`send` / :meth:`state`: the state becomes ``NOT_CONNECT
 from __future__ import annotations
 
 import errno
+import math
 import threading
 import time
 from dataclasses import dataclass
@@ -20,6 +21,15 @@ from wheatnav.motor import protocol as p
 
 FIRMWARE_MAJOR = 1  # host speaks to firmware 1.x
 MIN_COMMAND_INTERVAL_S = 0.02  # 50 commands/s at most (+ as many telemetry replies)
+
+
+def command_is_finite(cmd: DriveCommand) -> bool:
+    """Whether a command's speed and steering angle are finite numbers (a NaN or inf from a
+    faulty computation must stop the platform, not be clamped to full speed / full lock)."""
+    try:
+        return math.isfinite(float(cmd.speed_mps)) and math.isfinite(float(cmd.steering_deg))
+    except (TypeError, ValueError):
+        return False
 
 
 @dataclass(frozen=True)
@@ -245,7 +255,8 @@ class ArduinoActuator:
             return self._replies.pop(seq, None)
 
     def _drive_frame(self, cmd: DriveCommand | None) -> tuple[int, bytes]:
-        if cmd is None or cmd.stop:
+        if cmd is None or cmd.stop or not command_is_finite(cmd):
+            # a NaN speed or angle clamped to the limits (min(vmax, nan) is vmax): full speed
             return p.MsgType.STOP, b""
         info = self.info
         vmax = info.max_speed_mps if info else 1.0

@@ -25,6 +25,7 @@ import threading
 import time
 
 from wheatnav.interfaces import STOP, ActuatorState, DriveCommand, Odometry
+from wheatnav.motor.arduino import command_is_finite
 
 
 class MavlinkActuator:
@@ -176,8 +177,8 @@ class MavlinkActuator:
 
     def manual_control_axes(self, command: DriveCommand) -> tuple[int, int]:
         """(y, z) of MANUAL_CONTROL for a command: steering (+right) and throttle, -1000..1000."""
-        if command.stop:
-            return 0, 0
+        if command.stop or not command_is_finite(command):
+            return 0, 0  # NaN clamped to +-1000 would be full throttle / full lock
         y = -command.steering_deg / self.max_steer_deg * 1000.0
         z = command.speed_mps / self.max_speed_mps * 1000.0
         return int(round(max(-1000.0, min(1000.0, y)))), int(round(max(-1000.0, min(1000.0, z))))
@@ -192,7 +193,7 @@ class MavlinkActuator:
     def _send_cutter(self, command: DriveCommand, now: float) -> None:
         if self.cutter_relay is None:
             return
-        on = bool(command.cutter_on and not command.stop)
+        on = bool(command.cutter_on and not command.stop and command_is_finite(command))
         if on == self._relay_state and now - self._relay_t < 1.0:
             return
         mav = self._mavutil.mavlink
