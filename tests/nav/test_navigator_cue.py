@@ -306,6 +306,30 @@ def test_a_cue_before_the_plan_window_still_holds_under_a_narrowed_window():
     assert b.nav._loc_along == [] and b.nav._odo_ratios == []
 
 
+@pytest.mark.parametrize("at_expected", [True, False])
+def test_a_straight_ahead_cue_held_past_the_expected_line_turns_from_that_line(at_expected):
+    # The camera's centre line cues from 0.8 m before the expected line (the bar's corridor still
+    # holds the stand, nothing beyond): rejected as early, withheld in the window, it ends the run
+    # alone just past the expected line. Its onset is no measurement; the turn starts from the
+    # expected line, the bar just past it (eof.held_end_at_expected). The window's start put the
+    # bar 0.5 m past the line (north 90, the last lap's 2.25 m west run: 0.65 m, truth 0.04 m;
+    # the turn placed 0.38 m short and the next run 10.4 cm RMS).
+    b = Bench(12.0, 8.0, **{"eof.held_end_at_expected": at_expected}).to_follow()
+    line = b.nav.expected_run_m()
+    start = _window_start(b)
+    _to_line(b, line - 0.8)
+    ev = _end_after(b, lambda _: AHEAD_JUMPS, max_steps=400)
+    assert b.nav.log.rejected_eof and ev["source"] == "vision"
+    assert not ev["measured"] and line <= ev["travelled_m"] < line + 0.15
+    assert b.nav._loc_along == [] and b.nav._odo_ratios == []
+    if at_expected:
+        assert b.nav._eof_offset_m == pytest.approx(ev["travelled_m"] - line, abs=1e-6)
+        assert b.nav._eof_offset_m < 0.15
+    else:
+        assert b.nav._eof_offset_m == pytest.approx(ev["travelled_m"] - start, abs=0.02)  # (the map moves it 1 cm)
+        assert b.nav._eof_offset_m >= 0.5
+
+
 def _bench_with_a_held_cue(obs):
     # a 12 x 8 m field with a 1 m early window, driven 0.3 m short of it on ``obs`` until a
     # cue holds (from before the window), still following; returns the bench and its expected line

@@ -108,6 +108,7 @@ class EofConfig:
     held_line_to_window: bool = True
     map_end_turn: bool = True
     held_before_plan_window: bool = True
+    held_end_at_expected: bool = True
 
 
 @dataclass(frozen=True)

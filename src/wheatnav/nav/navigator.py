@@ -1304,7 +1304,9 @@ class Navigator:
         too (the neighbouring field where the plan puts it: then the plan is what is off, as
         under wheel slip), and inside the window, the line is the cue's, measured. With
         ``eof.held_before_plan_window`` "before the window" means before the plan's own window
-        (``eof.plan_window_m``), not before the one a trusted cut map narrowed.
+        (``eof.plan_window_m``), not before the one a trusted cut map narrowed; with
+        ``eof.held_end_at_expected`` a held line is the expected line, or the bar's position
+        where it is short of it (never before the window's start).
 
         With nothing standing beyond the field no crop beyond can say so: the onset 0.66 m
         behind the bar at the south-west corner's patch was read as the bar being that far past
@@ -1326,6 +1328,13 @@ class Navigator:
         tr = self.eof.track
         if tr.far and abs(tr.far[-1][1] - line_m) <= self.config.eof.far_tol_m:
             return line_m, True
+        if c.held_end_at_expected:
+            # The turn starts from the expected line, or from the bar where it has not reached it
+            # (as a held corridor cue's run, which goes on to that line): the window's start lies
+            # up to the whole window behind a bar that a straight-ahead cue stopped past the
+            # expected line (north 90, the last lap's 2.25 m west run: the bar 0.65 m "past the
+            # line", truth 0.04 m; the turn placed 0.38 m short, the next run 10.4 cm RMS).
+            return max(lo, min(self.travelled_m, expected)), False
         return lo, False
 
     def _end_detected(self, t_s: float, travelled: float, reason: str, source: str,
