@@ -40,3 +40,31 @@ def test_report_folder_that_is_a_file_fails_before_simulating(tmp_path, capsys, 
         err = capsys.readouterr().err.strip().splitlines()
         assert rc == 2 and err == [f"wheatnav {cmd[0]}: error: --out {taken}: exists and is not a folder"]
     assert taken.read_text() == "x"
+
+
+def test_simulate_warns_when_the_cut_edge_runs_left_of_the_camera(tmp_path, capsys, monkeypatch):
+    from pathlib import Path
+
+    import wheatnav
+    import wheatnav.cli.simulate as sim
+
+    class Stop(Exception):
+        pass
+
+    def no_sim(*a, **k):
+        raise Stop
+
+    monkeypatch.setattr(sim, "run_one", no_sim)
+    scn = str(Path(wheatnav.__file__).parent / "data" / "scenario_default.toml")
+    for sets, warned in ((["vehicle.cutter_width_m=1.5"], True), (["vehicle.cutter_width_m=1.5", "camera.left_m=0.15"],
+                                                                  False), ([], False)):
+        args = ["simulate", "--scenario", scn, "--out", str(tmp_path / "o")]
+        for s in sets:
+            args += ["--set", s]
+        try:
+            main(args)
+        except Stop:
+            pass
+        err = capsys.readouterr().err
+        assert ("wheatnav simulate: warning: the cut edge" in err) == warned, (sets, err)
+        assert "0.15 m left of the camera's foot line" in err or not warned

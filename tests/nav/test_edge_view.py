@@ -101,3 +101,22 @@ def test_only_offsets_near_the_camera_foot_are_taken_for_the_crops_top():
     assert corrected(1.5 * band) == pytest.approx(0.5 * (band / k + 2 * band))
     assert corrected(0.33) == 0.33  # the straw heap beside the edge in seed 3
     assert corrected(-0.5) == -0.5
+
+
+@pytest.mark.parametrize("crop_h", [0.95, 1.1])
+def test_edge_left_of_the_foot_line_reads_degrees_off_and_the_mount_check_says_so(crop_h):
+    # The premise of edge_view_problem, through vision's own fit: within 0.05 m of the camera's
+    # foot line the edge's angle is right; 0.1-0.15 m left of it (a 1.5 m bar on the default
+    # mount), where the camera looks down on the stand, it is degrees off or gone.
+    from wheatnav.nav.control import edge_view_problem
+
+    for edge_y in (-0.1, 0.0, 0.05):
+        obs = observation_from_mask(_block_mask(edge_y, crop_h), CAM)
+        assert abs(obs.edge_angle_deg) < 0.5
+    far = [observation_from_mask(_block_mask(e, crop_h), CAM) for e in (0.10, 0.15)]
+    assert all(o.edge_angle_deg is None or abs(o.edge_angle_deg) > 2.5 for o in far)
+    assert edge_view_problem(VehicleParams(), 0.0, 0.10) is None  # packaged mount: edge under the camera
+    assert edge_view_problem(VehicleParams(cutter_width_m=1.0), 0.0, 0.10) is None  # right of it: the foot
+    msg = edge_view_problem(VehicleParams(cutter_width_m=1.5), 0.0, 0.10)
+    assert "0.15 m left of the camera's foot line" in msg and "camera left_m = 0.15 m" in msg
+    assert edge_view_problem(VehicleParams(cutter_width_m=1.5), 0.15, 0.10) is None  # the advice holds

@@ -213,6 +213,11 @@ def cmd_run(args, yaw_source=None) -> int:
     problem = planner.headland_problem()
     if problem is not None:
         raise ValueError(f"--gap {args.gap:g}: {problem}")
+    from wheatnav.nav.control import edge_view_problem
+
+    problem = edge_view_problem(vp, scn.camera_model().left_m, cfg.drive.overlap_m)
+    if problem is not None:
+        print(f"wheatnav run: warning: {problem}", file=sys.stderr, flush=True)
     t0 = time.monotonic()
     gyro = _Gyro(args.gyro, lambda: time.monotonic() - t0) if args.gyro and yaw_source is None else None
     if gyro is not None and args.fps < GYRO_MIN_FPS:

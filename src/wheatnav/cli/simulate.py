@@ -88,6 +88,19 @@ def parse_sets(items: list[str]) -> dict:
     return dict(parse_override(s) for s in items)
 
 
+def warn_edge_view(scn, nav_config_path: str | None, command: str) -> None:
+    """One warning line on stderr when the scenario's bar and camera put the cut edge where vision
+    reads the stand's top (`wheatnav.nav.control.edge_view_problem`); the run goes on."""
+    from wheatnav.nav.control import edge_view_problem
+    from wheatnav.sim.harness import _section_get, vehicle_params_from_scenario
+
+    path = nav_config_path or _section_get(scn.nav, "config", "") or None
+    problem = edge_view_problem(vehicle_params_from_scenario(scn), scn.camera_model().left_m,
+                                load_nav_config(path).drive.overlap_m)
+    if problem is not None:
+        print(f"wheatnav {command}: warning: {problem}", file=sys.stderr, flush=True)
+
+
 def simulate_and_report(args, scenario_path: str | None, label: str) -> int:
     """Run one scenario (``None``: the packaged default) closed loop, write its report, print a summary.
 
@@ -96,6 +109,7 @@ def simulate_and_report(args, scenario_path: str | None, label: str) -> int:
     from wheatnav.sim.scenario import load_scenario
 
     scn = load_scenario(scenario_path, parse_sets(args.set))
+    warn_edge_view(scn, args.nav_config, label.split()[0])
     out = Path(args.out)
     # before minutes of simulation: a report folder that cannot be made failed only at the end
     if out.exists() and not out.is_dir():

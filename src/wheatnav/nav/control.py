@@ -416,3 +416,41 @@ class CentroidController:
         if self.filtered is None:
             return None
         return -self.c.k_deg * (self.filtered - self.c.setpoint)
+
+
+def edge_view_problem(vehicle: VehicleParams, camera_left_m: float, overlap_m: float,
+                      limit_m: float = 0.05) -> str | None:
+    """Why vision cannot measure the cut edge on this mount, or None.
+
+    The edge follower holds the cut/uncut edge where the bar's left end less ``overlap_m`` runs.
+    Right of the camera's foot line (the packaged mount: under it) the camera sees the stand's
+    side face down to its foot, which is the edge. Left of it the camera stands over the crop and
+    looks down on its top: a ray-cast 0.95-1.1 m stand 0.10-0.15 m left of the foot reads 3-8 deg
+    off (no edge at all beyond that), and a run's turn takes that angle for the frame's heading.
+    Closed loop, 1.5 m bar on the default mount (edge 0.15 m left): 99.06 % harvested, 6.3 cm RMS,
+    turns' heading offset at its 6 deg clamp; the camera moved 0.15 m left, over the edge: 99.88 %,
+    2.2 cm (docs/navigation.md). Moving the bar instead is not advised: one run, 85.7 %.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+        Cutter bar geometry (``cutter_left_m``, ``cutter_width_m``), metres.
+    camera_left_m : float
+        Camera mount left of the centreline, metres.
+    overlap_m : float
+        The bar's overlap beyond the edge (nav config ``drive.overlap_m``), metres.
+    limit_m : float
+        How far left of the foot line the edge may run (0.05 m: its angle stays within 0.5 deg).
+
+    Returns
+    -------
+    str or None
+        One line saying where the edge runs and how to mount the camera, None when it is fine.
+    """
+    edge = vehicle.cutter_left_m + vehicle.cutter_width_m / 2.0 - overlap_m - camera_left_m
+    if edge <= limit_m:
+        return None
+    return (f"the cut edge (bar's left end less the {overlap_m:g} m overlap) runs {edge:.2f} m left of the "
+            f"camera's foot line: the camera looks down on the standing crop and vision reads its top, not "
+            f"its foot (edge angle off by degrees); mount the camera over the edge (camera left_m = "
+            f"{camera_left_m + edge:.2f} m)")
