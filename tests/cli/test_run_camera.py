@@ -106,3 +106,16 @@ def test_run_bad_numbers_are_one_line_before_opening_anything(capsys):
     with pytest.raises(ValueError, match="--field"):
         from wheatnav.cli.run import _parse_field
         _parse_field("20xinf")
+
+
+def test_run_warns_when_the_cut_edge_runs_left_of_the_camera(tmp_path, capsys):
+    from wheatnav.cli.main import main
+
+    scn = tmp_path / "wide_bar.toml"
+    scn.write_text("[vehicle]\ncutter_width_m = 1.5\n")
+    rc = main(["run", "--camera", "/nonexistent/cam.mp4", "--controller", "sim", "--field", "20x12",
+               "--scenario", str(scn)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 2  # the warning, then the camera's error: the run is not refused for it
+    assert err[0].startswith("wheatnav run: warning: the cut edge") and "camera left_m = 0.15 m" in err[0]
+    assert "cannot open" in err[1]
