@@ -79,3 +79,14 @@ def test_fence_nan_position_is_one_bad_item(tmp_path):
     lines = r.stdout.decode().splitlines()
     assert len(lines) == 1 and lines[0].split()[1] == "inside"
     assert float(lines[0].split()[2]) == pytest.approx(10.0, abs=0.3)
+
+
+def test_record_and_tracks_refuse_bad_numbers():
+    log = SHARED / "nmea" / "gpsd" / "daemon" / "nmea-rtk.log"
+    for flags, needle in ((["--average", "nan"], b"--average nan must be a finite number > 0"),
+                          (["--stop-radius", "-1"], b"--stop-radius -1 must be a finite number > 0"),
+                          (["--edge", "--timeout", "nan"], b"--timeout nan must be")):
+        r = _run("field", "record", "--gps", str(log), "--out", "/nonexistent/x.geojson", *flags, input=b"")
+        assert r.returncode == 2 and needle in r.stderr and b"Traceback" not in r.stderr, (flags, r.stderr)
+    r = _run("field", "tracks", str(SHARED / "gnss-tracks" / "wheat-harvesters-2021"), "--limit", "-1")
+    assert r.returncode == 2 and b"--limit -1 must be >= 1" in r.stderr

@@ -63,6 +63,12 @@ def _record(args) -> int:
         args.edge = True
     if args.mark_every is not None and not args.mark_every > 0:
         raise ValueError(f"--mark-every {args.mark_every} must be > 0 metres")
+    # a NaN window compared False everywhere: "no GPS fix received" on a log full of fixes
+    for flag, v in (("--average", args.average), ("--stop-s", args.stop_s), ("--stop-radius", args.stop_radius)):
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{flag} {v:g} must be a finite number > 0")
+    if args.timeout is not None and not (math.isfinite(args.timeout) and args.timeout > 0):
+        raise ValueError(f"--timeout {args.timeout:g} must be a finite number of seconds > 0")
     interactive = not (args.corners_from_stops or args.edge)
     if interactive and args.gps == "-":
         raise ValueError("--gps -: standard input cannot carry both NMEA and Enter presses; "
@@ -178,6 +184,8 @@ def _tracks(args) -> int:
     if not args.directory.is_dir():
         raise ValueError(f"{args.directory}: not a directory")
     paths = sorted(args.directory.glob("*.csv"), key=lambda p: (len(p.stem), p.stem))
+    if args.limit is not None and args.limit < 1:
+        raise ValueError(f"--limit {args.limit} must be >= 1")  # [: -1] silently dropped the last track
     if args.limit:
         paths = paths[: args.limit]
     if not paths:
