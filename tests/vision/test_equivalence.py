@@ -595,6 +595,9 @@ _GREEN_VARIANTS = (
     {"crop_green_group_rows": 3, "crop_green_rows_px": 9}, {"crop_green_group_rows": 4},
     {"crop_green_noise": 0.0}, {"crop_green_spread": 0.0, "crop_green_margin_deg": 2.0},
     {"greener_bands": 1}, {"greener_bands": 8}, {"crop_green_among_px": 3},
+    {"crop_green_sample": True}, {"crop_green_sample": True, "crop_green_group_rows": 2},
+    {"crop_green_sample": True, "crop_green_group_rows": 3, "crop_green_rows_px": 9},
+    {"crop_green_sample": True, "greener_bands": 8},
 )
 
 
@@ -633,7 +636,8 @@ def test_fast_green_among_crop_equals_the_reference(variant):
 @pytest.mark.parametrize("k", (1, 3, 7, 31))
 @pytest.mark.parametrize("rows", (37, 40))
 @pytest.mark.parametrize("g", (1, 2, 4))
-def test_fast_green_groups_equal_the_reference(k, rows, g):
+@pytest.mark.parametrize("s", (1, 2, 3))
+def test_fast_green_groups_equal_the_reference(k, rows, g, s):
     # _kernels.green_groups: the column means of each row group's window, its region groups
     # and noise histogram, as stages.green_among_crop forms them with OpenCV and numpy
     from dataclasses import replace
@@ -648,7 +652,7 @@ def test_fast_green_groups_equal_the_reference(k, rows, g):
     on, touch = np.empty((ng, cols), np.uint8), np.empty((ng, cols), np.uint8)
     steps = np.zeros(256, np.int64)
     _kernels.green_groups(img.reshape(rows, cols * 3), region, g, d, fast._mean_rcp(d), avg.reshape(ng, cols * 3),
-                          on, touch, steps)
+                          on, touch, steps, s)
     box = cv2.boxFilter(img, cv2.CV_16U, (1, d), anchor=(0, (d - g) // 2), normalize=False,
                         borderType=cv2.BORDER_REPLICATE)
     assert np.array_equal(avg, ((box[0:g * ng:g].astype(np.uint32) + d // 2) // d).astype(np.uint8))
@@ -657,10 +661,11 @@ def test_fast_green_groups_equal_the_reference(k, rows, g):
         # groups of one row are the region's rows: the caller passes the region itself
         on = touch = region
     assert np.array_equal(on > 0, grp.min(axis=1) > 0) and np.array_equal(touch > 0, grp.max(axis=1) > 0)
-    first = np.arange(ng) * g
+    # the noise's steps from every s-th group and column (s 1: all)
+    first = np.arange(0, ng, s) * g
     first = first[first + 1 < rows]
-    both = (region[first] > 0) & (region[first + 1] > 0)
-    gg = img[:, :, 1].astype(np.int16)
+    both = (region[first, ::s] > 0) & (region[first + 1, ::s] > 0)
+    gg = img[:, ::s, 1].astype(np.int16)
     assert np.array_equal(steps, np.bincount(np.abs(gg[first + 1] - gg[first])[both], minlength=256))
     assert steps.sum() > 0
 

@@ -1401,7 +1401,7 @@ def hist_quantiles(hists, qs, out):
 
 
 @njit(cache=True, nogil=True)
-def green_groups(flat, region, g, d, rcp, avg, on, touch, steps):
+def green_groups(flat, region, g, d, rcp, avg, on, touch, steps, s=1):
     """`stages.green_among_crop`'s per-row-group inputs in one pass over the working image.
 
     For each group of ``g`` rows ``g i .. g i + g - 1`` of ``flat`` (rows, cols * 3) uint8 (the
@@ -1412,8 +1412,9 @@ def green_groups(flat, region, g, d, rcp, avg, on, touch, steps):
     every sum); ``on`` and ``touch`` the minimum and
     maximum of the group's ``region`` pixels down each column (not written for ``g`` 1: the
     groups are the region's rows); and ``steps`` (256,) int64 (added to): the absolute steps
-    of G between rows ``g i`` and ``g i + 1`` where both lie in the region. ng = rows // g (the
-    rows of a remainder are read by the means only).
+    of G between rows ``g i`` and ``g i + 1`` where both lie in the region, for every ``s``-th
+    group ``i`` and column (`stages.green_sample_step`; 1: all). ng = rows // g (the rows of a
+    remainder are read by the means only).
     """
     rows, n = flat.shape
     ng, cols = on.shape
@@ -1445,20 +1446,29 @@ def green_groups(flat, region, g, d, rcp, avg, on, touch, steps):
                 for x in range(cols):
                     o[x] = min(o[x], rj[x])
                     t[x] = max(t[x], rj[x])
-        if g * i + 1 < rows:
+        if g * i + 1 < rows and i % s == 0:
             g0, g1, q0, q1 = flat[g * i].ravel(), flat[g * i + 1].ravel(), region[g * i], region[g * i + 1]
-            for x in range(cols):
-                st = np.uint16(abs(np.int16(g1[3 * x + 1]) - np.int16(g0[3 * x + 1])))
-                spare = np.uint16(256) | (np.uint16(x >> 2) & np.uint16(63))
-                code[x] = spare if (q0[x] & q1[x]) == 0 else st
+            nc = (cols + s - 1) // s
+            if s == 1:
+                for x in range(cols):
+                    st = np.uint16(abs(np.int16(g1[3 * x + 1]) - np.int16(g0[3 * x + 1])))
+                    spare = np.uint16(256) | (np.uint16(x >> 2) & np.uint16(63))
+                    code[x] = spare if (q0[x] & q1[x]) == 0 else st
+            else:
+                # (every s-th column: the statistics' sample, `stages.green_sample_step`)
+                for j in range(nc):
+                    x = s * j
+                    st = np.uint16(abs(np.int16(g1[3 * x + 1]) - np.int16(g0[3 * x + 1])))
+                    spare = np.uint16(256) | (np.uint16(j >> 2) & np.uint16(63))
+                    code[j] = spare if (q0[x] & q1[x]) == 0 else st
             x = 0
-            while x + 4 <= cols:
+            while x + 4 <= nc:
                 p0[np.uint64(code[x])] += 1
                 p1[np.uint64(code[x + 1])] += 1
                 p2[np.uint64(code[x + 2])] += 1
                 p3[np.uint64(code[x + 3])] += 1
                 x += 4
-            while x < cols:
+            while x < nc:
                 p0[np.uint64(code[x])] += 1
                 x += 1
         # the window moves down by the group
@@ -1473,7 +1483,7 @@ def green_groups(flat, region, g, d, rcp, avg, on, touch, steps):
 
 @njit(cache=True, nogil=True)
 def green_decide(hsv, on, touch, flat, clipped, band_of_row, nb, rot, steps, k, qs, margin_codes, spread, noise,
-                 c60, g, region, out, drop=False):
+                 c60, g, region, out, drop=False, s=1):
     """`stages.green_among_crop` from `green_groups`' images, the HSV of ``avg`` and the
     working image's flat rows ``flat`` (`stages.unclipped_columns` of the ``k`` rows averaged
     at the pixels that pass the hue tests, ``clipped`` its bound): the
@@ -1485,14 +1495,24 @@ def green_decide(hsv, on, touch, flat, clipped, band_of_row, nb, rot, steps, k, 
     the last group's) within ``region`` into ``out`` (rows, cols) uint8. Returns False (the
     reference's None; ``out`` not written) when the region is empty or no hue lies above a
     cut. With ``drop``, ``out`` receives ``region`` without the green pixels instead
-    (`stages.drop_green` of the result)."""
+    (`stages.drop_green` of the result). ``s``: the histograms count every ``s``-th group and
+    column, each ``s * s`` times (`stages.green_sample_step`); the decision is every pixel's."""
     h2, w2 = on.shape
     hists = np.zeros((nb + 1, 256), np.int64)
-    for y in range(h2):
-        hr, orow, hb = hsv[y], on[y], hists[band_of_row[y]]
-        for x in range(w2):
-            if orow[x] != 0:
-                hb[(np.int64(hr[x, 0]) + rot) & 255] += 1
+    if s == 1:
+        for y in range(h2):
+            hr, orow, hb = hsv[y], on[y], hists[band_of_row[y]]
+            for x in range(w2):
+                if orow[x] != 0:
+                    hb[(np.int64(hr[x, 0]) + rot) & 255] += 1
+    else:
+        # every s-th group and column, each standing for s^2 (`stages.green_sample_step`)
+        w = np.int64(s * s)
+        for y in range(0, h2, s):
+            hr, orow, hb = hsv[y], on[y], hists[band_of_row[y]]
+            for x in range(0, w2, s):
+                if orow[x] != 0:
+                    hb[(np.int64(hr[x, 0]) + rot) & 255] += w
     total = hists[nb]
     for b in range(nb):
         for i in range(256):

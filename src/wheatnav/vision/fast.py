@@ -414,14 +414,15 @@ def _green_among_crop(work_bgr, region, params, drop):
     # where the row does
     on, touch = (reg, reg) if g == 1 else (np.empty((ng, cols), np.uint8), np.empty((ng, cols), np.uint8))
     steps = np.zeros(256, np.int64)
-    _kernels.green_groups(flat, reg, g, d, _mean_rcp(d), avg.reshape(ng, cols * 3), on, touch, steps)
+    ss = stages.green_sample_step(rows, cols, params)
+    _kernels.green_groups(flat, reg, g, d, _mean_rcp(d), avg.reshape(ng, cols * 3), on, touch, steps, ss)
     hsv = cv2.cvtColor(avg, cv2.COLOR_BGR2HSV_FULL)
     edges, bands = _green_bands(ng, int(params.greener_bands))
     out = np.empty_like(reg)
     if not _kernels.green_decide(hsv, on, touch, flat, stages._CLIPPED, bands, len(edges) - 1, stages._HUE_ROT, steps, d,
                                  stages._GREEN_QS, params.crop_green_margin_deg * stages._CODES_PER_DEG,
                                  float(params.crop_green_spread), float(params.crop_green_noise),
-                                 60.0 * stages._CODES_PER_DEG, g, reg, out, drop):
+                                 60.0 * stages._CODES_PER_DEG, g, reg, out, drop, ss):
         return None
     return out if drop else stages.between_crop(out, reg, params.crop_green_among_px)
 

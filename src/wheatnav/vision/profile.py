@@ -102,6 +102,11 @@ class ColourParams:
         `stages.green_among_crop` decides once per group of this many working rows (1-4), on
         the column mean centred on the group (`stages.green_rows`); 1 (the default) is one
         decision per row, 2 halves the stage's cost (see docs/vision.md, Speed).
+    crop_green_sample : bool
+        `stages.green_among_crop` takes its statistics (the hue histograms and the noise's
+        steps) from every `stages.sample_step`-th group and column only, as the colour stage
+        does (the column means average several rows: neighbouring groups share most of them);
+        every pixel is still decided.
     exposure_percentile, exposure_target : float
         Exposure normalisation: V is scaled so that this percentile of V over the frame
         lands on the target, [0, 1] (percentile 0 switches it off), so the thresholds hold
@@ -148,6 +153,7 @@ class ColourParams:
     crop_green_rows_px: int = 7
     crop_green_among_px: int = 0
     crop_green_group_rows: int = 1
+    crop_green_sample: bool = True
 
 
 @dataclass(frozen=True)
@@ -320,6 +326,7 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
         "crop_green_rows_px": (int, 1, 31, "px"),
         "crop_green_among_px": (int, 0, 64, "px"),
         "crop_green_group_rows": (int, 1, 4, "px"),
+        "crop_green_sample": (bool, None, None, ""),
     }),
     "lines": (LineParams, {
         "tilt_deg": (float, 0.0, 45.0, "deg"),

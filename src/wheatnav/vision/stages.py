@@ -878,6 +878,13 @@ def green_rows(params: ColourParams) -> int:
     return max(g, k)
 
 
+def green_sample_step(rows: int, cols: int, params: ColourParams) -> int:
+    """The sampling step of `green_among_crop`'s statistics: `sample_step` with
+    ``crop_green_sample`` on (every 2nd row group and column of working images over 8192
+    pixels), else 1 (every group and column)."""
+    return sample_step(rows, cols) if params.crop_green_sample else 1
+
+
 def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourParams) -> np.ndarray | None:
     """Green plants standing among the ripe crop: pixels of ``region`` whose colour, averaged
     down the column, is greener than the ripe crop of their band allows; None when
@@ -918,7 +925,8 @@ def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourPar
     points more of the unripe pixels were kept on our evaluation sets; groups of 4 rows cost
     up to 0.007 IoU at the far rows of close views). The statistics (histograms; the noise,
     from the steps of G between each group's first row and the row below it where both lie in
-    ``region``) come from the groups' columns that lie in ``region`` with all their pixels; the
+    ``region``) come from the groups' columns that lie in ``region`` with all their pixels
+    (with ``crop_green_sample`` from every 2nd group and column only, `green_sample_step`); the
     decision is made for each group that touches the region and holds for all of its pixels
     within ``region`` (rows below the last whole group take its decision). A window with a
     clipped channel has no sure hue (`unclipped_columns`).
@@ -954,13 +962,22 @@ def green_among_crop(work_bgr: np.ndarray, region: np.ndarray, params: ColourPar
     on = groups.min(axis=1) > 0          # the group lies in the region: statistics
     touch = groups.max(axis=1) > 0       # the group touches it: decision
     edges = _band_edges(ng, params.greener_bands)
-    hists = np.stack([np.bincount(hue[edges[b]:edges[b + 1]][on[edges[b]:edges[b + 1]]], minlength=256)
-                      for b in range(len(edges) - 1)])
-    # the noise: steps of G between rows n i and n i + 1 that both lie in the region
-    first = np.arange(ng) * n
+    # the statistics from every s-th group and column (``crop_green_sample``), each sampled
+    # pixel standing for s^2 (the means already average several rows: neighbouring groups
+    # share most of them); the decision below still looks at every pixel
+    s = green_sample_step(rows, cols, params)
+    on_s = on
+    if s > 1:
+        on_s = np.zeros_like(on)
+        on_s[::s, ::s] = on[::s, ::s]
+    hists = np.stack([np.bincount(hue[edges[b]:edges[b + 1]][on_s[edges[b]:edges[b + 1]]], minlength=256)
+                      for b in range(len(edges) - 1)]) * (s * s)
+    # the noise: steps of G between rows n i and n i + 1 that both lie in the region (i and
+    # the columns every s-th)
+    first = np.arange(0, ng, s) * n
     first = first[first + 1 < rows]
-    g = work_bgr[:, :, 1].astype(np.int16)
-    both = (region[first] > 0) & (region[first + 1] > 0)
+    g = work_bgr[:, ::s, 1].astype(np.int16)
+    both = (region[first, ::s] > 0) & (region[first + 1, ::s] > 0)
     steps = np.bincount(np.abs(g[first + 1] - g[first])[both], minlength=256)
     cuts = green_cuts(hists, steps, d, params)
     if cuts is None:
