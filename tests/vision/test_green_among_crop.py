@@ -11,7 +11,7 @@ import pytest
 from wheatnav.vision import fast, stages
 from wheatnav.vision.profile import ColourParams, load_profile
 
-P = ColourParams()          # the default: crop_green_margin_deg 10, spread 2.5, noise 2, 7 rows
+P = ColourParams()          # the default: crop_green_margin_deg 10, spread 2.5, noise 2, 7 rows, row pairs
 
 
 def _bgr(h_deg, s, v):
@@ -63,8 +63,9 @@ def test_the_decision_is_made_per_row_pair_on_its_centred_mean():
     # `stages.green_rows` 6 for the default 7) and one decision: a plant on rows 0 .. n - 1 is
     # green on all its rows, in whole pairs, and on no pair whose window holds none of its rows
     # (from row n + 2 on)
-    pairs = replace(P, crop_green_group_rows=2)
-    assert P.crop_green_group_rows == 1 and stages.green_rows(P) == 7 and stages.green_rows(pairs) == 6
+    pairs, rows1 = replace(P, crop_green_group_rows=2), replace(P, crop_green_group_rows=1)
+    # (groups of 2: the default since session 8)
+    assert P.crop_green_group_rows == 2 and stages.green_rows(rows1) == 7 and stages.green_rows(pairs) == 6
     split = 0
     for n in (25, 26, 27, 30):
         img, region = _stand()
@@ -73,8 +74,8 @@ def test_the_decision_is_made_per_row_pair_on_its_centred_mean():
         assert np.array_equal(green[0::2], green[1::2]), n
         assert green[:n, 20:23].all() and not green[n + 2:].any(), n
         assert not green[:, :20].any() and not green[:, 23:].any(), n
-        # one decision per row (the default) ends the plant inside a pair for some n
-        per_row = _both(img, region)
+        # one decision per row ends the plant inside a pair for some n
+        per_row = _both(img, region, rows1)
         split += int(not np.array_equal(per_row[0::2], per_row[1::2]))
     assert split > 0
     # an odd last row takes the decision of the pair above it

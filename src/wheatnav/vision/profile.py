@@ -100,8 +100,9 @@ class ColourParams:
         0 = anywhere, the default).
     crop_green_group_rows : int
         `stages.green_among_crop` decides once per group of this many working rows (1-4), on
-        the column mean centred on the group (`stages.green_rows`); 1 (the default) is one
-        decision per row, 2 halves the stage's cost (see docs/vision.md, Speed).
+        the column mean centred on the group (`stages.green_rows`); 1 is one decision per
+        row, 2 (the default since session 8) one per row pair on a 6-row mean, half the
+        stage's cost (see docs/vision.md, Speed).
     crop_green_sample : bool
         `stages.green_among_crop` takes its statistics (the hue histograms and the noise's
         steps) from every `stages.sample_step`-th group and column only, as the colour stage
@@ -152,7 +153,7 @@ class ColourParams:
     crop_green_noise: float = 2.0
     crop_green_rows_px: int = 7
     crop_green_among_px: int = 0
-    crop_green_group_rows: int = 1
+    crop_green_group_rows: int = 2
     crop_green_sample: bool = True
 
 
