@@ -600,3 +600,47 @@ def test_false_crop_at_the_image_bottom_does_not_hide_the_crop_beyond(min_height
         assert late < 0.15
     else:
         assert late > 0.5  # the behaviour this guards against: odometry's overrun ends it
+
+
+@pytest.mark.parametrize("on", [True, False])
+def test_crop_beyond_placing_the_line_while_a_cue_holds_measures_the_end(on):
+    # 09:00, 10 % slip, the south-west corner: the field ends 0.25 m past the expected line (wheel
+    # slip), the remaining stand seen side-on leaves the corridor 0.85 m before that, so the cue's
+    # onset lies before the early window and is confirmed inside it; its first frame sees the
+    # neighbouring field's front only in part (a metre nearer), so no crop beyond confirms the onset
+    # and the cue is held. On the later frames the neighbour stands where the plan puts it for the
+    # real end: eof.held_far_line takes that line (a measured end) instead of the expected one
+    b = Bench(12.0, 8.0, **{"eof.held_far_line": on}).to_follow()
+    line = b.nav.expected_run_m()
+    real = line + 0.25
+    beyond = b.nav._beyond_end_m()
+    _to_line(b, real - 0.85)
+    assert b.nav.travelled_m < _window_start(b)
+    first = []
+
+    def frame(bb):
+        ahead = (real - bb.nav.travelled_m) / bb.nav.odo_scale + beyond
+        first.append(bb.nav.travelled_m)
+        return _front_at(bb, ahead - 1.0 if len(first) <= FPS_EVERY else ahead)
+
+    ev = _end_after(b, frame, max_steps=400)
+    assert [d for d in b.nav.log.deferred_eof if "patch_to_m" in d]  # the cue was held first
+    if on:
+        assert ev["measured"] and ev["line_m"] == pytest.approx(real, abs=0.05)
+        assert 0.0 <= ev["travelled_m"] - ev["line_m"] < 0.04
+        assert b.nav._eof_offset_m < 0.05 and b.nav._loc_along  # the frame learns from it
+    else:
+        assert not ev["measured"] and 0.0 <= ev["travelled_m"] - line < 0.04  # 0.25 m short
+        assert b.nav._loc_along == []
+
+
+def test_crop_beyond_nearer_than_the_onset_places_no_line_for_a_held_cue():
+    # a hole in the stand with crop beyond it, nearer than the plan puts the neighbour for the
+    # onset (0.8 m): no end line, the held cue goes on to the expected line as before
+    b = Bench(12.0, 8.0).to_follow()
+    line = b.nav.expected_run_m()
+    _to_line(b, _window_start(b) - 0.3)
+    at = b.nav.travelled_m
+    ev = _end_after(b, lambda bb: _front_at(bb, at + 1.2 - bb.nav.travelled_m), max_steps=400)
+    assert b.nav.log.rejected_eof and b.nav.eof.track.far
+    assert not ev["measured"] and 0.0 <= ev["travelled_m"] - line < 0.04

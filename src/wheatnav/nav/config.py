@@ -109,6 +109,7 @@ class EofConfig:
     map_end_turn: bool = True
     held_before_plan_window: bool = True
     held_end_at_expected: bool = True
+    held_far_line: bool = True
 
 
 @dataclass(frozen=True)
@@ -165,6 +166,7 @@ class LocaliseConfig:
     along_gain: float = 0.7
     along_max_m: float = 1.0
     along_deadband_m: float = 0.25
+    along_cue_sigma_m: float = 0.1
     plan_gate_m: float = 0.6
     field_margin_m: float = 1.0
     lateral_deadband_m: float = 0.02
@@ -256,6 +258,8 @@ class NavConfig:
         for name in ("far_agree_m", "far_tol_m", "consistent_window_m"):
             if getattr(self.eof, name) < 0:
                 raise NavConfigError(f"eof.{name} = {getattr(self.eof, name)!r}: must be >= 0 m")
+        if self.localise.along_cue_sigma_m < 0:
+            raise NavConfigError(f"localise.along_cue_sigma_m = {self.localise.along_cue_sigma_m!r}: must be >= 0 m (0 = off)")
         sf = self.safety
         if sf.frozen_frames == 1 or sf.frozen_frames < 0:
             raise NavConfigError(f"safety.frozen_frames = {sf.frozen_frames!r}: must be 0 (off) or >= 2 frames")

@@ -479,6 +479,17 @@ class Navigator:
         # The cue's own scatter (+-0.3 m) is not odometry's error: only the part beyond it moves
         # the frame (without slip the odometry is the better of the two).
         k = lc.along_gain * math.copysign(max(0.0, abs(d) - lc.along_deadband_m), d)
+        if lc.along_cue_sigma_m > 0 and self.odo_scale > 1.0:
+            # Under wheel slip odometry is the worse of the two: the learnt scale is a median of
+            # earlier runs and the slip varies about it, by as much as the slip itself at worst,
+            # (scale - 1) x the distance driven; a measured end line is good to along_cue_sigma_m.
+            # Weighed by their variances (09:00, 10 % slip: the frame was 0.37 m off along a 19 m
+            # run the cue had ended 2 mm from the real end; the rule above moved it 2 cm, and the
+            # rest was sideways for the next run, which ran 49 cm RMS into the crop).
+            s_odo = (self.odo_scale - 1.0) * max(self.travelled_m, 0.0)
+            w = s_odo ** 2 / (s_odo ** 2 + lc.along_cue_sigma_m ** 2)
+            if abs(w * d) > abs(k):
+                k = w * d
         self._move_frame(0.0, (0.0, 0.0), (-k * ux, -k * uy))
         if self.cutmap is not None:
             self.cutmap.sweep(None)  # the next sweep starts afresh (no quad across the move)
@@ -1107,6 +1118,12 @@ class Navigator:
                 self._patch_held = False
         elif obs is not None:
             self._held_clear = 0
+        if self._patch_held and obs is not None and cfg.eof.held_far_line:
+            far = self._held_far_line_m(expected, early_w, late_w)
+            if far is not None:
+                # The crop beyond now places the end line: the held cue is measured after all.
+                self._patch_line_m = far
+                self._patch_held = False
         if self._patch_line_m is not None and travelled >= self._patch_line_m:
             return self._end_detected(t_s, travelled, self.eof.track.reason or "patch", "vision",
                                       line_m=self._patch_line_m, predicted=True,
@@ -1173,6 +1190,31 @@ class Navigator:
         if len(lines) < 3 or max(lines) - min(lines) > c.far_tol_m:
             return None
         return end if on + c.far_tol_m < min(lines) and max(lines) <= self._max_line_m(expected, late_w) else None
+
+    def _held_far_line_m(self, expected: float, early_w: float, late_w: float) -> float | None:
+        """The end line the crop beyond places while a held cue (``eof.held_line_to_window``)
+        goes on to the expected line, else None: three frames of it agree within ``far_agree_m``
+        and stay put while the vehicle moves (`CueTrack.far_line_m`), the line lies more than
+        ``far_tol_m`` past the cue's onset (the corridor lost its crop before the end) and inside
+        the windows about the expected line.
+
+        That is session 4's "the line is still ahead" measurement (`EndOfFieldDetector.
+        predicted_line_m`), which a held cue skipped: when the confirmation comes a frame before
+        the crop beyond is steady (its first frame sees the neighbour's front only in part), the
+        cue was held and carried to the expected line, which wheel slip had put short of the
+        end. Why: 09:00, 10 % slip: at the south-west corner the remaining stand, seen side-on
+        with its stems greener than the heads, left the corridor 0.84 m before the end; the
+        neighbouring field then put the line 0.02 m from the real end on every later frame, but
+        the held cue ended the run at the plan's line, 0.26 m short and unmeasured, and the next
+        run started 0.4 m inside the crop (49.9 cm RMS). With nothing beyond (no neighbouring
+        field) no crop beyond places a line and the held cue is kept."""
+        c = self.config.eof
+        tr = self.eof.track
+        on = tr.onset_line_m()
+        far = tr.far_line_m(c.far_agree_m)
+        if on is None or far is None or tr.frames == 0 or far <= on + c.far_tol_m:
+            return None
+        return far if self._line_in_windows(far, expected, early_w, late_w) else None
 
     def _consistent_line_m(self, expected: float, early_w: float) -> float | None:
         """The cue's onset line when the crop beyond confirms it, else None: three frames' crop
