@@ -35,12 +35,12 @@ FIELD_END = Obs(crop_distance_m=3.2, apparent_height_px=90.0)
 class Bench:
     """Drives a navigator at 20 Hz with ideal odometry (the platform does what it is told)."""
 
-    def __init__(self, length_m=6.0, width_m=4.0, spread=False, **overrides):
+    def __init__(self, length_m=6.0, width_m=4.0, spread=False, gap_m=2.0, **overrides):
         self.vp = VehicleParams()
         self.cfg = load_nav_config(None, overrides)
         # The fixed-swath plan unless ``spread`` (the synthetic observations put the edge where
         # the configured overlap does; a 12 x 8 m field's plan spreads its remainder).
-        self.planner = RectSpiralPlanner(length_m, width_m, 2.0, self.vp, self.cfg.drive.overlap_m,
+        self.planner = RectSpiralPlanner(length_m, width_m, gap_m, self.vp, self.cfg.drive.overlap_m,
                                          self.cfg.turn.margin_m, self.cfg.turn.clearance_m,
                                          spread_remainder=spread)
         self.nav = Navigator(self.planner, self.vp, self.cfg, CameraModel(forward_m=0.5))

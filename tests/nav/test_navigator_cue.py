@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -644,3 +645,125 @@ def test_crop_beyond_nearer_than_the_onset_places_no_line_for_a_held_cue():
     ev = _end_after(b, lambda bb: _front_at(bb, at + 1.2 - bb.nav.travelled_m), max_steps=400)
     assert b.nav.log.rejected_eof and b.nav.eof.track.far
     assert not ev["measured"] and 0.0 <= ev["travelled_m"] - line < 0.04
+
+
+# ---------------------------------------------------------------- the frame along the run under wheel slip (localise.along_cue_sigma_m)
+def _along(nav) -> float:
+    h = nav.run.heading_rad
+    return nav.pose.x_m * math.cos(h) + nav.pose.y_m * math.sin(h)
+
+
+@pytest.mark.parametrize("sigma,beyond_crop", [(0.1, True), (0.0, True), (0.1, False)])
+def test_under_wheel_slip_a_confirmed_end_moves_the_frame_by_odometry_s_share_of_the_error(sigma, beyond_crop):
+    # A learnt odometry scale of 1.05 (wheel slip) and the field's end 0.3 m before the expected
+    # line by odometry, the neighbouring field beyond it where the plan puts it: the odometry's
+    # uncertainty over the run, (scale - 1) x distance driven (~0.3 m with the scale learnt at this
+    # end), outweighs a confirmed line's along_cue_sigma_m (0.1 m): the frame takes ~90 % of the
+    # 0.3 m; the session-3 rule (sigma 0 = off) moves it 0.7 x (0.3 - 0.25) = 3.5 cm. With nothing
+    # beyond (no crop confirms the onset: a patch, false crop) the session-3 rule as well.
+    b = Bench(12.0, 8.0, **{"localise.along_cue_sigma_m": sigma}).to_follow()
+    nav = b.nav
+    nav.odo_scale = 1.05
+    real = nav.expected_run_m() - 0.3
+    beyond = nav._beyond_end_m()
+    _to_line(b, real)
+    before, tr0 = _along(nav), nav.travelled_m
+    ev = _end_after(b, lambda bb: _front_at(bb, (real - bb.nav.travelled_m) / bb.nav.odo_scale + beyond)
+                    if beyond_crop else FIELD_END)
+    assert ev["measured"] and ev["line_m"] == pytest.approx(real, abs=0.07)
+    moved = _along(nav) - before - (nav.travelled_m - tr0) / nav.odo_scale  # less what was driven meanwhile
+    d = nav._loc_along[-1]
+    assert d == pytest.approx(-0.3, abs=0.07)
+    lc = nav.config.localise
+    if sigma > 0 and beyond_crop:
+        s_odo = (nav.odo_scale - 1.0) * ev["travelled_m"]
+        assert 0.25 < s_odo < 0.35
+        assert moved == pytest.approx(-d * s_odo ** 2 / (s_odo ** 2 + sigma ** 2), abs=0.01)
+        assert moved > 0.22
+    else:
+        assert moved == pytest.approx(lc.along_gain * max(0.0, -d - lc.along_deadband_m), abs=0.01)
+        assert moved < 0.06
+
+
+@pytest.mark.parametrize("on", [True, False])
+def test_false_crop_holding_the_corridor_past_the_end_the_crop_beyond_places_the_line(on):
+    # 12:00, 5 % slip, seed 7: bright straw and stubble at the image bottom held the corridor's
+    # front at the bar until it was 0.7 m past the end (0.9 m there; a 3 m gap here keeps the
+    # neighbour a distance jump away); then the front jumps to the neighbouring
+    # field, which stands where the plan puts it for the real end. eof.late_far_line: once the
+    # cue is confirmed its three steady frames of crop beyond are the end line (measured), and
+    # the turn is placed from it (the offset bound does not apply); off: the onset's line
+    b = Bench(gap_m=3.0, **{"eof.late_far_line": on}).to_follow()
+    real = b.nav.expected_run_m()
+    beyond = b.nav._beyond_end_m()
+    assert beyond == pytest.approx(3.0)
+    _to_line(b, real + 0.7)
+    ev = _end_after(b, lambda bb: _front_at(bb, (real - bb.nav.travelled_m) / bb.nav.odo_scale + beyond))
+    assert ev["reason"] == "distance_jump" and ev["measured"]
+    past = ev["travelled_m"] - real
+    assert 0.9 < past < 1.1  # confirmed on the third frame: beyond the offset bound (0.77 m)
+    if on:
+        assert ev["late_far_line_m"] == pytest.approx(real, abs=0.05)
+        assert b.nav._eof_offset_m == pytest.approx(past, abs=0.05)
+    else:
+        assert "late_far_line_m" not in ev and ev["line_m"] == pytest.approx(real + 0.76, abs=0.07)
+        assert b.nav._eof_offset_m < 0.35
+
+
+@pytest.mark.parametrize("on", [True, False])
+def test_a_late_straight_ahead_end_takes_a_single_frame_s_crop_beyond_where_the_plan_puts_the_line(on):
+    # 09:00, 10 % slip, lap 3 south: false crop held the corridor until the bar was 0.8 m past the
+    # end; vision's straight-ahead front had jumped two frames before, and past the expected line
+    # it ends the run alone on the corridor's first cue frame, whose crop beyond puts the line
+    # where the plan does (two of three agree): the end line is there, not at the late onset
+    b = Bench(gap_m=3.0, **{"eof.late_far_line": on}).to_follow()
+    real = b.nav.expected_run_m()
+    beyond = b.nav._beyond_end_m()
+    _to_line(b, real + 0.55)
+    for _ in range(2 * FPS_EVERY):
+        b.step(AHEAD_JUMPS, frames_every=FPS_EVERY)
+    assert b.nav.state is NavState.FOLLOW
+    ev = _end_after(b, lambda bb: _front_at(bb, (real - bb.nav.travelled_m) / bb.nav.odo_scale + beyond))
+    assert ev["measured"] and len(b.nav.eof.track.far) == 1
+    past = ev["travelled_m"] - real
+    assert 0.75 < past < 1.0
+    if on:
+        assert ev["late_far_line_m"] == pytest.approx(real, abs=0.05)
+        assert b.nav._eof_offset_m == pytest.approx(past, abs=0.05)
+    else:
+        assert "late_far_line_m" not in ev and ev["line_m"] > real + 0.5
+        assert b.nav._eof_offset_m < 0.35
+
+
+@pytest.mark.parametrize("on", [True, False])
+def test_a_straight_ahead_cue_from_before_the_window_is_held_and_the_crop_beyond_places_the_line(on):
+    # 16:00, 10 % slip, lap 2 south: the field ends 0.25 m past the expected line; vision's
+    # straight-ahead front jumps 1.35 m before the end (the corner's stand seen side-on), its cue
+    # is confirmed inside the window and withheld until the corridor cues too; the corridor's
+    # first cue frame shows no crop, the next ones the neighbouring field where the plan puts it
+    # for the real end. eof.held_ahead_cue: the straight-ahead cue's early onset is held like the
+    # corridor's, and the crop beyond then places the line (eof.held_far_line); off: the run
+    # ends at the window's start, 1 m short, unmeasured
+    # (a 1 m early window leaves the frames for three steady ones before the expected line)
+    b = Bench(12.0, 8.0, gap_m=3.0, **{"eof.held_ahead_cue": on, "eof.plan_window_m": 1.0}).to_follow()
+    line = b.nav.expected_run_m()
+    real = line + 0.25
+    beyond = b.nav._beyond_end_m()
+    _to_line(b, real - 1.35)
+    while b.nav.travelled_m < real - 0.95:
+        b.step(AHEAD_JUMPS, frames_every=FPS_EVERY)
+    assert b.nav.state is NavState.FOLLOW and b.nav.log.deferred_eof  # withheld: the corridor holds crop
+    seen = []
+
+    def frame(bb):
+        seen.append(bb.nav.travelled_m)
+        if len(seen) <= FPS_EVERY:
+            return FIELD_END  # no crop in the corridor on its first cue frame
+        return _front_at(bb, (real - bb.nav.travelled_m) / bb.nav.odo_scale + beyond)
+
+    ev = _end_after(b, frame, max_steps=400)
+    if on:
+        assert ev["measured"] and ev["line_m"] == pytest.approx(real, abs=0.05)
+        assert 0.0 <= ev["travelled_m"] - ev["line_m"] < 0.04
+    else:
+        assert not ev["measured"] and ev["travelled_m"] < line - 0.3

@@ -124,38 +124,6 @@ def test_cue_ended_run_moves_the_frame_along_by_the_part_beyond_the_cue_scatter(
     assert abs(c.nav._loc_along[-1]) < c.nav.config.localise.along_deadband_m
 
 
-@pytest.mark.parametrize("sigma", [0.1, 0.0])
-def test_under_wheel_slip_a_measured_end_moves_the_frame_by_odometry_s_share_of_the_error(sigma):
-    # A learnt odometry scale of 1.05 (wheel slip) and a cue 0.3 m early by odometry: the
-    # odometry's uncertainty over the run, (scale - 1) x distance driven (~0.55 m), outweighs the
-    # measured line's along_cue_sigma_m (0.1 m): the frame takes nearly all of the 0.3 m (the
-    # session-3 rule, 0 = off, moves it 0.7 x (0.3 - 0.25) = 3.5 cm); the scale is the one learnt
-    # with this run's end (the median of 1.05 and this run's 1.0)
-    b = Bench(12.0, 8.0, **{"localise.along_cue_sigma_m": sigma}).to_follow()
-    nav = b.nav
-    nav.odo_scale = 1.05
-    b.drive_to_end(extra_m=-0.3)
-    h = nav.run.heading_rad
-    before = nav.pose.x_m * math.cos(h) + nav.pose.y_m * math.sin(h)
-    tr0 = nav.travelled_m
-    assert b.until(NavState.END_OF_FIELD, FIELD_END, max_steps=40)
-    after = nav.pose.x_m * math.cos(h) + nav.pose.y_m * math.sin(h)
-    ev = nav.log.eof_events[-1]
-    assert ev["measured"]
-    d = nav._loc_along[-1]
-    assert d == pytest.approx(-0.3, abs=0.06)
-    moved = after - before - (nav.travelled_m - tr0) / nav.odo_scale  # less what was driven meanwhile
-    lc = nav.config.localise
-    if sigma > 0:
-        s_odo = (nav.odo_scale - 1.0) * ev["travelled_m"]
-        assert 0.25 < s_odo < 0.35
-        assert moved == pytest.approx(-d * s_odo ** 2 / (s_odo ** 2 + sigma ** 2), abs=0.01)
-        assert moved > 0.23
-    else:
-        assert moved == pytest.approx(-lc.along_gain * (d + lc.along_deadband_m), abs=0.01)
-        assert moved < 0.06
-
-
 def test_without_slip_a_measured_end_within_the_cue_scatter_moves_nothing():
     # a learnt scale of 1 (no slip): the odometry is the better of the two, as before
     b = Bench(12.0, 8.0).to_follow()

@@ -110,6 +110,8 @@ class EofConfig:
     held_before_plan_window: bool = True
     held_end_at_expected: bool = True
     held_far_line: bool = True
+    late_far_line: bool = True
+    held_ahead_cue: bool = True
 
 
 @dataclass(frozen=True)

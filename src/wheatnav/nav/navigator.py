@@ -189,6 +189,7 @@ class Navigator:
         self._map_end_m: float | None = None  # travelled (odometry m) with the bar at the end line
         self._patch_line_m: float | None = None  # a patch's cue deferred: the run goes on to here
         self._patch_held = False  # ... because the cue held from before the window (eof.held_line_to_window)
+        self._end_far_confirmed = False  # the last end's line: the crop beyond stood where the plan puts it
         self._held_clear = 0  # frames in a row with crop in the corridor since then
         self._map_resid: list[float] = []  # cue minus map at each end fired by the cue, metres
         self._map_edge: EdgeLine | None = None
@@ -479,10 +480,12 @@ class Navigator:
         # The cue's own scatter (+-0.3 m) is not odometry's error: only the part beyond it moves
         # the frame (without slip the odometry is the better of the two).
         k = lc.along_gain * math.copysign(max(0.0, abs(d) - lc.along_deadband_m), d)
-        if lc.along_cue_sigma_m > 0 and self.odo_scale > 1.0:
+        if lc.along_cue_sigma_m > 0 and self.odo_scale > 1.0 and self._end_far_confirmed:
             # Under wheel slip odometry is the worse of the two: the learnt scale is a median of
             # earlier runs and the slip varies about it, by as much as the slip itself at worst,
-            # (scale - 1) x the distance driven; a measured end line is good to along_cue_sigma_m.
+            # (scale - 1) x the distance driven; an end line that the crop beyond confirms (two
+            # measurements agree) is good to along_cue_sigma_m. (One that it does not -- no
+            # neighbour, a height drop -- may be a patch or false crop's late onset: the rule above.)
             # Weighed by their variances (09:00, 10 % slip: the frame was 0.37 m off along a 19 m
             # run the cue had ended 2 mm from the real end; the rule above moved it 2 cm, and the
             # rest was sideways for the next run, which ran 49 cm RMS into the crop).
@@ -1085,7 +1088,12 @@ class Navigator:
                     patch = self._patch_end_m(expected, early_w, late_w) if predict else None
                     held = patch is None and predict and cfg.eof.held_line_to_window and (
                         self._patch_held  # (the straight-ahead cue's line as well: no neighbour, seed 1)
-                        or (ev is ev_bar and ev.line_m is not None and not self._held_line_m(ev.line_m)[1]))
+                        or ((ev is ev_bar or cfg.eof.held_ahead_cue)
+                            and ev.line_m is not None and not self._held_line_m(ev.line_m)[1]))
+                    # (eof.held_ahead_cue: the straight-ahead cue's onset before the window is no
+                    # measurement either; it ended the run at the window's start, 0.79 m before the
+                    # end at 16:00, 10 % slip, where the neighbour's front put the line 0.06 m
+                    # from it two frames later: held, the crop beyond can place the line)
                     if held:
                         # The corridor's cue held from before the early window, and no crop
                         # beyond confirms its onset (nothing stands beyond the field): a patch
@@ -1213,6 +1221,39 @@ class Navigator:
         on = tr.onset_line_m()
         far = tr.far_line_m(c.far_agree_m)
         if on is None or far is None or tr.frames == 0 or far <= on + c.far_tol_m:
+            return None
+        return far if self._line_in_windows(far, expected, early_w, late_w) else None
+
+    def _late_far_line_m(self, line_m: float, travelled: float) -> float | None:
+        """The end line the crop beyond places behind a cue's late onset ``line_m`` (distance
+        driven), else None (``eof.late_far_line``): three frames of it agree within
+        ``far_agree_m`` and stay put while the vehicle moves (or a single frame's lies within
+        ``far_tol_m`` of the expected end line), the line lies more than
+        ``far_tol_m`` before the onset and behind the bar, and inside the windows about the
+        expected end line.
+
+        False crop at the image bottom -- lying straw and stubble bright in the noon sun, the
+        edge of the vehicle's own shadow -- can hold the corridor's front at the bar after the
+        end: the onset came 0.9 m past the real end (12:00, 5 % slip, seed 7, lap 3 west), the
+        turn was placed from it and the next laps derailed; the neighbouring field's front put
+        the line 0.02-0.06 m from the real end on all three frames. A hole in the stand has the
+        stand's rest beyond it, whose line lies a gap's width or more behind the bar: outside
+        the windows, unless the hole is at the very end."""
+        c = self.config.eof
+        tr = self.eof.track
+        if tr.frames == 0 or not tr.far:
+            return None
+        expected = self.expected_run_m()
+        early_w, late_w = self._end_windows(expected)
+        far = tr.far_line_m(c.far_agree_m)
+        if far is None and abs(tr.far[-1][1] - self._window_expected_m(expected)) <= c.far_tol_m:
+            # A run the straight-ahead cue ends alone past the expected line (its corridor's cue on
+            # its first frame): a single frame's crop beyond, where the plan puts the end line too
+            # (two of the three agree; lap 3's south run at 09:00, 10 % slip: 0.06 m from the real
+            # end, the onset 0.83 m past it). A first frame seeing only part of the neighbour's
+            # front reads nearer, metres before the expected line (0.84 m short at 10 % slip).
+            far = tr.far[-1][1]
+        if far is None or far >= line_m - c.far_tol_m or far > travelled:
             return None
         return far if self._line_in_windows(far, expected, early_w, late_w) else None
 
@@ -1391,11 +1432,23 @@ class Navigator:
         # early window is no end line: the cue held through rejections from a bare stretch or a
         # lost vehicle (under slip a turn planned from such an onset went 7 m back).
         line = line_m
+        late = None
+        if measured and line is not None and source == "vision" and e.late_far_line:
+            late = self._late_far_line_m(line, travelled)
+            if late is not None:
+                line = late
         if measured and line is not None and source == "vision" and e.held_line_to_window:
             line, measured = self._held_line_m(line)
         off = None if not e.predict_line or line is None else max(travelled - line, 0.0)
-        self._eof_offset_m = (off if off is not None and off <= e.fire_offset_m + e.plan_window_m
+        # (a line the crop beyond placed behind a late onset lies inside the windows: its offset
+        # is a measurement, however far the false crop held the corridor)
+        self._eof_offset_m = (off if off is not None and (late is not None or off <= e.fire_offset_m + e.plan_window_m)
                               else e.fire_offset_m)
+        tr = self.eof.track
+        # whether the crop beyond stands where the plan puts it for the line taken: two
+        # measurements of the end line agree (`_localise_along` weighs such a line by its scatter)
+        self._end_far_confirmed = bool(source == "vision" and measured and line is not None and tr.far
+                                       and abs(tr.far[-1][1] - line) <= e.far_tol_m)
         # A held cue's line is no measurement of the end: the turn starts from it, nothing learns from it.
         learn = source == "vision" and measured
         if learn and self.config.eof.learn_slip:
@@ -1411,6 +1464,7 @@ class Navigator:
                                     "reason": reason, "source": source,
                                     "line_m": None if line_m is None else round(line_m, 3),
                                     "predicted": predicted, "measured": measured,
+                                    **({} if late is None else {"late_far_line_m": round(late, 3)}),
                                     "map_agreement_m": (None if self.map_agreement() is None
                                                         else [round(v, 3) for v in self.map_agreement()]),
                                     "pose": [round(self.pose.x_m, 3), round(self.pose.y_m, 3)]})
