@@ -767,3 +767,28 @@ def test_a_straight_ahead_cue_from_before_the_window_is_held_and_the_crop_beyond
         assert 0.0 <= ev["travelled_m"] - ev["line_m"] < 0.04
     else:
         assert not ev["measured"] and ev["travelled_m"] < line - 0.3
+
+
+@pytest.mark.parametrize("on", [True, False])
+def test_the_corridor_s_own_line_ends_a_run_the_early_straight_ahead_cue_would_hold(on):
+    # 16:00, 10 % slip, lap 2 east: vision's straight-ahead cue holds from 0.85 m before the end
+    # (withheld while the corridor shows crop); the corridor cues at the real end, the neighbouring
+    # field where the plan puts it for that onset: its line is the measurement. With
+    # eof.held_ahead_cue the straight-ahead cue's early onset is no measurement (held to the
+    # expected line) -- but not over the corridor's own measured line on the same frame; off,
+    # that onset is judged as before (ended at the window's start, unmeasured, 0.75 m short;
+    # a 1 m early window)
+    b = Bench(12.0, 8.0, gap_m=3.0, **{"eof.held_ahead_cue": on, "eof.plan_window_m": 1.0}).to_follow()
+    line = b.nav.expected_run_m()
+    real = line - 0.25
+    beyond = b.nav._beyond_end_m()
+    _to_line(b, real - 0.85)
+    while b.nav.travelled_m < real:
+        b.step(AHEAD_JUMPS, frames_every=FPS_EVERY)
+    assert b.nav.state is NavState.FOLLOW and b.nav.log.deferred_eof
+    ev = _end_after(b, lambda bb: _front_at(bb, (real - bb.nav.travelled_m) / bb.nav.odo_scale + beyond))
+    if on:
+        assert ev["measured"] and ev["predicted"] and ev["line_m"] == pytest.approx(real, abs=0.07)
+        assert 0.0 <= ev["travelled_m"] - real < 0.15
+    else:
+        assert not ev["measured"] and ev["line_m"] < real - 0.7

@@ -1085,6 +1085,19 @@ class Navigator:
                         # field boundary). Fall back on the planned edge for a while.
                         self.edge.distrust(self.fallback_edge(), t_s)
                 else:
+                    if ev is ev2 and predict and cfg.eof.held_ahead_cue and bar_cue and not self._patch_held:
+                        # The corridor cues on this frame too: where it places the end line (its
+                        # onset, with the crop beyond where the plan puts it for that line) is the
+                        # measurement; the straight-ahead cue's onset, earlier, is not (16:00, 10 %
+                        # slip, lap 2 east: the corridor's onset 0.04 m from the real end, the
+                        # straight-ahead cue's 0.5 m before it).
+                        bl = self.eof.predicted_line_m(self._max_line_m(expected, late_w), self._past_run_m(expected))
+                        tr = self.eof.track
+                        if (bl is not None and bl <= travelled and tr.far
+                                and abs(tr.far[-1][1] - bl) <= cfg.eof.far_tol_m
+                                and self._line_in_windows(bl, expected, early_w, late_w)):
+                            return self._end_detected(t_s, travelled, self.eof.track.reason, "vision",
+                                                      line_m=bl, predicted=True)
                     patch = self._patch_end_m(expected, early_w, late_w) if predict else None
                     held = patch is None and predict and cfg.eof.held_line_to_window and (
                         self._patch_held  # (the straight-ahead cue's line as well: no neighbour, seed 1)
