@@ -126,9 +126,9 @@ def test_cue_ended_run_moves_the_frame_along_by_the_part_beyond_the_cue_scatter(
 
 def test_without_slip_a_measured_end_within_the_cue_scatter_moves_nothing():
     # a learnt scale of 1 (no slip): the odometry is the better of the two, as before
-    b = Bench(12.0, 8.0).to_follow()
+    b = Bench(12.0, 8.0, **{"localise.along_cue_sigma_m": 0.1}).to_follow()
     nav = b.nav
-    assert nav.odo_scale == 1.0 and nav.config.localise.along_cue_sigma_m > 0
+    assert nav.odo_scale == 1.0
     b.drive_to_end(extra_m=-0.2)
     p0 = nav.pose
     h = nav.run.heading_rad
@@ -298,3 +298,11 @@ def test_turn_stop_seeing_the_edge_on_target_snaps_a_frame_far_off_the_plan():
         p0 = nb.nav.pose
         assert nb.nav._snap_to_seen_edge(final) == 0.0
         assert nb.nav.pose == p0
+
+
+def test_the_slip_weighted_along_move_is_off_in_the_packaged_config():
+    # measured over the five slip rows it fixed the run it was made for and lost three others
+    # (docs/navigation.md, session 8): kept as a switch, off
+    from wheatnav.nav.config import load_nav_config
+
+    assert load_nav_config(None).localise.along_cue_sigma_m == 0.0

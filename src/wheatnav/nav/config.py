@@ -168,7 +168,7 @@ class LocaliseConfig:
     along_gain: float = 0.7
     along_max_m: float = 1.0
     along_deadband_m: float = 0.25
-    along_cue_sigma_m: float = 0.1
+    along_cue_sigma_m: float = 0.0
     plan_gate_m: float = 0.6
     field_margin_m: float = 1.0
     lateral_deadband_m: float = 0.02
