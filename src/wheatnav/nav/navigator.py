@@ -1101,12 +1101,13 @@ class Navigator:
                     patch = self._patch_end_m(expected, early_w, late_w) if predict else None
                     held = patch is None and predict and cfg.eof.held_line_to_window and (
                         self._patch_held  # (the straight-ahead cue's line as well: no neighbour, seed 1)
-                        or ((ev is ev_bar or cfg.eof.held_ahead_cue)
+                        or ((ev is ev_bar or (cfg.eof.held_ahead_cue and travelled < expected))
                             and ev.line_m is not None and not self._held_line_m(ev.line_m)[1]))
                     # (eof.held_ahead_cue: the straight-ahead cue's onset before the window is no
                     # measurement either; it ended the run at the window's start, 0.79 m before the
                     # end at 16:00, 10 % slip, where the neighbour's front put the line 0.06 m
-                    # from it two frames later: held, the crop beyond can place the line)
+                    # from it two frames later: held, the crop beyond can place the line. Past the
+                    # expected line it ends the run as before: eof.held_end_at_expected.)
                     if held:
                         # The corridor's cue held from before the early window, and no crop
                         # beyond confirms its onset (nothing stands beyond the field): a patch
