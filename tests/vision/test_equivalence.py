@@ -22,9 +22,9 @@ from wheatnav.vision.profile import load_profile
 PINNED = {
     "edge": ("c8e6924ee9078f9e", 0.3369, True, False),
     "end": ("b462b071ba6a8726", 0.3407, True, False),
-    # green_among_crop: none of the greener part at one decision per row pair (session 8, groups of 2
-    # with sampled statistics; one working pixel, 4 px, at one decision per row: e13ae22decf6357b)
-    "greener": ("05830cf9fafa85b0", 0.3363, False, True),
+    # green_among_crop: 4 px of the greener part at one decision per row (the default); with groups of 2
+    # and sampled statistics (opt-in since session 8) none: 05830cf9fafa85b0
+    "greener": ("e13ae22decf6357b", 0.3363, False, True),
     "noisy720": ("ac7ead9b3afe55fa", 0.3976, True, False),
 }
 

@@ -11,7 +11,7 @@ import pytest
 from wheatnav.vision import fast, stages
 from wheatnav.vision.profile import ColourParams, load_profile
 
-P = ColourParams()          # the default: crop_green_margin_deg 10, spread 2.5, noise 2, 7 rows, row pairs
+P = ColourParams()          # the default: crop_green_margin_deg 10, spread 2.5, noise 2, 7 rows, one decision per row
 
 
 def _bgr(h_deg, s, v):
@@ -64,8 +64,8 @@ def test_the_decision_is_made_per_row_pair_on_its_centred_mean():
     # green on all its rows, in whole pairs, and on no pair whose window holds none of its rows
     # (from row n + 2 on)
     pairs, rows1 = replace(P, crop_green_group_rows=2), replace(P, crop_green_group_rows=1)
-    # (groups of 2: the default since session 8)
-    assert P.crop_green_group_rows == 2 and stages.green_rows(rows1) == 7 and stages.green_rows(pairs) == 6
+    # (groups of 2: opt-in; one decision per row is the default)
+    assert P.crop_green_group_rows == 1 and stages.green_rows(rows1) == 7 and stages.green_rows(pairs) == 6
     split = 0
     for n in (25, 26, 27, 30):
         img, region = _stand()

@@ -1,4 +1,4 @@
-"""`crop_green_sample` (on in the default profile): `stages.green_among_crop` takes its
+"""`crop_green_sample` (opt-in; off in the default profile since session 8's matrix): `stages.green_among_crop` takes its
 statistics from every 2nd row group and column, and still decides every pixel."""
 
 from dataclasses import replace
@@ -21,9 +21,10 @@ def _stand(rows=96, cols=100):
     return cv2.cvtColor(hsv, cv2.COLOR_HSV2BGR_FULL), np.full((rows, cols), 255, np.uint8), green
 
 
-def test_default_profile_samples_the_green_statistics():
-    params = load_profile(None).colour
-    assert params.crop_green_sample
+def test_the_sample_step_where_the_green_statistics_are_sampled():
+    params = replace(load_profile(None).colour, crop_green_sample=True)
+    assert not load_profile(None).colour.crop_green_sample          # the default: every pixel
+    assert stages.green_sample_step(240, 320, load_profile(None).colour) == 1
     assert stages.green_sample_step(240, 320, params) == 2
     assert stages.green_sample_step(80, 100, params) == 1          # small images: every pixel
     assert stages.green_sample_step(240, 320, replace(params, crop_green_sample=False)) == 1

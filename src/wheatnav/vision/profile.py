@@ -101,13 +101,14 @@ class ColourParams:
     crop_green_group_rows : int
         `stages.green_among_crop` decides once per group of this many working rows (1-4), on
         the column mean centred on the group (`stages.green_rows`); 1 is one decision per
-        row, 2 (the default since session 8) one per row pair on a 6-row mean, half the
-        stage's cost (see docs/vision.md, Speed).
+        row (the default), 2 one per row pair on a 6-row mean, half the stage's cost (see
+        docs/vision.md, Speed round 8: with ``crop_green_sample`` 1.07-1.09x faster observe(),
+        quality unchanged, but it lost 3 of the 5 slip rows of session 8's matrix).
     crop_green_sample : bool
         `stages.green_among_crop` takes its statistics (the hue histograms and the noise's
         steps) from every `stages.sample_step`-th group and column only, as the colour stage
         does (the column means average several rows: neighbouring groups share most of them);
-        every pixel is still decided.
+        every pixel is still decided. Off by default (opt-in with groups of 2).
     exposure_percentile, exposure_target : float
         Exposure normalisation: V is scaled so that this percentile of V over the frame
         lands on the target, [0, 1] (percentile 0 switches it off), so the thresholds hold
@@ -153,8 +154,8 @@ class ColourParams:
     crop_green_noise: float = 2.0
     crop_green_rows_px: int = 7
     crop_green_among_px: int = 0
-    crop_green_group_rows: int = 2
-    crop_green_sample: bool = True
+    crop_green_group_rows: int = 1
+    crop_green_sample: bool = False
 
 
 @dataclass(frozen=True)
