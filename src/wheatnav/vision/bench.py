@@ -4,6 +4,7 @@
 compiled kernels are single-threaded, ``numba.set_num_threads(1)``), medians
 over N frames (>= 200) of rendered scenes (``wheatnav.sim.render``; when the renderer is not
 installed, synthetic stand/soil frames, reported as ``"frames_source": "synthetic"``).
+The two are timed in turn (`_paired_medians_ms`), so that both see the same machine state.
 The ratio ``pipeline_ms / cvtcolor_ms`` is the number to compare (target <= 4); the same
 medians in thread CPU time (``*_cpu_ms``, ``ratio_cpu``) are printed beside them, as a check
 on a shared machine, where preemption inflates wall times.
@@ -78,6 +79,28 @@ def _median_ms(fn, frames, n: int) -> float:
     return _medians_ms(fn, frames, n)[0]
 
 
+def _paired_medians_ms(ref, fn, frames, n: int) -> tuple[float, float, float, float]:
+    """Medians (wall ms, CPU ms) of ``ref`` and of ``fn``, called alternately.
+
+    Timing the reference in its own loop before the pipeline let the two see different machine
+    states: on this shared machine one cvtColor median moved 0.21-0.56 ms between runs minutes
+    apart, and the ratio with it 3.9-11.8x. Called in turn, both see the same clock speed and
+    neighbours. Neither gets a frame the other has just read (which would be in cache): call i
+    times ``fn`` on frame i and ``ref`` on the frame half the cycle away, so each frame was last
+    read by the other half a cycle before. Returns (ref_wall, ref_cpu, fn_wall, fn_cpu).
+    """
+    rw, rc, fw, fc = [], [], [], []
+    k = len(frames)
+    for i in range(n):
+        for call, f, wall, cpu in ((ref, frames[(i + k // 2) % k], rw, rc), (fn, frames[i % k], fw, fc)):
+            c0 = time.thread_time()
+            t0 = time.perf_counter()
+            call(f)
+            wall.append((time.perf_counter() - t0) * 1e3)
+            cpu.append((time.thread_time() - c0) * 1e3)
+    return (statistics.median(rw), statistics.median(rc), statistics.median(fw), statistics.median(fc))
+
+
 def _medians_ms(fn, frames, n: int) -> tuple[float, float]:
     # medians of the wall time and of this thread's CPU time per call (the CPU time is what a
     # loaded, shared machine does not inflate by preempting the process)
@@ -104,8 +127,10 @@ def bench_resolution(width: int, height: int, n: int, scenes: int, profile, synt
     for f in frames:
         observe(f, cam, prof)
     res: dict = {"width": width, "height": height, "frames": n, "frames_source": source}
-    res["cvtcolor_ms"], res["cvtcolor_cpu_ms"] = _medians_ms(lambda f: cv2.cvtColor(f, cv2.COLOR_BGR2HSV), frames, n)
-    res["pipeline_ms"], res["pipeline_cpu_ms"] = _medians_ms(lambda f: observe(f, cam, prof), frames, n)
+    # the reference and the pipeline alternately, frame by frame (`_paired_medians_ms`)
+    (res["cvtcolor_ms"], res["cvtcolor_cpu_ms"], res["pipeline_ms"],
+     res["pipeline_cpu_ms"]) = _paired_medians_ms(lambda f: cv2.cvtColor(f, cv2.COLOR_BGR2HSV),
+                                                  lambda f: observe(f, cam, prof), frames, n)
     # per stage, on the stage's own input from the previous stage, with the functions observe()
     # runs (the compiled fast path of `wheatnav.vision.fast`)
     works = [fast.bgr_to_work(f, work_w) for f in frames]
