@@ -92,12 +92,8 @@ def _paired_medians_ms(ref, fn, frames, n: int) -> tuple[float, float, float, fl
     rw, rc, fw, fc = [], [], [], []
     k = len(frames)
     for i in range(n):
-        for call, f, wall, cpu in ((ref, frames[(i + k // 2) % k], rw, rc), (fn, frames[i % k], fw, fc)):
-            c0 = time.thread_time()
-            t0 = time.perf_counter()
-            call(f)
-            wall.append((time.perf_counter() - t0) * 1e3)
-            cpu.append((time.thread_time() - c0) * 1e3)
+        _timed(ref, frames[(i + k // 2) % k], rw, rc)
+        _timed(fn, frames[i % k], fw, fc)
     return (statistics.median(rw), statistics.median(rc), statistics.median(fw), statistics.median(fc))
 
 
@@ -106,13 +102,17 @@ def _medians_ms(fn, frames, n: int) -> tuple[float, float]:
     # loaded, shared machine does not inflate by preempting the process)
     wall, cpu = [], []
     for i in range(n):
-        f = frames[i % len(frames)]
-        c0 = time.thread_time()
-        t0 = time.perf_counter()
-        fn(f)
-        wall.append((time.perf_counter() - t0) * 1e3)
-        cpu.append((time.thread_time() - c0) * 1e3)
+        _timed(fn, frames[i % len(frames)], wall, cpu)
     return statistics.median(wall), statistics.median(cpu)
+
+
+def _timed(fn, frame, wall: list, cpu: list) -> None:
+    # one call, its wall and thread CPU time in ms appended
+    c0 = time.thread_time()
+    t0 = time.perf_counter()
+    fn(frame)
+    wall.append((time.perf_counter() - t0) * 1e3)
+    cpu.append((time.thread_time() - c0) * 1e3)
 
 
 def bench_resolution(width: int, height: int, n: int, scenes: int, profile, synthetic: bool = False) -> dict:
