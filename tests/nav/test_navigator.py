@@ -106,7 +106,9 @@ def test_start_not_connected_times_out_to_stopped():
 # ---------------------------------------------------------------- FOLLOW
 def test_follow_to_end_of_field_on_the_paper_cue():
     mark_tested(NavState.FOLLOW, Event.END_DETECTED)
-    b = Bench().to_follow().drive_to_end()
+    # (eof.far_from_distance off: with it this jump places the end line where the plan puts the
+    # neighbour and ends the run on its first frame: tests/nav/test_navigator_distance_far.py)
+    b = Bench(**{"eof.far_from_distance": False}).to_follow().drive_to_end()
     assert b.nav.state is NavState.FOLLOW
     expected = b.nav.expected_run_m()
     b.step(FIELD_END)

@@ -112,6 +112,7 @@ class EofConfig:
     held_far_line: bool = True
     late_far_line: bool = True
     held_ahead_cue: bool = True
+    far_from_distance: bool = True
 
 
 @dataclass(frozen=True)

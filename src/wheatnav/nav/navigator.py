@@ -1326,9 +1326,17 @@ class Navigator:
         """Where the crop front in the bar's corridor puts the end line if it is the crop beyond
         the field's end (distance driven, odometry metres): the plan knows how far beyond the
         run's end line that is (the strips already cut between it and the field's border, then
-        the gap). None without the mask's column extents or crop in the corridor."""
+        the gap). Without the mask's column extents (an observation that has only the
+        straight-ahead crop-front distance) that distance, with ``eof.far_from_distance``; None
+        without either, or without crop in the corridor."""
         fwd = bar_front_forward_m(obs, self.camera, *self._cue_band,
                                   min_height_m=self.config.eof.front_min_height_m)
+        if (fwd is None and self.config.eof.far_from_distance and getattr(obs, "bottom_rows", None) is None
+                and getattr(obs, "crop_distance_m", None) is not None):
+            # No per-column extents: the cue itself is the straight-ahead crop front
+            # (`bar_front_signal` falls back on it), so is the crop beyond. Without it a patch
+            # before the end (a bare or unripe corner) and the end itself looked the same.
+            fwd = self.camera.forward_m + float(obs.crop_distance_m)
         if fwd is None:
             return None
         ahead = fwd - self.vehicle.cutter_forward_m - self._beyond_end_m()
