@@ -68,6 +68,8 @@ class EdgeConfig:
     relock_over_prior: bool = False
     first_lock_over_prior: bool = False
     restart_max_angle_deg: float = 0.0
+    first_lock_travel_m: float = 0.0
+    first_lock_spread_deg: float = 3.0
 
 
 @dataclass(frozen=True)

@@ -121,6 +121,10 @@ class EdgeFollower:
         # The current line was locked although it lies farther than the plan gate from the
         # planned edge, because it was seen steadily: then the frame is off, not the line.
         self.off_plan = False
+        # A run's first edge on probation (`first_lock_travel_m`): the frames since the latest
+        # that agree with each other, as (line, odometry pose at the frame).
+        self._first_cands: list[tuple[EdgeLine, Pose2D]] = []
+        self.first_pending = getattr(self, "first_pending", 0)
 
     def distrust(self, line: EdgeLine, t_s: float) -> None:
         """Replace the edge by ``line`` (e.g. the planned one) and refuse re-locking for
@@ -153,6 +157,21 @@ class EdgeFollower:
     def measure(self, pose: Pose2D, offset_m: float | None, angle_deg: float | None, t_s: float,
                 prior: EdgeLine | None = None, prior_gate_m: float = 0.25,
                 plan: EdgeLine | None = None, plan_gate_m: float = 0.6) -> bool:
+        """Fuse one vision measurement taken at odometry ``pose``; returns whether it was used
+        (`_measure_frame`; the parameters are its)."""
+        before = self.rejected
+        used = self._measure_frame(pose, offset_m, angle_deg, t_s, prior, prior_gate_m, plan, plan_gate_m)
+        if self.line is None and self.rejected > before:
+            # A frame rejected while a first line is on probation shows something else: the
+            # frames are no longer one line over travel (a single frame on a patch's border,
+            # then lines at 14 deg or 1-2 m off, must not be confirmed by a later frame that
+            # happens to meet its extension: 15:30, seed 25, run 4).
+            self._first_cands.clear()
+        return used
+
+    def _measure_frame(self, pose: Pose2D, offset_m: float | None, angle_deg: float | None, t_s: float,
+                       prior: EdgeLine | None = None, prior_gate_m: float = 0.25,
+                       plan: EdgeLine | None = None, plan_gate_m: float = 0.6) -> bool:
         """Fuse one vision measurement taken at odometry ``pose``; returns whether it was used.
 
         ``prior``: where the edge should be (e.g. the navigator's cut map, odometry frame); a
@@ -238,11 +257,20 @@ class EdgeFollower:
             if abs(math.degrees(a_m)) > self.c.max_initial_angle_deg:
                 self.rejected += 1
                 return False
+            relock = False
             if not near_target and not (patient and self._near(meas, pose, plan, plan_gate_m)):
                 self._outliers.append(meas)
                 if not ((patient or steady) and self._persistent(pose)):
                     self.rejected += 1
                     return False
+                relock = True
+            if self.c.first_lock_travel_m > 0.0:
+                held = self._steady_first(meas, pose)
+                if held is None:
+                    self.first_pending += 1
+                    return False
+                meas = held
+            if relock:
                 self.relocks += 1
             self._outliers.clear()
             self.off_plan = not near_target and not self._near(meas, pose, plan, plan_gate_m)
@@ -314,6 +342,48 @@ class EdgeFollower:
                              _wrap(pose.heading_rad + a))
         self.last_seen_t = t_s
         return True
+
+    def _steady_first(self, meas: EdgeLine, pose: Pose2D) -> EdgeLine | None:
+        """Probation of a run's first edge over travel (`first_lock_travel_m`).
+
+        The run's edge is one straight line on the ground: in the odometry frame it stays put
+        while the vehicle moves, so every frame's line points at the same place at the bar
+        and in the same direction. A corner patch's border (weeds, unripe plants), met right
+        after a turn, is a curve: each frame sees its tangent where the camera passes, and
+        the lines bend as the vehicle goes by -- each frame's step stays under the held line's
+        angle gate, so a first lock on it was followed around the patch (16 x 15 m, seed 26:
+        +7.7 deg, then -3 .. -11.5 deg within 1.5 m; the bar swung to -31 cm). Here the frames
+        kept are those since the latest that agree with each other (at the bar of ``pose``
+        within ``relock_spread_m``, directions within ``first_lock_spread_deg``; older ones
+        are dropped until they do; a frame the first-lock gates reject clears them, `measure`);
+        once at least ``relock_frames`` of them span ``first_lock_travel_m`` of travel, their
+        mean line is returned, else None (the follower keeps the fallback, the planned edge).
+        """
+        cands = self._first_cands
+        cands.append((meas, pose))
+        xb = self.v.cutter_forward_m
+
+        def at_bar(line: EdgeLine) -> float:
+            y, a = line_in_vehicle(line, pose)
+            return y + xb * math.tan(a)
+
+        while True:
+            ybs = [at_bar(m) for m, _ in cands]
+            rel = [_wrap(m.angle_rad - meas.angle_rad) for m, _ in cands]
+            if len(cands) == 1 or (max(ybs) - min(ybs) <= self.c.relock_spread_m
+                                   and math.degrees(max(rel) - min(rel)) <= self.c.first_lock_spread_deg):
+                break
+            cands.pop(0)
+        p0 = cands[0][1]
+        if (len(cands) < self.c.relock_frames
+                or math.hypot(pose.x_m - p0.x_m, pose.y_m - p0.y_m) < self.c.first_lock_travel_m):
+            return None
+        yb = sum(ybs) / len(ybs)
+        a = _wrap(meas.angle_rad + sum(rel) / len(rel) - pose.heading_rad)
+        cands.clear()
+        c, s = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
+        # the mean line, through its point at the bar, in the odometry frame
+        return EdgeLine(pose.x_m + c * xb - s * yb, pose.y_m + s * xb + c * yb, _wrap(pose.heading_rad + a))
 
     def _learn_crab(self, pose: Pose2D, innovation_m: float) -> None:
         """Side slip moves the vehicle sideways where dead reckoning does not see it, so a
