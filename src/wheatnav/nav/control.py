@@ -254,7 +254,16 @@ class EdgeFollower:
                 self.first_t = t_s
             patient = t_s - self.first_t > self.c.hold_s
             near_target = abs(yb - self.target_offset_m) <= self.c.max_initial_offset_m
-            if abs(math.degrees(a_m)) > self.c.max_initial_angle_deg:
+            a_gate = a_m
+            if self.c.first_angle_to_plan and plan is not None:
+                # The run's edge is parallel to the run, not to the heading: a vehicle that
+                # approaches its planned edge (pure pursuit, up to max_approach_deg = 12 deg,
+                # when the frame is off after a corner) sees the real edge at that angle, and
+                # a gate against the heading (10 deg) refused it for the whole approach
+                # (15:30, seed 25, run 4: the edge at 11-15 deg to the heading, the bar driven
+                # 1.1 m into the crop after a wrong planned edge).
+                a_gate = _wrap(meas.angle_rad - plan.angle_rad)
+            if abs(math.degrees(a_gate)) > self.c.max_initial_angle_deg:
                 self.rejected += 1
                 return False
             relock = False
@@ -331,6 +340,15 @@ class EdgeFollower:
             self.last_seen_t = t_s
             self._tracked_m = 0.0
             return True
+        if self._tracked_m == -math.inf and self.c.retrack_after_distrust and t_s >= self.distrust_until_t:
+            # Vision's frames are fused into the planned line `distrust` put in again: from here
+            # the line is vision's, so it is tracked again (`_tracked_m` gates the frame's lateral
+            # localisation and the crab angle). Left at -inf, one rejected no-crop cue early in a
+            # run kept the frame from the edge for the rest of it: 15:30, seed 25, lap 1 south,
+            # a cue at 1.8 m, then the phone gyroscope's heading drifted 5.4 deg over 18 m with the
+            # edge followed on target, the frame 1.0 m off sideways at the run's end, and the
+            # runs from the next corners started on a planned edge 0.5-1.2 m off.
+            self._tracked_m = 0.0
         self._learn_crab(pose, yb_m - yb_f)
         # The edge's direction changes slowly and single-frame angles are noisy (a few degrees
         # are many centimetres at the look-ahead): filter the angle much harder than the offset.
