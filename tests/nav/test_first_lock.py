@@ -113,29 +113,6 @@ def test_packaged_value():
     assert cfg.edge.first_lock_travel_m >= 0.0
 
 
-@pytest.mark.parametrize("to_plan", [True, False])
-def test_first_edge_angle_against_the_plan_while_approaching_it(to_plan):
-    """A vehicle approaching its planned edge at 12 deg (pure pursuit's max_approach_deg) sees the
-    run's edge, parallel to the plan, at 12 deg to its heading: the first lock's 10 deg gate is
-    against the plan's direction with `first_angle_to_plan`, against the heading without."""
-    from wheatnav.nav.control import line_in_vehicle
-
-    f = follower(first_angle_to_plan=to_plan, max_initial_angle_deg=10.0)
-    plan = EdgeLine(0.0, EDGE_Y, 0.0)
-    h = math.radians(-12.0)
-    # rear axle placed so that the edge is about on target at the bar (1.4 m ahead)
-    pose = Pose2D(0.0, -f.v.cutter_forward_m * math.sin(h) + EDGE_Y - 0.5 / math.cos(h), h)
-    y_axle, rel = line_in_vehicle(plan, pose)
-    assert math.degrees(rel) == pytest.approx(12.0)
-    off_cam = y_axle + 0.5 * math.tan(rel)  # vision's offset at the camera's foot (0.5 m ahead)
-    assert f.measure(pose, off_cam, 12.0, 0.0, plan=plan) is to_plan
-    if to_plan:
-        assert f.lateral_error_m(pose) == pytest.approx(0.0, abs=0.03)  # the run's edge, at the bar
-    # a line along the heading (12 deg off the plan) is what the gate refuses with the key on
-    g = follower(first_angle_to_plan=to_plan, max_initial_angle_deg=10.0)
-    assert g.measure(pose, 0.5, 0.0, 0.0, plan=plan) is (not to_plan)
-
-
 @pytest.mark.parametrize("on", [True, False])
 def test_frame_localisation_resumes_after_a_distrust(on):
     """`edge.retrack_after_distrust`: a no-crop cue mid-run puts the planned edge in

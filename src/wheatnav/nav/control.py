@@ -254,16 +254,7 @@ class EdgeFollower:
                 self.first_t = t_s
             patient = t_s - self.first_t > self.c.hold_s
             near_target = abs(yb - self.target_offset_m) <= self.c.max_initial_offset_m
-            a_gate = a_m
-            if self.c.first_angle_to_plan and plan is not None:
-                # The run's edge is parallel to the run, not to the heading: a vehicle that
-                # approaches its planned edge (pure pursuit, up to max_approach_deg = 12 deg,
-                # when the frame is off after a corner) sees the real edge at that angle, and
-                # a gate against the heading (10 deg) refused it for the whole approach
-                # (15:30, seed 25, run 4: the edge at 11-15 deg to the heading, the bar driven
-                # 1.1 m into the crop after a wrong planned edge).
-                a_gate = _wrap(meas.angle_rad - plan.angle_rad)
-            if abs(math.degrees(a_gate)) > self.c.max_initial_angle_deg:
+            if abs(math.degrees(a_m)) > self.c.max_initial_angle_deg:
                 self.rejected += 1
                 return False
             relock = False
