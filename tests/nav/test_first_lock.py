@@ -107,10 +107,11 @@ def test_rejected_while_pending_counts_and_reset():
     assert f._first_cands == [] and f.first_pending == 1  # the count survives runs
 
 
-def test_packaged_value():
+def test_packaged_values():
     cfg = load_nav_config(None)
+    assert cfg.edge.first_lock_travel_m == 0.0  # OFF: it delays every run's first lock (docs)
     assert cfg.edge.first_lock_spread_deg == 3.0
-    assert cfg.edge.first_lock_travel_m >= 0.0
+    assert cfg.edge.retrack_after_distrust is True  # ON
 
 
 @pytest.mark.parametrize("on", [True, False])

@@ -70,7 +70,7 @@ class EdgeConfig:
     restart_max_angle_deg: float = 0.0
     first_lock_travel_m: float = 0.0
     first_lock_spread_deg: float = 3.0
-    retrack_after_distrust: bool = False
+    retrack_after_distrust: bool = True
 
 
 @dataclass(frozen=True)
