@@ -171,6 +171,7 @@ class LocaliseConfig:
     max_angle_deg: float = 20.0
     along_gain: float = 0.7
     along_max_m: float = 1.0
+    along_border_confirmed: bool = False
     along_deadband_m: float = 0.25
     along_cue_sigma_m: float = 0.0
     plan_gate_m: float = 0.6

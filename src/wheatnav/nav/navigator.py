@@ -475,7 +475,7 @@ class Navigator:
         bar = cutter_segment(self.vehicle, self.pose).mean(axis=0)
         ex, ey = self.run.end_xy
         d = (bar[0] - ex) * ux + (bar[1] - ey) * uy - self._eof_offset_m
-        if abs(d) > lc.along_max_m:
+        if abs(d) > lc.along_max_m and not (lc.along_border_confirmed and self._along_sure_m(d)):
             return
         # The cue's own scatter (+-0.3 m) is not odometry's error: only the part beyond it moves
         # the frame (without slip the odometry is the better of the two).
@@ -497,6 +497,26 @@ class Navigator:
         if self.cutmap is not None:
             self.cutmap.sweep(None)  # the next sweep starts afresh (no quad across the move)
         self._loc_along.append(d)
+
+    def _along_sure_m(self, d: float) -> bool:
+        """Whether an along-run error ``d`` (metres) beyond ``localise.along_max_m`` is still
+        odometry's (``localise.along_border_confirmed``): the run ended on the field's border
+        (the plan's end line is the border itself, no earlier lap can have moved it), the crop
+        beyond confirmed the cue's line (`_end_far_confirmed`: two measurements of the end
+        agree, so no wrong cue), and ``d`` lies within the plan's odometry window
+        (``eof.plan_overrun_frac`` of the run + ``eof.plan_overrun_m``), which the end was
+        accepted in. On the first run the odometry scale is not learnt yet: at 10 % slip the
+        wheels over-read 6 % over 20 m, the frame was 1.05 m off along the run at its measured
+        end, beyond ``along_max_m``, nothing moved it, and the west run after the turn began
+        1.05 m beside its edge (ground-truth observer, seed 4: 54 cm RMS)."""
+        if not self._end_far_confirmed:
+            return False
+        ex, ey = self.run.end_xy
+        L, W = self.planner.length_m, self.planner.width_m
+        if min(abs(ex), abs(ex - L), abs(ey), abs(ey - W)) >= 0.02:
+            return False
+        e = self.config.eof
+        return abs(d) <= e.plan_overrun_frac * self.plan_run_m() + e.plan_overrun_m
 
     def _map_edge_line(self) -> EdgeLine | None:
         """The cut/uncut edge on the bar's left in the cut map (odometry frame), or None."""
