@@ -168,6 +168,7 @@ class LocaliseConfig:
     settle_m: float = 1.0
     max_offset_m: float = 0.5
     persistent_offset_m: float = 1.2
+    on_target_offset_m: float = 0.0
     max_angle_deg: float = 20.0
     along_gain: float = 0.7
     along_max_m: float = 1.0

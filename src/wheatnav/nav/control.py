@@ -125,6 +125,10 @@ class EdgeFollower:
         # that agree with each other, as (line, odometry pose at the frame).
         self._first_cands: list[tuple[EdgeLine, Pose2D]] = []
         self.first_pending = getattr(self, "first_pending", 0)
+        # The current line is the run's first lock and was taken near the bar's target (where
+        # the turn, placed from the measured end line, put the bar on the ground), and has been
+        # held since (no re-lock, restart or distrust): the run's edge, whatever the plan says.
+        self.on_target = False
 
     def distrust(self, line: EdgeLine, t_s: float) -> None:
         """Replace the edge by ``line`` (e.g. the planned one) and refuse re-locking for
@@ -134,6 +138,7 @@ class EdgeFollower:
         self.last_seen_t = t_s
         self.distrust_until_t = t_s + self.c.distrust_s
         self.distrusts += 1
+        self.on_target = False
         self._tracked_m = -math.inf  # a planned line teaches nothing about the crab angle
 
     def _near(self, line: EdgeLine, pose: Pose2D, plan: EdgeLine | None, gate_m: float) -> bool:
@@ -274,6 +279,7 @@ class EdgeFollower:
                 self.relocks += 1
             self._outliers.clear()
             self.off_plan = not near_target and not self._near(meas, pose, plan, plan_gate_m)
+            self.on_target = near_target
             self.line = meas
             self.last_seen_t = t_s
             self._tracked_m = 0.0
@@ -297,6 +303,7 @@ class EdgeFollower:
                 near = self._near(meas, pose, plan, plan_gate_m)
                 if max(lat) - min(lat) < self.c.relock_spread_m and (near or self._persistent(pose)):
                     self.off_plan = not near
+                    self.on_target = False
                     self.line = self._outliers[-1]
                     self._outliers.clear()
                     self.last_seen_t = t_s
@@ -327,6 +334,7 @@ class EdgeFollower:
         if stale:
             # The held line is old: start again from this measurement.
             self.off_plan = far
+            self.on_target = False
             self.line = meas
             self.last_seen_t = t_s
             self._tracked_m = 0.0

@@ -452,6 +452,17 @@ class Navigator:
         # (a turn placed by odometry that slip made wrong): it corrects the frame by as much,
         # else the frame, the cut map and the next turns stay that far off the ground.
         lim = lc.persistent_offset_m if e.off_plan else lc.max_offset_m
+        if e.on_target and lc.on_target_offset_m > lim:
+            # The run's first line, locked where the turn put the bar and held since, is the
+            # run's edge: the turn was placed from the end line the cue measured, so it put the
+            # vehicle right on the ground while the frame kept the along error the run's end
+            # left (under 10 % slip 0.5-1.8 m, sideways after the turn). Gated at max_offset_m,
+            # that error was never corrected and grew with side slip run after run (truth,
+            # 10 % slip, seed 1: 0.53 m at run 1's start, 1.07 m at its end, 1.1-1.8 m from
+            # run 5 on), and every fallback on the plan -- a restart, the planned edge when the
+            # line went stale -- drove the bar that far off (run 13: -22.8 deg of steering onto
+            # a planned edge 2.1 m beside the edge held a second before).
+            lim = lc.on_target_offset_m
         if abs(d) > lim or abs(math.degrees(da)) > lc.max_angle_deg:
             return
         h = self.run.heading_rad
