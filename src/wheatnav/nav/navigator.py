@@ -432,6 +432,34 @@ class Navigator:
         m = lc.field_margin_m
         return -m <= px <= self.planner.length_m + m and -m <= py <= self.planner.width_m + m
 
+    def _on_target_edge(self, pose: Pose2D, offset_m, angle_deg) -> bool:
+        """Whether a vision edge is the run's first line where the turn put the bar (within
+        ``edge.max_initial_offset_m`` / ``max_initial_angle_deg`` of the bar's target, no line
+        held yet), or a frame the follower would fuse into such a line held since
+        (`EdgeFollower.on_target`): with ``localise.on_target_offset_m`` on it is not judged by
+        the frame (`_edge_in_field`). The turn was placed from the measured end line, so it put
+        the bar there on the ground while the frame kept the last run's along error, now
+        sideways: a first run at 10 % slip ended 1.15 m off along, the field's border edge seen
+        on target after the turn lay "1.05 m outside the field" and was ignored, and the
+        follower steered 13 deg into the crop after the planned edge (truth, seed 4, run 1:
+        54 cm RMS). A neighbour's or the gap's edge lies a gap's width from the target."""
+        lc, e = self.config.localise, self.edge
+        if (lc.on_target_offset_m <= 0 or offset_m is None or angle_deg is None
+                or not math.isfinite(offset_m) or not math.isfinite(angle_deg) or abs(angle_deg) > 80.0):
+            return False
+        xb = self.vehicle.cutter_forward_m
+        y, a = line_in_vehicle(edge_to_odom(pose, offset_m, angle_deg, self.camera.forward_m,
+                                            self.camera.left_m), pose)
+        yb = y + xb * math.tan(a)
+        if e.line is None:
+            return (abs(yb - e.target_offset_m) <= e.c.max_initial_offset_m
+                    and abs(math.degrees(a)) <= e.c.max_initial_angle_deg)
+        if not e.on_target:
+            return False
+        y_f, a_f = line_in_vehicle(e.line, pose)
+        return (abs(yb - y_f - xb * math.tan(a_f)) <= e.c.max_jump_m
+                and abs(math.degrees(a - a_f)) <= e.c.max_angle_change_deg)
+
     def _localise_lateral(self) -> None:
         """The tracked vision edge is the run's planned edge: move the frame sideways (and turn
         it, slowly) by a share of their difference at the bar. Side slip moves the vehicle
@@ -1019,7 +1047,7 @@ class Navigator:
                 pose = self.pose_at(frame_t_s if frame_t_s is not None else t_s)
                 prior = self._map_edge if self.map_trusted() else None
                 off, ang = self.edge_measurement(obs)
-                if not self._edge_in_field(pose, off, ang):
+                if not self._edge_in_field(pose, off, ang) and not self._on_target_edge(pose, off, ang):
                     off = ang = None  # the neighbouring field's edge or the gap's, not this crop's
                 # A far edge whose crop reaches the camera's foot is this run's stand (the gap's far
                 # crop, a neighbour or an earlier lap's straw line have ground between): the frame is
