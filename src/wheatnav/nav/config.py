@@ -52,6 +52,7 @@ class EdgeConfig:
     min_edge_length_m: float = 1.0
     max_initial_offset_m: float = 0.4
     max_initial_angle_deg: float = 10.0
+    on_target_over_prior: bool = False
     crab_gain: float = 0.0
     crab_band_m: float = 0.1
     crab_settle_m: float = 1.0

@@ -149,6 +149,16 @@ class EdgeFollower:
         (y1, a1), (y2, a2) = (line_in_vehicle(ln, pose) for ln in (line, plan))
         return abs(y1 + xb * math.tan(a1) - y2 - xb * math.tan(a2)) <= gate_m
 
+    def _fuses(self, meas: EdgeLine, pose: Pose2D) -> bool:
+        """Whether ``meas`` lies within the outlier gates (``max_jump_m`` at the bar,
+        ``max_angle_change_deg``) of the held line, i.e. would be fused into it."""
+        if self.line is None:
+            return False
+        xb = self.v.cutter_forward_m
+        (y_f, a_f), (y_m, a_m) = (line_in_vehicle(ln, pose) for ln in (self.line, meas))
+        return (abs(y_m + xb * math.tan(a_m) - y_f - xb * math.tan(a_f)) <= self.c.max_jump_m
+                and abs(math.degrees(_wrap(a_m - a_f))) <= self.c.max_angle_change_deg)
+
     def _persistent(self, pose: Pose2D) -> bool:
         """Whether the last ``2 * relock_frames`` rejected lines agree within ``relock_spread_m``:
         an edge seen steadily that far from the plan is the plan's error (the frame is off after a
@@ -236,6 +246,15 @@ class EdgeFollower:
                 if self.c.relock_over_prior and t_s >= self.distrust_until_t and not fresh:
                     self._outliers.append(meas)
                     persistent = self._persistent(pose)
+                if (not persistent and self.c.on_target_over_prior and self.on_target and fresh
+                        and self._fuses(meas, pose)):
+                    # The run's first line, taken where the turn put the bar and held since: the
+                    # map, drawn in the odometry frame, is what is off (the last run's along error
+                    # is sideways after the turn). Its gate took the line's first frame (no map
+                    # edge yet at a run's start) and refused the rest; once the line went stale
+                    # the follower steered 12 deg onto the map's edge 0.4 m beside it (truth,
+                    # 10 % slip, seed 3, run 17: 46 cm).
+                    persistent = True
                 if not persistent:
                     self.rejected += 1
                     self.prior_rejected += 1
