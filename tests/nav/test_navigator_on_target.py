@@ -29,7 +29,7 @@ def _frame_off(nav, left_m: float) -> None:
     nav._move_frame(0.0, (0.0, 0.0), (-left_m * math.sin(h), left_m * math.cos(h)))
 
 
-@pytest.mark.parametrize("key_m", [1.2, 0.0])
+@pytest.mark.parametrize("key_m", [1.5, 0.0])
 def test_first_lock_on_target_moves_a_frame_far_off_the_plan_back_onto_the_edge(key_m):
     # The vehicle sits on its line (vision sees the edge on target every frame) but the frame is
     # 0.8 m off: beyond max_offset_m, so with the key off lateral localisation never corrects it
@@ -55,21 +55,45 @@ def test_first_lock_on_target_moves_a_frame_far_off_the_plan_back_onto_the_edge(
 
 
 def test_the_on_target_limit_does_not_reach_a_frame_farther_off_nor_a_relocked_line():
-    b = Bench(12.0, 8.0, **{"localise.on_target_offset_m": 1.2}).to_follow()
+    b = Bench(12.0, 8.0, **{"localise.on_target_offset_m": 1.5}).to_follow()
     nav = b.nav
     b.step()
-    _frame_off(nav, 1.4)  # beyond the key: a wrong line rather than the frame
+    _frame_off(nav, -1.7)  # beyond the key (into the field): a wrong line rather than the frame
     for _ in range(60):
         b.step()
-    assert _plan_gap_m(nav) == pytest.approx(1.4, abs=0.02)
+    assert _plan_gap_m(nav) == pytest.approx(-1.7, abs=0.02)
     # a line that was re-locked is no longer the run's first lock: only max_offset_m
-    b2 = Bench(12.0, 8.0, **{"localise.on_target_offset_m": 1.2}).to_follow()
+    b2 = Bench(12.0, 8.0, **{"localise.on_target_offset_m": 1.5}).to_follow()
     b2.step()
     b2.nav.edge.on_target = False
     _frame_off(b2.nav, 0.8)
     for _ in range(60):
         b2.step()
     assert _plan_gap_m(b2.nav) == pytest.approx(0.8, abs=0.02)
+
+
+@pytest.mark.parametrize("key_m", [1.5, 0.0])
+def test_an_on_target_first_edge_is_not_judged_outside_the_field_by_a_frame_that_is_off(key_m):
+    # Lap 1's south run follows the field's border. The frame is 1.1 m off to the outside (the
+    # last run's along error, sideways after the turn): the border edge, seen where the turn put
+    # the bar, lies "1.1 m outside the field" in it -- beyond field_margin_m, so with the key off
+    # it is ignored (no line all along; the follower drives the planned edge 1.1 m beside it);
+    # on, it is the run's first line, and the frame follows it back.
+    b = Bench(12.0, 8.0, **{"localise.on_target_offset_m": key_m}).to_follow()
+    nav = b.nav
+    assert nav.run.side == "south" and nav.config.localise.field_margin_m < 1.1
+    nav.edge.reset()  # as at a run's start: nothing held yet
+    _frame_off(nav, 1.1)
+    assert not nav._edge_in_field(nav.pose, 0.0, 0.0)
+    for _ in range(10):  # 0.5 s (the synthetic edge stays on target wherever the vehicle steers)
+        b.step()
+    if key_m > 0:
+        assert nav.edge.line is not None and nav.edge.on_target
+        for _ in range(110):
+            b.step()
+        assert abs(_plan_gap_m(nav)) < 0.05
+    else:
+        assert nav.edge.line is None
 
 
 def _follower() -> EdgeFollower:
@@ -108,7 +132,38 @@ def test_on_target_marks_only_a_first_lock_near_the_target_held_since():
     assert not f.on_target
 
 
+@pytest.mark.parametrize("on", [True, False])
+def test_the_maps_gate_passes_frames_fused_into_the_on_target_first_line(on):
+    # A trusted map drawn in a frame that is 0.5 m off: its edge lies 0.5 m beside the one seen
+    # where the turn put the bar. The first frame (no map edge yet at a run's start) locks the
+    # line on target; with the key the map's gate passes the frames that would be fused into it
+    # (the line stays fresh: the map is overruled for the run); without, it refuses them and the
+    # line goes stale. A frame far from the held line is still refused by the map.
+    import dataclasses
+
+    cfg = load_nav_config()
+    f = EdgeFollower(VehicleParams(), dataclasses.replace(cfg.edge, on_target_over_prior=on),
+                     cfg.drive.overlap_m, 0.5)
+    pose = Pose2D(0.0, 0.0, 0.0)
+    t = f.target_offset_m
+    prior = EdgeLine(0.0, t + 0.5, 0.0)
+    assert f.measure(pose, t + 0.05, 0.0, 0.0)  # the run's first frame, no map edge yet
+    assert f.on_target
+    got = [f.measure(pose, t + 0.05 + 0.01 * k, 0.0, 0.2 * (k + 1), prior=prior) for k in range(8)]
+    assert got == [on] * 8
+    assert f.prior_off is on
+    if on:
+        assert f.prior_overrides == 1
+        # a line far from the held one is no fused frame: the follower's own outlier gate refuses it
+        assert not f.measure(pose, t + 0.45, 0.0, 2.0, prior=prior)
+    else:
+        # without the key the map refuses every one of them
+        assert f.prior_rejected == 8 and f.prior_overrides == 0
+
+
 def test_the_on_target_limit_is_on_in_the_packaged_config():
-    lc = load_nav_config().localise
-    assert lc.on_target_offset_m == pytest.approx(1.2)
-    assert lc.on_target_offset_m > lc.max_offset_m
+    cfg = load_nav_config()
+    lc = cfg.localise
+    assert lc.on_target_offset_m == pytest.approx(1.5)
+    assert lc.on_target_offset_m > max(lc.max_offset_m, lc.persistent_offset_m)
+    assert cfg.edge.on_target_over_prior

@@ -52,7 +52,7 @@ class EdgeConfig:
     min_edge_length_m: float = 1.0
     max_initial_offset_m: float = 0.4
     max_initial_angle_deg: float = 10.0
-    on_target_over_prior: bool = False
+    on_target_over_prior: bool = True
     crab_gain: float = 0.0
     crab_band_m: float = 0.1
     crab_settle_m: float = 1.0
@@ -169,7 +169,7 @@ class LocaliseConfig:
     settle_m: float = 1.0
     max_offset_m: float = 0.5
     persistent_offset_m: float = 1.2
-    on_target_offset_m: float = 0.0
+    on_target_offset_m: float = 1.5
     max_angle_deg: float = 20.0
     along_gain: float = 0.7
     along_max_m: float = 1.0
