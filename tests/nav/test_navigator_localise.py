@@ -32,6 +32,9 @@ def _seed_line(nav, offset_m: float, angle_deg: float = 0.0) -> EdgeLine:
     line = EdgeLine(x0 - offset_m * math.sin(h), y0 + offset_m * math.cos(h), h + math.radians(angle_deg))
     nav.edge.line = line
     nav.edge._tracked_m = 2.0
+    # a line put in place of the held one is no longer the run's first lock (the follower's
+    # re-locks and restarts clear it too): localise.on_target_offset_m does not apply
+    nav.edge.on_target = False
     return line
 
 
