@@ -145,3 +145,25 @@ def test_frame_localisation_resumes_after_a_distrust(on):
     else:
         assert len(nav._loc_lat) == n0 and nav.edge._tracked_m == -math.inf
         assert abs(gap) == pytest.approx(0.12, abs=0.01)  # still off
+
+
+def test_parallel_first_line_locks_at_once_a_slanted_one_waits():
+    """`first_lock_parallel_deg`: with probation on, a first line within that of the planned
+    edge's direction locks on its first frame; the patch's +7.7 deg border still waits (and a
+    line met while a probation runs waits too)."""
+    plan = EdgeLine(0.0, EDGE_Y, 0.0)
+    f = follower(first_lock_travel_m=1.0, first_lock_parallel_deg=3.0)
+    assert f.measure(Pose2D(), EDGE_Y, 1.0, 0.0, plan=plan)
+    g = follower(first_lock_travel_m=1.0, first_lock_parallel_deg=3.0)
+    assert not g.measure(Pose2D(), EDGE_Y, 7.7, 0.0, plan=plan)
+    assert not g.measure(Pose2D(0.12, 0.0, 0.0), EDGE_Y, 1.0, 0.2, plan=plan)  # probation runs
+    # the border as first seen at +7.7 deg (seed 33's west runs: +7..+12): never locked on the bend
+    seen_from_start = lambda xc: patch_border(xc - 0.5)  # noqa: E731
+    res = drive(follower(first_lock_travel_m=1.0, first_lock_parallel_deg=3.0), seen_from_start, 40)
+    assert not any(used for x, used, _, _ in res if x < 1.5)
+    # the limit of the shortcut: a first frame that meets the bending border where it runs parallel
+    # (here 1.3 deg at the camera's first view) locks at once, and the bend is followed
+    res = drive(follower(first_lock_travel_m=1.0, first_lock_parallel_deg=3.0), patch_border, 40)
+    assert res[0][1]
+    h = follower(first_lock_travel_m=1.0, first_lock_parallel_deg=0.0)
+    assert not h.measure(Pose2D(), EDGE_Y, 1.0, 0.0, plan=plan)  # 0: every first line waits

@@ -71,6 +71,7 @@ class EdgeConfig:
     restart_max_angle_deg: float = 0.0
     first_lock_travel_m: float = 0.0
     first_lock_spread_deg: float = 3.0
+    first_lock_parallel_deg: float = 0.0
     retrack_after_distrust: bool = True
 
 

@@ -288,7 +288,7 @@ class EdgeFollower:
                     self.rejected += 1
                     return False
                 relock = True
-            if self.c.first_lock_travel_m > 0.0:
+            if self.c.first_lock_travel_m > 0.0 and self._on_probation(meas, pose, plan):
                 held = self._steady_first(meas, pose)
                 if held is None:
                     self.first_pending += 1
@@ -378,6 +378,19 @@ class EdgeFollower:
                              _wrap(pose.heading_rad + a))
         self.last_seen_t = t_s
         return True
+
+    def _on_probation(self, meas: EdgeLine, pose: Pose2D, plan: EdgeLine | None) -> bool:
+        """Whether a run's first line must prove itself over travel (`_steady_first`): every one
+        with ``first_lock_parallel_deg`` 0; else one at more than that to the planned edge's
+        direction (the heading's without a plan), or any while a probation runs. The run's edge
+        is parallel to the run; a patch's border met after the turn was locked at +7..+12 deg
+        (seed 33, larger corner patches), and locking every first line late cost the runs where
+        the frame was off (the bar drifted on the plan and the over-read edge never agreed)."""
+        lim = self.c.first_lock_parallel_deg
+        if lim <= 0.0 or self._first_cands:
+            return True
+        ref = plan.angle_rad if plan is not None else pose.heading_rad
+        return abs(math.degrees(_wrap(meas.angle_rad - ref))) > lim
 
     def _steady_first(self, meas: EdgeLine, pose: Pose2D) -> EdgeLine | None:
         """Probation of a run's first edge over travel (`first_lock_travel_m`).
