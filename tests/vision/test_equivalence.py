@@ -708,3 +708,37 @@ def test_greener_statistics_come_from_the_sample():
     assert stages.greener_cuts(s, p, None, 1) == {}
     assert list(stages.greener_cuts(s, p, None, 2)) == [0]
     assert [_kernels.greener_candidate(s, *fast._colour_plan(p, 240)[-1], w) for w in (1.0, 4.0)] == [False, True]
+
+
+def test_fast_texture_and_soil_cut_equal_the_reference():
+    # fast.texture_and_soil_cut (fused into the compiled texture gate) and fast.shaded_soil_cut
+    # against stages.shaded_soil_cut on shadow.texture_map: random sizes, bands, windows, masks
+    from dataclasses import replace
+
+    from wheatnav.vision.shadow import texture_map
+    base = load_profile(None).colour
+    rng = np.random.default_rng(31)
+    dropped = same = 0
+    for i in range(120):
+        rows, cols = ((240, 320) if i % 10 == 0 else (int(rng.integers(1, 70)), int(rng.integers(1, 70))))
+        hsv = rng.integers(0, 256, (rows, cols, 3), dtype=np.uint8)
+        hsv[..., 0] = np.where(rng.random((rows, cols)) < 0.8, rng.integers(15, 35), hsv[..., 0])
+        if i % 2:   # flat patches (shadows) beside vertical stripes (stalk texture)
+            hsv[..., 2] = (rng.integers(0, 2, (1, cols)) * rng.integers(5, 120) + rng.integers(0, 120)).astype(np.uint8)
+            hsv[rows // 2:, :, 2] = rng.integers(20, 200)
+        hsv[..., 1] = rng.integers(0, 256) // 2 + rng.integers(0, 128, (rows, cols))
+        colour = np.where(rng.random((rows, cols)) < rng.uniform(0.2, 0.95), 255, 0).astype(np.uint8)
+        params = replace(base, threshold_bands=int(rng.integers(1, 5)))
+        mc = float(rng.choice([0.0, 0.01, 0.02, 0.1, 0.5]))
+        w = 7 if i % 3 else int(rng.integers(1, 32))
+        tex_ref = texture_map(np.ascontiguousarray(hsv[..., 2]), mc, w)
+        ref = stages.shaded_soil_cut(hsv, colour, tex_ref, params)
+        tex, got = fast.texture_and_soil_cut(hsv, colour, params, mc, w)
+        assert np.array_equal(tex, tex_ref), (i, rows, cols, mc, w)
+        assert np.array_equal(got, ref), (i, rows, cols, mc, w)
+        assert np.array_equal(fast.shaded_soil_cut(hsv, colour, tex_ref, params), ref)
+        assert np.array_equal(fast.texture_map(hsv, mc, w), tex_ref)
+        n = int(np.count_nonzero(colour) - np.count_nonzero(ref))
+        dropped += n
+        same += n == 0
+    assert dropped > 1000 and same > 5      # both outcomes compared

@@ -56,3 +56,33 @@ def test_rendered_field_end_cue(scene):
     pose = Pose2D(0.6 + cam.forward_m, edge_y - 0.5, math.pi)
     obs = observe(ren.render(pose).image, cam)
     assert obs.end_of_field is True
+
+
+def test_rendered_cast_shadow_on_similar_soil_is_not_crop():
+    # soil close to wheat's colour (similarity 0.7), 10:30: the stand along the field's north
+    # border casts its shadow on the path, and shaded soil passes the S - V score. The camera
+    # 0.95 m off the border (a drifted harvester) sees the shadow strip in its near rows.
+    from wheatnav.sim.scenario import load_scenario
+    from wheatnav.sim.world import CLASS_NAMES, World
+    from wheatnav.vision import load_profile
+    from wheatnav.vision.observe import with_profile_overrides
+
+    scn = load_scenario(None, {"seed": 23, "soil.similarity": 0.7, "field.length_m": 12.0, "field.width_m": 8.0,
+                               "field.neighbour_depth_m": 3.0})
+    world = World.from_scenario(scn)
+    ren = sim.Renderer(world, scn)
+    cam = scn.camera_model()
+    on = load_profile(None)
+    off = with_profile_overrides(on, lines={"shade_soil_cut": False})
+    soil = CLASS_NAMES.index("soil")
+    fp = {"on": 0, "off": 0}
+    ious = {"on": [], "off": []}
+    for k, x in enumerate((2.5, 5.0, 7.5)):
+        r = ren.render(Pose2D(x - cam.forward_m, scn.field.width_m + 0.95, 0.0), frame_index=k)
+        for name, prof in (("on", on), ("off", off)):
+            obs = observe(r.image, cam, prof)
+            ious[name].append(iou(obs.mask, r.mask))
+            fp[name] += int(np.count_nonzero((obs.mask > 0) & (r.classes == soil)))
+    # measured: soil taken for crop ~8800 px with the cut, ~12800 without; mean IoU 0.916 vs 0.908
+    assert fp["on"] < 0.8 * fp["off"]
+    assert np.mean(ious["on"]) > np.mean(ious["off"]) + 0.004 and min(ious["on"]) > 0.89

@@ -712,7 +712,7 @@ def _tap_sums7x2(p, u, n, o, v, p2, u2):
 
 
 @njit(cache=True, nogil=True)
-def textured_gate(stalks, hsv, k, ratio, out, hs, hd):
+def textured_gate(stalks, hsv, k, ratio, out, hs, hd, colour, smed, cout):
     """`wheatnav.vision.shadow.textured_stalks` of a {0, 255} stalk mask and the V plane of ``hsv``.
 
     The same integer box sums as the reference's ``cv2.boxFilter`` calls (BORDER_REFLECT):
@@ -726,6 +726,11 @@ def textured_gate(stalks, hsv, k, ratio, out, hs, hd):
     ``255 k^2 <= 32767`` (k <= 11: twice the vector width), else int32; k <= 127 (the column
     sums are int16) and cols < 65536. ``hsv`` (rows, cols, 3) uint8 C-contiguous. Returns
     the number of stalk pixels removed.
+
+    With a ``colour`` mask of the image's shape (else pass (0, 0) arrays) it also applies
+    `wheatnav.vision.stages.shaded_soil_cut`'s per-pixel test: ``cout`` = ``colour`` without
+    the pixels whose S is below ``smed`` of their row (uint8, 0 = no cut) and which lack the
+    texture (the same ``num >= den * ratio``).
     """
     rows, cols = stalks.shape
     r = k // 2
@@ -738,6 +743,12 @@ def textured_gate(stalks, hsv, k, ratio, out, hs, hd):
     hf, vf = hsv.ravel(), val.ravel()
     for x in range(rows * cols):
         vf[x] = hf[3 * x + 2]
+    cut = colour.shape[0] == rows and colour.shape[1] == cols and rows > 0
+    sat = np.empty((rows if cut else 0, cols if cut else 0), np.uint8)
+    if cut:
+        sf = sat.ravel()
+        for x in range(rows * cols):
+            sf[x] = hf[3 * x + 1]
     # reflected column of every padded position (r columns each side)
     xi = np.empty(w, np.int64)
     for j in range(w):
@@ -814,7 +825,47 @@ def textured_gate(stalks, hsv, k, ratio, out, hs, hd):
             rk += on & ok
         total += rt
         kept += rk
+        if cut:
+            m8, cr, sy, co = smed[y], colour[y], sat[y], cout[y]
+            for x in range(cols):
+                ok = np.uint8(np.float32(num[x]) >= np.float32(den[x]) * ratio)
+                # kept unless crop-coloured, less saturated than the soil and flat
+                co[x] = cr[x] & (np.uint8(0) - (np.uint8(sy[x] >= m8) | ok))
     return total - kept
+
+
+@njit(cache=True, nogil=True)
+def soil_saturation(hsv, colour, lut, edges, step, min_share_den, out):
+    """`wheatnav.vision.stages.soil_saturation`: per band of ``edges`` the lower median S code of
+    the sampled soil (hue inside the wedge ``lut``, ``colour == 0``; rows ``r0 + ((-r0) mod
+    step)`` by ``step``, columns by ``step``), -1 when the soil is under 1 / ``min_share_den``
+    of the samples. ``hsv`` (rows, cols, 3) uint8 C-contiguous, ``colour`` (rows, cols) uint8;
+    ``out`` (bands,) int64."""
+    cols = colour.shape[1]
+    hist = np.zeros(256, np.int64)
+    for b in range(edges.size - 1):
+        r0, r1 = edges[b], edges[b + 1]
+        for x in range(256):
+            hist[x] = 0
+        n = 0
+        total = 0
+        rs = r0 + (-r0) % step
+        for r in range(rs, r1, step):
+            hr, cr = hsv[r], colour[r]
+            for c in range(0, cols, step):
+                if cr[c] == 0 and lut[hr[c, 0]] != 0:
+                    hist[hr[c, 1]] += 1
+                    n += 1
+            total += (cols + step - 1) // step
+        out[b] = -1
+        if n > 0 and n * min_share_den >= total:
+            need = (n + 1) // 2
+            acc = 0
+            for x in range(256):
+                acc += hist[x]
+                if acc >= need:
+                    out[b] = x
+                    break
 
 
 @njit(cache=True, nogil=True)

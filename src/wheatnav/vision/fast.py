@@ -337,8 +337,102 @@ def textured_stalks(stalks: np.ndarray, hsv: np.ndarray, min_contrast: float, wi
     # the horizontal box sums (<= 255 k^2) in int16 where they fit
     sums_t = np.int16 if 255 * k * k <= 32767 else np.int32
     hs, hd = np.empty((k + 1, stalks.shape[1]), sums_t), np.empty((k + 1, stalks.shape[1]), sums_t)
-    removed = _kernels.textured_gate(stalks, np.ascontiguousarray(hsv), k, np.float32(min_contrast * k), out, hs, hd)
+    removed = _kernels.textured_gate(stalks, np.ascontiguousarray(hsv), k, np.float32(min_contrast * k), out, hs, hd,
+                                     _NONE, _NONE_ROWS, _NONE)
     return out if removed else stalks
+
+
+_NONE = np.zeros((0, 0), np.uint8)
+_NONE_ROWS = np.zeros(0, np.uint8)
+
+
+def texture_map(hsv: np.ndarray, min_contrast: float, window_px: int) -> np.ndarray:
+    """`wheatnav.vision.shadow.texture_map` of the V plane of ``hsv``: the compiled gate of
+    `textured_stalks` on an all-stalk mask (the same integer box sums and float32 comparison)."""
+    return _texture_and_cut(hsv, min_contrast, window_px, None, None)[0]
+
+
+def texture_and_soil_cut(hsv: np.ndarray, colour: np.ndarray, params: ColourParams, min_contrast: float,
+                         window_px: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(texture_map(hsv, ...), shaded_soil_cut(hsv, colour, that map, params))`` in one
+    compiled pass over the image (the soil medians first, `_kernels.soil_saturation`)."""
+    return _texture_and_cut(hsv, min_contrast, window_px, colour, params)
+
+
+def _texture_and_cut(hsv, min_contrast, window_px, colour, params):
+    if not 0.0 <= float(min_contrast) <= 1.0:
+        raise ValueError(f"min_contrast={min_contrast}: must be in [0, 1]")
+    if int(window_px) < 1:
+        raise ValueError(f"window_px={window_px}: must be >= 1")
+    stages._check_bgr(hsv, "hsv")
+    rows, cols = hsv.shape[:2]
+    k = int(window_px) | 1
+    hsv = np.ascontiguousarray(hsv)
+    smed = None
+    if colour is not None:
+        stages._check_mask(colour, "colour")
+        if colour.shape != (rows, cols):
+            raise ValueError(f"hsv {hsv.shape} and colour {colour.shape} differ in shape")
+        smed = _soil_row_medians(hsv, colour, params)
+    if k > 127 or cols >= 65536:
+        tex = shadow.texture_map(cv2.extractChannel(hsv, 2), min_contrast, window_px)
+        return tex, (None if colour is None else stages.shaded_soil_cut(hsv, colour, tex, params))
+    out = np.empty((rows, cols), np.uint8)
+    sums_t = np.int16 if 255 * k * k <= 32767 else np.int32
+    hs, hd = np.empty((k + 1, cols), sums_t), np.empty((k + 1, cols), sums_t)
+    if smed is None:
+        _kernels.textured_gate(_all_on(rows, cols), hsv, k, np.float32(min_contrast * k), out, hs, hd,
+                               _NONE, _NONE_ROWS, _NONE)
+        return out, None
+    cout = np.empty_like(colour)
+    _kernels.textured_gate(_all_on(rows, cols), hsv, k, np.float32(min_contrast * k), out, hs, hd,
+                           colour, smed, cout)
+    return out, cout
+
+
+def _soil_row_medians(hsv, colour, params):
+    # `stages.soil_saturation` per row: the band's median S code, 0 (no cut) where it has none
+    rows, cols = colour.shape
+    edges = stages._band_edges(rows, params.threshold_bands)
+    med = np.empty(len(edges) - 1, np.int64)
+    _kernels.soil_saturation(hsv, colour, stages.hue_wedge_lut(params), np.asarray(edges, np.int64),
+                             stages.soil_sample_step(rows, cols), stages.SOIL_MIN_SHARE_DEN, med)
+    return np.repeat(np.maximum(med, 0).astype(np.uint8), np.diff(edges))
+
+
+@lru_cache(maxsize=8)
+def _all_on(rows: int, cols: int) -> np.ndarray:
+    a = np.full((rows, cols), 255, np.uint8)
+    a.setflags(write=False)
+    return a
+
+
+def shaded_soil_cut(hsv: np.ndarray, colour: np.ndarray, textured: np.ndarray, params: ColourParams) -> np.ndarray:
+    """`stages.shaded_soil_cut` with the soil medians compiled and the per-pixel test in
+    OpenCV's vector loops (the same comparisons); `texture_and_soil_cut` fuses it with the
+    texture map. Returns ``colour`` itself when nothing is dropped."""
+    rows, cols = colour.shape
+    edges = stages._band_edges(rows, params.threshold_bands)
+    med = np.empty(len(edges) - 1, np.int64)
+    _kernels.soil_saturation(np.ascontiguousarray(hsv), colour, stages.hue_wedge_lut(params),
+                             np.asarray(edges, np.int64), stages.soil_sample_step(rows, cols), stages.SOIL_MIN_SHARE_DEN, med)
+    if (med < 0).all():
+        return colour
+    sat = cv2.extractChannel(hsv, 1)
+    out = None
+    for b in range(len(edges) - 1):
+        if med[b] < 0:
+            continue
+        r0, r1 = edges[b], edges[b + 1]
+        # dropped: crop-coloured, S below the soil median, no texture
+        drop = cv2.compare(sat[r0:r1], float(med[b]), cv2.CMP_LT)
+        cv2.bitwise_and(drop, colour[r0:r1], dst=drop)
+        cv2.subtract(drop, textured[r0:r1], dst=drop)
+        if cv2.countNonZero(drop):
+            if out is None:
+                out = colour.copy()
+            cv2.subtract(out[r0:r1], drop, dst=out[r0:r1])
+    return colour if out is None else out
 
 
 @lru_cache(maxsize=64)

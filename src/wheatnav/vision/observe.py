@@ -111,6 +111,12 @@ def _segment(image_bgr, camera, prof, debug, use_lines=True):
     hsv = cv2.cvtColor(work, cv2.COLOR_BGR2HSV_FULL)
     colour, thr = fast.colour_mask(hsv, prof.colour, debug, work)
     limits = None
+    textured = None
+    if use_lines and prof.lines.shade_soil_cut and prof.lines.min_contrast > 0:
+        # the shadow test's texture, every pixel: cuts cast shadows on soil out of the colour
+        # mask here and gates the stalks below (= fast.textured_stalks)
+        textured, colour = fast.texture_and_soil_cut(hsv, colour, prof.colour, prof.lines.min_contrast,
+                                                     prof.lines.contrast_window_px)
     if use_lines:
         limits = stages.length_limits_px(cam, work.shape[0], work.shape[1], prof.lines)
         stalks = fast.banded_vertical_lines(colour, limits, prof.lines.tilt_deg, prof.lines.gap_px)
@@ -122,7 +128,10 @@ def _segment(image_bgr, camera, prof, debug, use_lines=True):
             k = max(1, int(prof.lines.texture_reach_px) | 1)
             tex = cv2.dilate(tex, cv2.getStructuringElement(cv2.MORPH_RECT, (k, k)))
             stalks = cv2.bitwise_and(stalks, tex)
-        stalks = fast.textured_stalks(stalks, hsv, prof.lines.min_contrast, prof.lines.contrast_window_px)
+        if textured is not None:
+            stalks = cv2.bitwise_and(stalks, textured)
+        else:
+            stalks = fast.textured_stalks(stalks, hsv, prof.lines.min_contrast, prof.lines.contrast_window_px)
     else:
         stalks = colour
     if debug is not None:

@@ -186,6 +186,10 @@ class LineParams:
         The shadow test (`wheatnav.vision.shadow.textured_stalks`): stalk pixels need a
         relative horizontal contrast of at least ``min_contrast`` [0, 1] (0 = off) in a
         ``contrast_window_px`` square of working pixels; a cast shadow on bare soil has none.
+    shade_soil_cut : bool
+        The shadow test applied to the colour mask too, before the vertical lines
+        (`stages.shaded_soil_cut`, needs ``min_contrast`` > 0): crop-coloured pixels without
+        that texture and less saturated than their band's soil are a cast shadow on soil.
     """
 
     tilt_deg: float = 5.0
@@ -198,6 +202,7 @@ class LineParams:
     texture_reach_px: int = 5
     min_contrast: float = 0.02
     contrast_window_px: int = 7
+    shade_soil_cut: bool = True
 
 
 @dataclass(frozen=True)
@@ -341,6 +346,7 @@ SCHEMA: dict[str, tuple[type, dict[str, tuple]]] = {
         "texture_reach_px": (int, 1, 31, "px"),
         "min_contrast": (float, 0.0, 1.0, ""),
         "contrast_window_px": (int, 1, 31, "px"),
+        "shade_soil_cut": (bool, None, None, ""),
     }),
     "region": (RegionParams, {
         "work_width_px": (int, 64, 4096, "px"),

@@ -103,6 +103,36 @@ def textured_stalks(stalks: np.ndarray, value: np.ndarray, min_contrast: float, 
     return stalks if cv2.countNonZero(out) == cv2.countNonZero(stalks) else out
 
 
+def texture_map(value: np.ndarray, min_contrast: float, window_px: int) -> np.ndarray:
+    """Where the frame has stalk texture: `relative_contrast` >= ``min_contrast``, every pixel.
+
+    The gate of `textured_stalks` (the same integer box sums and float32 comparison) for the
+    whole image: ``textured_stalks(stalks, value, c, w)`` equals
+    ``cv2.bitwise_and(stalks, texture_map(value, c, w))`` for ``c > 0``.
+
+    Parameters
+    ----------
+    value : ndarray, (rows, cols) uint8
+        Brightness of the working image.
+    min_contrast : float
+        Least relative contrast, [0, 1].
+    window_px : int
+        Box side of `relative_contrast`, working pixels.
+
+    Returns
+    -------
+    ndarray, (rows, cols) uint8 {0, 255}.
+    """
+    if value.ndim != 2 or value.dtype != np.uint8 or value.size == 0:
+        raise ValueError(f"value: expected a non-empty (rows, cols) uint8 array, got {value.shape} {value.dtype}")
+    if not 0.0 <= float(min_contrast) <= 1.0:
+        raise ValueError(f"min_contrast={min_contrast}: must be in [0, 1]")
+    if int(window_px) < 1:
+        raise ValueError(f"window_px={window_px}: must be >= 1")
+    num, den, k = _box_sums(value, window_px)
+    return cv2.compare(num, den * np.float32(min_contrast * k), cv2.CMP_GE)
+
+
 def weak_region_stalks(labels: np.ndarray, seeds: np.ndarray, area: np.ndarray, stalks: np.ndarray,
                        keep: np.ndarray, min_fraction: float, min_area_px: float) -> np.ndarray | None:
     """The stalks of regions too poor in stalks to be a stand as a whole, or None.

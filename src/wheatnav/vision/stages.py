@@ -560,6 +560,102 @@ def sample_step(rows: int, cols: int) -> int:
     return 2 if rows * cols > 8192 else 1
 
 
+# a band whose wedge-coloured ground is under this share of its sampled pixels shows no soil
+# population to compare with (a view into the stand, the sky): nothing is cut there
+SOIL_MIN_SHARE_DEN = 20
+
+
+def soil_sample_step(rows: int, cols: int) -> int:
+    """Sampling step of `soil_saturation`: twice the colour statistics' `sample_step` (a
+    median needs fewer samples than a threshold histogram: ~4800 at 320 x 240)."""
+    return 2 * sample_step(rows, cols)
+
+
+def soil_saturation(hsv: np.ndarray, colour: np.ndarray, params: ColourParams, edges, step: int = 1) -> np.ndarray:
+    """Median saturation code of the soil of crop-like hue, per horizontal band.
+
+    The soil is what the cut planes 1, 2 pass (hue inside the wedge) and the crop-versus-soil
+    threshold rejected (``colour == 0``), counted on every ``step``-th row and column of the
+    band (rows ``r0 + ((-r0) mod step)``, ``+ step``, ...; columns 0, ``step``, ...).
+
+    Parameters
+    ----------
+    hsv : ndarray, (rows, cols, 3) uint8, ``COLOR_BGR2HSV_FULL`` coding (the working image).
+    colour : ndarray, (rows, cols) uint8 {0, 255}, `colour_mask`.
+    edges : sequence of int
+        Band boundaries (rows), increasing, from 0 to rows.
+    step : int
+        Sampling step (`soil_sample_step`).
+
+    Returns
+    -------
+    ndarray, (len(edges) - 1,) int64: the lower median S code (the smallest code whose
+    cumulative count reaches ``(n + 1) // 2``), or -1 where the band holds fewer than
+    1 / `SOIL_MIN_SHARE_DEN` of its sampled pixels as soil.
+    """
+    lut = hue_wedge_lut(params)
+    out = np.full(len(edges) - 1, -1, np.int64)
+    for b in range(len(edges) - 1):
+        r0, r1 = int(edges[b]), int(edges[b + 1])
+        rs = r0 + (-r0) % step
+        sub = hsv[rs:r1:step, ::step]
+        soil = (lut[sub[..., 0]] > 0) & (colour[rs:r1:step, ::step] == 0)
+        n = int(np.count_nonzero(soil))
+        if n == 0 or n * SOIL_MIN_SHARE_DEN < soil.size:
+            continue
+        cum = np.cumsum(np.bincount(sub[..., 1][soil], minlength=256))
+        out[b] = int(np.searchsorted(cum, (n + 1) // 2))
+    return out
+
+
+def shaded_soil_cut(hsv: np.ndarray, colour: np.ndarray, textured: np.ndarray, params: ColourParams) -> np.ndarray:
+    """Drop from the colour mask the flat pixels less saturated than the soil: cast shadows on soil.
+
+    Darkening keeps a colour's hue and lowers its value, so the crop-versus-soil score
+    (``S - V``: "deeper gold") takes soil in a cast shadow (the stand's own on the path
+    beside it, the harvester's) for crop once the soil's hue is close to the wheat's
+    (``soil.similarity`` 0.7 and up in the simulator). Such a pixel is still soil: no more
+    saturated than the lit soil of its band (skylight in a shadow is bluer, if anything it
+    lowers S) and as flat as soil (the stand's texture of lit stems and dark gaps is what a
+    shadow lacks, `wheatnav.vision.shadow`). A crop-coloured pixel whose saturation is below
+    its band's soil median (`soil_saturation`, bands of ``threshold_bands``) and which has no
+    stalk texture (``textured == 0``, `wheatnav.vision.shadow.texture_map`) is dropped.
+    Shaded wheat is a deeper gold (more saturated than the soil), lit wheat has texture: both
+    stay. A band without soil of crop-like hue cuts nothing.
+
+    Parameters
+    ----------
+    hsv : ndarray, (rows, cols, 3) uint8, the working image's HSV (``COLOR_BGR2HSV_FULL``).
+    colour : ndarray, (rows, cols) uint8 {0, 255}, `colour_mask`.
+    textured : ndarray, (rows, cols) uint8 {0, 255}, `wheatnav.vision.shadow.texture_map`.
+
+    Returns
+    -------
+    ndarray, (rows, cols) uint8 {0, 255}: ``colour`` itself when nothing is dropped.
+    """
+    _check_bgr(hsv, "hsv")
+    _check_mask(colour, "colour")
+    _check_mask(textured, "textured")
+    if colour.shape != hsv.shape[:2] or textured.shape != colour.shape:
+        raise ValueError(f"hsv {hsv.shape}, colour {colour.shape} and textured {textured.shape} differ in shape")
+    rows, cols = colour.shape
+    edges = _band_edges(rows, params.threshold_bands)
+    med = soil_saturation(hsv, colour, params, edges, soil_sample_step(rows, cols))
+    if (med < 0).all():
+        return colour
+    drop = np.zeros(colour.shape, bool)
+    for b in range(len(edges) - 1):
+        if med[b] < 0:
+            continue
+        r0, r1 = edges[b], edges[b + 1]
+        drop[r0:r1] = (colour[r0:r1] > 0) & (hsv[r0:r1, :, 1] < med[b]) & (textured[r0:r1] == 0)
+    if not drop.any():
+        return colour
+    out = colour.copy()
+    out[drop] = 0
+    return out
+
+
 def greener_stats(hue: np.ndarray, bgr: np.ndarray, mask: np.ndarray, edges, step: int = 1) -> np.ndarray:
     """Per band and hue code: count, sum of green and sum of red of the mask's pixels.
 
