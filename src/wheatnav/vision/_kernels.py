@@ -712,7 +712,7 @@ def _tap_sums7x2(p, u, n, o, v, p2, u2):
 
 
 @njit(cache=True, nogil=True)
-def textured_gate(stalks, hsv, k, ratio, out, hs, hd, colour, smed, cout):
+def textured_gate(stalks, hsv, k, ratio, out, hs, hd, colour, lut, edges, step, min_share_den, cout):
     """`wheatnav.vision.shadow.textured_stalks` of a {0, 255} stalk mask and the V plane of ``hsv``.
 
     The same integer box sums as the reference's ``cv2.boxFilter`` calls (BORDER_REFLECT):
@@ -727,10 +727,12 @@ def textured_gate(stalks, hsv, k, ratio, out, hs, hd, colour, smed, cout):
     sums are int16) and cols < 65536. ``hsv`` (rows, cols, 3) uint8 C-contiguous. Returns
     the number of stalk pixels removed.
 
-    With a ``colour`` mask of the image's shape (else pass (0, 0) arrays) it also applies
-    `wheatnav.vision.stages.shaded_soil_cut`'s per-pixel test: ``cout`` = ``colour`` without
-    the pixels whose S is below ``smed`` of their row (uint8, 0 = no cut) and which lack the
-    texture (the same ``num >= den * ratio``).
+    With a ``colour`` mask of the image's shape (else pass a (0, 0) array) and ``stalks``
+    all-on (255 everywhere: ``out`` is then the texture map), it also applies
+    `wheatnav.vision.stages.shaded_soil_cut` (`soil_saturation` with ``lut``, ``edges``,
+    ``step``, ``min_share_den`` for the bands' soil medians): ``cout`` = ``colour`` without the
+    pixels whose S is below their band's median and which lack the texture (the same
+    ``num >= den * ratio``).
     """
     rows, cols = stalks.shape
     r = k // 2
@@ -741,14 +743,23 @@ def textured_gate(stalks, hsv, k, ratio, out, hs, hd, colour, smed, cout):
     # stride-3 read into byte shuffles: 2.5x faster than a loop per row of ``hsv[y][x, 2]``)
     val = np.empty((rows, cols), np.uint8)
     hf, vf = hsv.ravel(), val.ravel()
-    for x in range(rows * cols):
-        vf[x] = hf[3 * x + 2]
     cut = colour.shape[0] == rows and colour.shape[1] == cols and rows > 0
     sat = np.empty((rows if cut else 0, cols if cut else 0), np.uint8)
+    smed = np.zeros(rows if cut else 0, np.uint8)
     if cut:
         sf = sat.ravel()
         for x in range(rows * cols):
             sf[x] = hf[3 * x + 1]
+            vf[x] = hf[3 * x + 2]
+        med = np.empty(edges.size - 1, np.int64)
+        soil_saturation(hsv, colour, lut, edges, step, min_share_den, med)
+        for b in range(edges.size - 1):
+            # S < 0 never holds: a band without soil cuts nothing
+            for y in range(edges[b], edges[b + 1]):
+                smed[y] = max(med[b], 0)
+    else:
+        for x in range(rows * cols):
+            vf[x] = hf[3 * x + 2]
     # reflected column of every padded position (r columns each side)
     xi = np.empty(w, np.int64)
     for j in range(w):
@@ -826,11 +837,11 @@ def textured_gate(stalks, hsv, k, ratio, out, hs, hd, colour, smed, cout):
         total += rt
         kept += rk
         if cut:
+            # (the texture of every pixel: ``stalks`` is all-on here, so orow is the map)
             m8, cr, sy, co = smed[y], colour[y], sat[y], cout[y]
             for x in range(cols):
-                ok = np.uint8(np.float32(num[x]) >= np.float32(den[x]) * ratio)
                 # kept unless crop-coloured, less saturated than the soil and flat
-                co[x] = cr[x] & (np.uint8(0) - (np.uint8(sy[x] >= m8) | ok))
+                co[x] = cr[x] & ((np.uint8(0) - np.uint8(sy[x] >= m8)) | orow[x])
     return total - kept
 
 

@@ -338,12 +338,13 @@ def textured_stalks(stalks: np.ndarray, hsv: np.ndarray, min_contrast: float, wi
     sums_t = np.int16 if 255 * k * k <= 32767 else np.int32
     hs, hd = np.empty((k + 1, stalks.shape[1]), sums_t), np.empty((k + 1, stalks.shape[1]), sums_t)
     removed = _kernels.textured_gate(stalks, np.ascontiguousarray(hsv), k, np.float32(min_contrast * k), out, hs, hd,
-                                     _NONE, _NONE_ROWS, _NONE)
+                                     _NONE, _NONE_LUT, _NONE_EDGES, 1, 1, _NONE)
     return out if removed else stalks
 
 
 _NONE = np.zeros((0, 0), np.uint8)
-_NONE_ROWS = np.zeros(0, np.uint8)
+_NONE_LUT = np.zeros(256, np.uint8)
+_NONE_EDGES = np.zeros(2, np.int64)
 
 
 def texture_map(hsv: np.ndarray, min_contrast: float, window_px: int) -> np.ndarray:
@@ -368,36 +369,32 @@ def _texture_and_cut(hsv, min_contrast, window_px, colour, params):
     rows, cols = hsv.shape[:2]
     k = int(window_px) | 1
     hsv = np.ascontiguousarray(hsv)
-    smed = None
     if colour is not None:
         stages._check_mask(colour, "colour")
         if colour.shape != (rows, cols):
             raise ValueError(f"hsv {hsv.shape} and colour {colour.shape} differ in shape")
-        smed = _soil_row_medians(hsv, colour, params)
     if k > 127 or cols >= 65536:
         tex = shadow.texture_map(cv2.extractChannel(hsv, 2), min_contrast, window_px)
         return tex, (None if colour is None else stages.shaded_soil_cut(hsv, colour, tex, params))
     out = np.empty((rows, cols), np.uint8)
     sums_t = np.int16 if 255 * k * k <= 32767 else np.int32
     hs, hd = np.empty((k + 1, cols), sums_t), np.empty((k + 1, cols), sums_t)
-    if smed is None:
+    if colour is None:
         _kernels.textured_gate(_all_on(rows, cols), hsv, k, np.float32(min_contrast * k), out, hs, hd,
-                               _NONE, _NONE_ROWS, _NONE)
+                               _NONE, _NONE_LUT, _NONE_EDGES, 1, 1, _NONE)
         return out, None
     cout = np.empty_like(colour)
-    _kernels.textured_gate(_all_on(rows, cols), hsv, k, np.float32(min_contrast * k), out, hs, hd,
-                           colour, smed, cout)
+    _kernels.textured_gate(_all_on(rows, cols), hsv, k, np.float32(min_contrast * k), out, hs, hd, colour,
+                           stages.hue_wedge_lut(params), _edges_array(rows, params.threshold_bands),
+                           stages.soil_sample_step(rows, cols), stages.SOIL_MIN_SHARE_DEN, cout)
     return out, cout
 
 
-def _soil_row_medians(hsv, colour, params):
-    # `stages.soil_saturation` per row: the band's median S code, 0 (no cut) where it has none
-    rows, cols = colour.shape
-    edges = stages._band_edges(rows, params.threshold_bands)
-    med = np.empty(len(edges) - 1, np.int64)
-    _kernels.soil_saturation(hsv, colour, stages.hue_wedge_lut(params), np.asarray(edges, np.int64),
-                             stages.soil_sample_step(rows, cols), stages.SOIL_MIN_SHARE_DEN, med)
-    return np.repeat(np.maximum(med, 0).astype(np.uint8), np.diff(edges))
+@lru_cache(maxsize=16)
+def _edges_array(rows: int, bands: int) -> np.ndarray:
+    a = np.asarray(stages._band_edges(rows, bands), np.int64)
+    a.setflags(write=False)
+    return a
 
 
 @lru_cache(maxsize=8)
@@ -415,7 +412,8 @@ def shaded_soil_cut(hsv: np.ndarray, colour: np.ndarray, textured: np.ndarray, p
     edges = stages._band_edges(rows, params.threshold_bands)
     med = np.empty(len(edges) - 1, np.int64)
     _kernels.soil_saturation(np.ascontiguousarray(hsv), colour, stages.hue_wedge_lut(params),
-                             np.asarray(edges, np.int64), stages.soil_sample_step(rows, cols), stages.SOIL_MIN_SHARE_DEN, med)
+                             _edges_array(rows, params.threshold_bands), stages.soil_sample_step(rows, cols),
+                             stages.SOIL_MIN_SHARE_DEN, med)
     if (med < 0).all():
         return colour
     sat = cv2.extractChannel(hsv, 1)
