@@ -91,3 +91,30 @@ class Bench:
         self.to_end_of_field()
         assert self.until(NavState.TURN_RIGHT, FIELD_END, max_steps=400)
         return self
+
+
+def follow_to_line(b: Bench, line_m: float, obs=Obs(), every: int = 4) -> None:
+    """Follow with ``obs`` until the bar is at ``line_m`` (distance driven) on a frame step
+    (a frame every ``every``-th 20 Hz step)."""
+    while b.nav.travelled_m < line_m - 1e-9:
+        b.step(obs, frames_every=every)
+    while b.frame % every:
+        b.step(obs, frames_every=every)
+
+
+def neighbour_ahead(b: Bench, end_line_m: float) -> Obs:
+    """The straight-ahead crop front: the neighbouring field where the plan puts it for an end
+    line at ``end_line_m`` (distance driven), seen from the camera."""
+    nav = b.nav
+    ahead_of_bar = (end_line_m - nav.travelled_m) / nav.odo_scale + nav._beyond_end_m()
+    return Obs(crop_distance_m=ahead_of_bar + b.vp.cutter_forward_m - nav.camera.forward_m,
+               apparent_height_px=90.0)
+
+
+def step_to_end(b: Bench, frame_for, every: int = 4, max_steps: int = 400) -> dict:
+    """Step with ``frame_for(b)`` until END_OF_FIELD; returns its end-of-field event."""
+    for _ in range(max_steps):
+        if b.nav.state is NavState.END_OF_FIELD:
+            return b.nav.log.eof_events[-1]
+        b.step(frame_for(b), frames_every=every)
+    raise AssertionError("no end of field")

@@ -5,35 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from navhelpers import NO_CROP, Bench, Obs
-
-from wheatnav.nav.navigator import NavState
-
-FPS_EVERY = 4  # a frame every 4th 20 Hz step: 0.12 m between frames at 0.6 m/s
-
-
-def _to(b: Bench, line_m: float) -> None:
-    while b.nav.travelled_m < line_m - 1e-9:
-        b.step(Obs(), frames_every=FPS_EVERY)
-    while b.frame % FPS_EVERY:
-        b.step(Obs(), frames_every=FPS_EVERY)
-
-
-def _neighbour_beyond(b: Bench, end_line_m: float) -> Obs:
-    """The straight-ahead crop front: the neighbouring field where the plan puts it for an end
-    line at ``end_line_m`` (distance driven)."""
-    nav = b.nav
-    ahead_of_bar = (end_line_m - nav.travelled_m) / nav.odo_scale + nav._beyond_end_m()
-    return Obs(crop_distance_m=ahead_of_bar + b.vp.cutter_forward_m - nav.camera.forward_m,
-               apparent_height_px=90.0)
-
-
-def _end(b: Bench, frame_for, max_steps=400) -> dict:
-    for _ in range(max_steps):
-        if b.nav.state is NavState.END_OF_FIELD:
-            return b.nav.log.eof_events[-1]
-        b.step(frame_for(b), frames_every=FPS_EVERY)
-    raise AssertionError("no end of field")
+from navhelpers import NO_CROP, Bench, follow_to_line, neighbour_ahead, step_to_end
 
 
 def _along(nav) -> float:
@@ -52,9 +24,9 @@ def test_a_border_end_the_crop_beyond_confirms_moves_the_frame_beyond_along_max(
     b = Bench(12.0, 8.0, gap_m=4.0, **{"localise.along_border_confirmed": on}).to_follow()
     lc = b.cfg.localise
     real = b.nav.expected_run_m() + 1.1
-    _to(b, real)
+    follow_to_line(b, real)
     before, t0 = _along(b.nav), b.nav.travelled_m
-    ev = _end(b, lambda bb: _neighbour_beyond(bb, real))
+    ev = step_to_end(b, lambda bb: neighbour_ahead(bb, real))
     assert ev["measured"] and ev["line_m"] == pytest.approx(real, abs=0.07)
     assert b.nav._end_far_confirmed
     moved = before + (b.nav.travelled_m - t0) - _along(b.nav)
@@ -72,7 +44,7 @@ def test_a_border_end_without_the_crop_beyond_still_keeps_the_bound():
     # cue is right, so an along error beyond along_max_m still moves nothing
     b = Bench(12.0, 8.0, gap_m=4.0, **{"localise.along_border_confirmed": True}).to_follow()
     real = b.nav.expected_run_m() + 1.1
-    _to(b, real)
-    ev = _end(b, lambda _: NO_CROP)
+    follow_to_line(b, real)
+    ev = step_to_end(b, lambda _: NO_CROP)
     assert ev["source"] == "vision" and not b.nav._end_far_confirmed
     assert b.nav._loc_along == []

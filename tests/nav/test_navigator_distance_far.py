@@ -5,36 +5,17 @@ ground-truth observer."""
 from __future__ import annotations
 
 import pytest
-from navhelpers import Bench, Obs
+from navhelpers import Bench, Obs, follow_to_line, neighbour_ahead, step_to_end
 
 from wheatnav.nav.navigator import NavState
 
 FPS_EVERY = 4  # a frame every 4th 20 Hz step: 5 frames/s, 0.12 m between frames at 0.6 m/s
-IN_CROP = Obs()  # crop_distance_m 0.89: the stand right in front of the bar (the image bottom)
 
 
-def _to(b: Bench, line_m: float) -> None:
-    while b.nav.travelled_m < line_m - 1e-9:
-        b.step(IN_CROP, frames_every=FPS_EVERY)
-    while b.frame % FPS_EVERY:
-        b.step(IN_CROP, frames_every=FPS_EVERY)
 
 
-def _ahead_of(b: Bench, end_line_m: float) -> Obs:
-    """The straight-ahead crop front: the neighbouring field, ``_beyond_end_m`` past the end line
-    at ``end_line_m`` (distance driven), seen from the camera."""
-    nav = b.nav
-    ahead_of_bar = (end_line_m - nav.travelled_m) / nav.odo_scale + nav._beyond_end_m()
-    return Obs(crop_distance_m=ahead_of_bar + b.vp.cutter_forward_m - nav.camera.forward_m,
-               apparent_height_px=90.0)
 
 
-def _end(b: Bench, frame_for, max_steps=400) -> dict:
-    for _ in range(max_steps):
-        if b.nav.state is NavState.END_OF_FIELD:
-            return b.nav.log.eof_events[-1]
-        b.step(frame_for(b), frames_every=FPS_EVERY)
-    raise AssertionError("no end of field")
 
 
 @pytest.mark.parametrize("on", [True, False])
@@ -48,8 +29,8 @@ def test_a_patch_before_the_end_is_told_from_the_end_by_the_straight_ahead_crop_
     b = Bench(12.0, 8.0, **{"eof.far_from_distance": on}).to_follow()
     expected = b.nav.expected_run_m()
     real = expected + 0.25
-    _to(b, real - 0.85)
-    ev = _end(b, lambda bb: _ahead_of(bb, real))
+    follow_to_line(b, real - 0.85)
+    ev = step_to_end(b, lambda bb: neighbour_ahead(bb, real))
     err = ev["travelled_m"] - real
     if on:
         assert ev["source"] == "vision" and ev["measured"] and ev["predicted"]
@@ -66,9 +47,9 @@ def test_at_the_real_end_the_straight_ahead_crop_beyond_ends_the_run_on_its_firs
     # with the onset on the cue's first frame, so the run ends then (off: predict_frames frames).
     b = Bench(12.0, 8.0, **{"eof.far_from_distance": on}).to_follow()
     real = b.nav.expected_run_m()
-    _to(b, real)
+    follow_to_line(b, real)
     first = b.nav.travelled_m
-    ev = _end(b, lambda bb: _ahead_of(bb, real))
+    ev = step_to_end(b, lambda bb: neighbour_ahead(bb, real))
     assert ev["measured"] and ev["predicted"]
     frames = round((ev["travelled_m"] - first) / 0.12) + 1
     assert frames == (1 if on else 2)
@@ -79,7 +60,7 @@ def test_a_hole_in_the_stand_with_crop_beyond_it_places_no_line():
     # neighbour: no end line from it; the cue is rejected as early and the run goes on
     b = Bench(12.0, 8.0, **{"eof.far_from_distance": True}).to_follow()
     expected = b.nav.expected_run_m()
-    _to(b, expected - 3.0)
+    follow_to_line(b, expected - 3.0)
     hole = b.nav.travelled_m
     for _ in range(40):
         b.step(Obs(crop_distance_m=hole + 1.0 - b.nav.travelled_m + b.vp.cutter_forward_m
