@@ -72,7 +72,7 @@ def test_rendered_cast_shadow_on_similar_soil_is_not_crop():
     world = World.from_scenario(scn)
     ren = sim.Renderer(world, scn)
     cam = scn.camera_model()
-    on = load_profile(None)
+    on = with_profile_overrides(load_profile(None), lines={"shade_soil_cut": True})
     off = with_profile_overrides(on, lines={"shade_soil_cut": False})
     soil = CLASS_NAMES.index("soil")
     fp = {"on": 0, "off": 0}

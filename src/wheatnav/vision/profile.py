@@ -190,6 +190,8 @@ class LineParams:
         The shadow test applied to the colour mask too, before the vertical lines
         (`stages.shaded_soil_cut`, needs ``min_contrast`` > 0): crop-coloured pixels without
         that texture and less saturated than their band's soil are a cast shadow on soil.
+        Off by default (session 9: better masks, but the 12:00 10 % slip row lost on three
+        seeds in the closed loop).
     """
 
     tilt_deg: float = 5.0
@@ -202,7 +204,7 @@ class LineParams:
     texture_reach_px: int = 5
     min_contrast: float = 0.02
     contrast_window_px: int = 7
-    shade_soil_cut: bool = True
+    shade_soil_cut: bool = False
 
 
 @dataclass(frozen=True)
