@@ -118,3 +118,11 @@ def step_to_end(b: Bench, frame_for, every: int = 4, max_steps: int = 400) -> di
             return b.nav.log.eof_events[-1]
         b.step(frame_for(b), frames_every=every)
     raise AssertionError("no end of field")
+
+
+def default_follower():
+    """An `EdgeFollower` with the packaged config, the camera 0.5 m ahead of the rear axle."""
+    from wheatnav.nav.control import EdgeFollower
+
+    cfg = load_nav_config()
+    return EdgeFollower(VehicleParams(), cfg.edge, cfg.drive.overlap_m, 0.5)

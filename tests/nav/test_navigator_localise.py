@@ -5,13 +5,13 @@ from __future__ import annotations
 import math
 
 import pytest
-from navhelpers import FIELD_END, Bench
+from navhelpers import FIELD_END, Bench, default_follower
 
 from wheatnav.camera.model import Pose2D
 from wheatnav.interfaces import Odometry
-from wheatnav.nav.control import EdgeFollower, EdgeLine, line_in_vehicle
+from wheatnav.nav.control import EdgeLine, line_in_vehicle
 from wheatnav.nav.navigator import NavState
-from wheatnav.sim.vehicle import VehicleParams, cutter_segment
+from wheatnav.sim.vehicle import cutter_segment
 
 
 def _bar_offset(nav, line):
@@ -168,15 +168,9 @@ def test_pose_is_dead_reckoned_in_ground_metres_by_the_learnt_scale():
     assert math.hypot(off.nav.pose.x_m - q0.x_m, off.nav.pose.y_m - q0.y_m) == pytest.approx(0.6, abs=1e-3)
 
 
-def _follower():
-    from wheatnav.nav.config import load_nav_config
-
-    cfg = load_nav_config()
-    return EdgeFollower(VehicleParams(), cfg.edge, cfg.drive.overlap_m, 0.5)
-
 
 def test_relock_far_from_the_plan_needs_a_persistent_line():
-    f = _follower()
+    f = default_follower()
     pose = Pose2D(0.0, 0.0, 0.0)
     plan = EdgeLine(0.0, f.target_offset_m, 0.0)
     # locked on the planned edge (vision offset is from the camera foot, 0.5 m ahead)
@@ -188,7 +182,7 @@ def test_relock_far_from_the_plan_needs_a_persistent_line():
     # without the plan the same jumping line is re-locked on 5 agreeing frames in a row? no:
     # they do not agree either; a steady line 1.5 m off, seen on 10 frames, is re-locked (the
     # plan was off), but not on 5 (a plain re-lock must lie near the plan)
-    g = _follower()
+    g = default_follower()
     assert g.measure(pose, g.target_offset_m, 0.0, 0.0, plan=plan)
     for i in range(9):
         g.measure(pose, g.target_offset_m + 1.5, 0.0, 0.1 * (i + 1), plan=plan)
@@ -196,7 +190,7 @@ def test_relock_far_from_the_plan_needs_a_persistent_line():
     g.measure(pose, g.target_offset_m + 1.5, 0.0, 1.0, plan=plan)
     assert line_in_vehicle(g.line, pose)[0] == pytest.approx(g.target_offset_m + 1.5, abs=0.01)
     # a line 0.4 m off (within plan_gate_m) re-locks on relock_frames as before
-    h = _follower()
+    h = default_follower()
     assert h.measure(pose, h.target_offset_m, 0.0, 0.0, plan=plan)
     for i in range(5):
         h.measure(pose, h.target_offset_m + 0.4, 0.0, 0.1 * (i + 1), plan=plan)
@@ -251,7 +245,7 @@ def test_persistent_line_far_from_the_plan_moves_the_frame_by_as_much():
 
 
 def test_steady_line_after_the_held_one_went_stale_is_marked_off_plan():
-    f = _follower()
+    f = default_follower()
     pose = Pose2D(0.0, 0.0, 0.0)
     plan = EdgeLine(0.0, f.target_offset_m, 0.0)
     assert f.measure(pose, f.target_offset_m, 0.0, 0.0, plan=plan)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from navhelpers import Bench
+from navhelpers import Bench, default_follower
 
 from wheatnav.camera.model import Pose2D
 from wheatnav.nav.config import load_nav_config
@@ -96,13 +96,9 @@ def test_an_on_target_first_edge_is_not_judged_outside_the_field_by_a_frame_that
         assert nav.edge.line is None
 
 
-def _follower() -> EdgeFollower:
-    cfg = load_nav_config()
-    return EdgeFollower(VehicleParams(), cfg.edge, cfg.drive.overlap_m, 0.5)
-
 
 def test_on_target_marks_only_a_first_lock_near_the_target_held_since():
-    f = _follower()
+    f = default_follower()
     pose = Pose2D(0.0, 0.0, 0.0)
     plan = EdgeLine(0.0, f.target_offset_m, 0.0)
     assert f.measure(pose, f.target_offset_m - 0.2, 0.0, 0.0, plan=plan)  # within max_initial_offset_m
