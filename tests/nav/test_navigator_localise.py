@@ -168,7 +168,6 @@ def test_pose_is_dead_reckoned_in_ground_metres_by_the_learnt_scale():
     assert math.hypot(off.nav.pose.x_m - q0.x_m, off.nav.pose.y_m - q0.y_m) == pytest.approx(0.6, abs=1e-3)
 
 
-
 def test_relock_far_from_the_plan_needs_a_persistent_line():
     f = default_follower()
     pose = Pose2D(0.0, 0.0, 0.0)

@@ -96,7 +96,6 @@ def test_an_on_target_first_edge_is_not_judged_outside_the_field_by_a_frame_that
         assert nav.edge.line is None
 
 
-
 def test_on_target_marks_only_a_first_lock_near_the_target_held_since():
     f = default_follower()
     pose = Pose2D(0.0, 0.0, 0.0)
