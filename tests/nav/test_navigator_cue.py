@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from navhelpers import Bench, Obs
+from navhelpers import Bench, Obs, follow_to_line, step_to_end
 
 from wheatnav.nav.navigator import NavState
 
@@ -117,18 +117,11 @@ def _front_at(b: Bench, ahead_of_bar_m: float) -> ColObs:
 
 def _to_line(b: Bench, line_m: float) -> None:
     """Follow in the stand until the bar is at ``line_m`` (distance driven) on a frame step."""
-    while b.nav.travelled_m < line_m - 1e-9:
-        b.step(IN_CROP, frames_every=FPS_EVERY)
-    while b.frame % FPS_EVERY:
-        b.step(IN_CROP, frames_every=FPS_EVERY)
+    follow_to_line(b, line_m, IN_CROP, FPS_EVERY)
 
 
 def _end_after(b: Bench, frame_for, max_steps=200) -> dict:
-    for _ in range(max_steps):
-        if b.nav.state is NavState.END_OF_FIELD:
-            return b.nav.log.eof_events[-1]
-        b.step(frame_for(b), frames_every=FPS_EVERY)
-    raise AssertionError("no end of field")
+    return step_to_end(b, frame_for, FPS_EVERY, max_steps)
 
 
 def test_no_neighbouring_field_the_run_ends_at_the_cue_onset_not_after_confirmation():
