@@ -149,7 +149,7 @@ class EdgeFollower:
         (y1, a1), (y2, a2) = (line_in_vehicle(ln, pose) for ln in (line, plan))
         return abs(y1 + xb * math.tan(a1) - y2 - xb * math.tan(a2)) <= gate_m
 
-    def _fuses(self, meas: EdgeLine, pose: Pose2D) -> bool:
+    def fuses(self, meas: EdgeLine, pose: Pose2D) -> bool:
         """Whether ``meas`` lies within the outlier gates (``max_jump_m`` at the bar,
         ``max_angle_change_deg``) of the held line, i.e. would be fused into it."""
         if self.line is None:
@@ -247,7 +247,7 @@ class EdgeFollower:
                     self._outliers.append(meas)
                     persistent = self._persistent(pose)
                 if (not persistent and self.c.on_target_over_prior and self.on_target and fresh
-                        and self._fuses(meas, pose)):
+                        and self.fuses(meas, pose)):
                     # The run's first line, taken where the turn put the bar and held since: the
                     # map, drawn in the odometry frame, is what is off (the last run's along error
                     # is sideways after the turn). Its gate took the line's first frame (no map

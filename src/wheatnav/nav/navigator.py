@@ -447,18 +447,13 @@ class Navigator:
         if (lc.on_target_offset_m <= 0 or offset_m is None or angle_deg is None
                 or not math.isfinite(offset_m) or not math.isfinite(angle_deg) or abs(angle_deg) > 80.0):
             return False
-        xb = self.vehicle.cutter_forward_m
-        y, a = line_in_vehicle(edge_to_odom(pose, offset_m, angle_deg, self.camera.forward_m,
-                                            self.camera.left_m), pose)
-        yb = y + xb * math.tan(a)
+        meas = edge_to_odom(pose, offset_m, angle_deg, self.camera.forward_m, self.camera.left_m)
         if e.line is None:
+            y, a = line_in_vehicle(meas, pose)
+            yb = y + self.vehicle.cutter_forward_m * math.tan(a)
             return (abs(yb - e.target_offset_m) <= e.c.max_initial_offset_m
                     and abs(math.degrees(a)) <= e.c.max_initial_angle_deg)
-        if not e.on_target:
-            return False
-        y_f, a_f = line_in_vehicle(e.line, pose)
-        return (abs(yb - y_f - xb * math.tan(a_f)) <= e.c.max_jump_m
-                and abs(math.degrees(a - a_f)) <= e.c.max_angle_change_deg)
+        return e.on_target and e.fuses(meas, pose)
 
     def _localise_lateral(self) -> None:
         """The tracked vision edge is the run's planned edge: move the frame sideways (and turn
